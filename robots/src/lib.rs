@@ -16,6 +16,7 @@
 #![warn(missing_docs)]
 
 pub mod human;
+pub mod ik;
 pub mod model;
 pub mod urdf;
 
@@ -23,6 +24,7 @@ use std::path::Path;
 
 use nalgebra::{DMatrix, Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
+pub use ik::{IkOptions, IkSolution, IkTarget, Orientation};
 pub use model::{Geometry, Inertial, Joint, JointKind, Limits, Link, Shape};
 
 /// Errors of the robots crate. Each carries the file and element it is about.

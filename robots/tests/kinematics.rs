@@ -186,3 +186,35 @@ fn limits_are_checked() {
     assert_eq!(clamped[0], 3.0503);
     assert_eq!(clamped[1], -3.8095);
 }
+
+#[test]
+fn ik_reaches_fk_targets() {
+    use virl_robots::{IkOptions, IkTarget, Orientation};
+    for b in [Builtin::Sawyer, Builtin::LbrIisy] {
+        let robot = Robot::builtin(b);
+        let mut solved = 0;
+        let cases = 20;
+        for c in 0..cases {
+            // A reachable target: FK of a configuration, solved from a different start.
+            let u: Vec<f64> = (0..robot.dof()).map(|k| ((c * 7 + k * 3) % 10) as f64 / 10.0 * 0.6 + 0.2).collect();
+            let q_goal = random_config(&robot, &u);
+            let ee = robot.ee_pose(&q_goal).unwrap();
+            let target = IkTarget {
+                link: robot.ee_link(),
+                point_in_link: Point3::origin(),
+                position: ee.translation.vector,
+                orientation: Orientation::Axis { local: Vector3::z(), world: ee.rotation * Vector3::z() },
+            };
+            let q0: Vec<f64> = q_goal.iter().map(|v| v * 0.7).collect();
+            let sol = robot.solve_ik(&target, &q0, &IkOptions::default()).unwrap();
+            robot.check_limits(&sol.q).unwrap();
+            // The reported error is the true error of the returned configuration.
+            let got = robot.ee_pose(&sol.q).unwrap().translation.vector;
+            assert!(((got - target.position).norm() - sol.position_error).abs() < 1e-9);
+            if sol.converged {
+                solved += 1;
+            }
+        }
+        assert!(solved >= 18, "{}: IK converged on {solved}/{cases}", robot.name());
+    }
+}

@@ -305,30 +305,30 @@
     </collision>
     <visual>
       <origin xyz="0 0 0.055" rpy="0 0 0"/>
-      <geometry><box size="0.05 0.12 0.03"/></geometry>
+      <geometry><box size="0.05 0.15 0.03"/></geometry>
       <material name="steel"/>
     </visual>
     <collision>
       <origin xyz="0 0 0.055" rpy="0 0 0"/>
-      <geometry><box size="0.05 0.12 0.03"/></geometry>
+      <geometry><box size="0.05 0.15 0.03"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 0.045 0.09" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.015 0.05"/></geometry>
+      <origin xyz="0 0.062 0.095" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.012 0.05"/></geometry>
       <material name="steel"/>
     </visual>
     <collision>
-      <origin xyz="0 0.045 0.09" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.015 0.05"/></geometry>
+      <origin xyz="0 0.062 0.095" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.012 0.05"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 -0.045 0.09" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.015 0.05"/></geometry>
+      <origin xyz="0 -0.062 0.095" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.012 0.05"/></geometry>
       <material name="steel"/>
     </visual>
     <collision>
-      <origin xyz="0 -0.045 0.09" rpy="0 0 0"/>
-      <geometry><box size="0.02 0.015 0.05"/></geometry>
+      <origin xyz="0 -0.062 0.095" rpy="0 0 0"/>
+      <geometry><box size="0.02 0.012 0.05"/></geometry>
     </collision>
   </link>
   <joint name="right_tcp" type="fixed">

@@ -1,0 +1,269 @@
+//! The scenes' physics: the arm against our FK, motors, belt, bin, pouring, determinism.
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use virl_scenes::demo::PickPlace;
+use rapier3d::prelude::PhysicsWorld;
+use virl_scenes::{Arm, EffectorMode, ObjectKind, Region, Scene, SceneKind, SceneSpec, home_configuration, robot_root_pose, scene_robot};
+
+fn scene(kind: SceneKind, seed: u64, mode: EffectorMode, sets: &[&str]) -> Scene {
+    let mut spec = SceneSpec::defaults(kind);
+    for s in sets {
+        spec.apply_override(s).unwrap();
+    }
+    Scene::new(&spec, seed, mode).unwrap()
+}
+
+/// The scene's arm alone in an empty world (nothing to collide with), as the scene builds it.
+fn bare_arm(kind: SceneKind) -> (PhysicsWorld, Arm) {
+    let spec = SceneSpec::defaults(kind);
+    let mut world = PhysicsWorld::new();
+    world.gravity = rapier3d::math::Vector::new(0.0, 0.0, -9.81);
+    world.integration_parameters.dt = spec.get("physics.dt") as f32;
+    let arm = Arm::insert(
+        scene_robot(kind),
+        robot_root_pose(kind),
+        &home_configuration(kind),
+        spec.get("arm.stiffness"),
+        spec.get("arm.damping"),
+        &mut world,
+    )
+    .unwrap();
+    (world, arm)
+}
+
+fn step_arm(world: &mut PhysicsWorld, arm: &mut Arm, seconds: f64) {
+    let dt = world.integration_parameters.dt as f64;
+    for _ in 0..(seconds / dt).round() as usize {
+        arm.update_motors(dt, world);
+        world.step();
+    }
+}
+
+#[test]
+fn rapier_links_match_fk_after_motors_settle() {
+    for kind in SceneKind::ALL {
+        let (mut world, mut arm) = bare_arm(kind);
+        let robot = arm.robot.clone();
+        let limits = robot.limits();
+        let mut rng = StdRng::seed_from_u64(7);
+        let root = robot_root_pose(kind);
+        for case in 0..20 {
+            let q: Vec<f64> = limits.iter().map(|l| l.lower + (l.upper - l.lower) * rng.random_range(0.05..0.95)).collect();
+            // The motor targets move at the joints' velocity limits: wait for the slowest, plus 1.5 s.
+            let start = arm.joint_positions(&world);
+            let travel = robot.actuated_joints().zip(q.iter().zip(&start)).map(|(j, (a, b))| (a - b).abs() / j.limits.unwrap().velocity).fold(0.0, f64::max);
+            arm.set_command(&q).unwrap();
+            step_arm(&mut world, &mut arm, travel + 1.5);
+            let measured = arm.joint_positions(&world);
+            for (k, (m, c)) in measured.iter().zip(&q).enumerate() {
+                assert!((m - c).abs() < 0.5f64.to_radians(), "{kind} case {case}: joint {k} at {m:.4}, commanded {c:.4}");
+            }
+            // Our FK against Rapier's link bodies: at the measured joint angles (the two FK paths
+            // agree), and at the commanded ones (the motors got there).
+            let fk_measured = robot.link_poses(&measured).unwrap();
+            let fk_commanded = robot.link_poses(&q).unwrap();
+            for (link, pose) in arm.link_poses(&world) {
+                let name = &robot.links()[link].name;
+                let want = root * fk_measured[link];
+                let err = (pose.translation.vector - want.translation.vector).norm();
+                assert!(err < 1e-3, "{kind} case {case}: link {name} off our FK by {:.2} mm", err * 1e3);
+                let ang = (pose.rotation.inverse() * want.rotation).angle();
+                assert!(ang < 1e-3, "{kind} case {case}: link {name} rotated by {ang:.4} rad from our FK");
+                let err = (pose.translation.vector - (root * fk_commanded[link]).translation.vector).norm();
+                assert!(err < 1e-3, "{kind} case {case}: link {name} is {:.2} mm from the commanded pose", err * 1e3);
+            }
+            assert!(world.quarantine().is_empty());
+        }
+    }
+}
+
+#[test]
+fn joint_step_settles_within_one_second() {
+    for kind in SceneKind::ALL {
+        let (mut world, mut arm) = bare_arm(kind);
+        let dt = world.integration_parameters.dt as f64;
+        step_arm(&mut world, &mut arm, 0.5);
+        for k in 0..arm.dof() {
+            for step in [0.3, -0.3] {
+                let mut q = arm.joint_positions(&world);
+                q[k] += step;
+                arm.set_command(&q).unwrap();
+                let commanded = arm.command().to_vec();
+                let mut settled_at = None;
+                let mut t = 0.0;
+                while t < 1.5 {
+                    step_arm(&mut world, &mut arm, dt);
+                    t += dt;
+                    let m = arm.joint_positions(&world);
+                    let ok = m.iter().zip(&commanded).all(|(a, b)| (a - b).abs() < 0.5f64.to_radians());
+                    match (ok, settled_at) {
+                        (true, None) => settled_at = Some(t),
+                        (false, _) => settled_at = None,
+                        _ => {}
+                    }
+                }
+                let t = settled_at.unwrap_or(f64::INFINITY);
+                assert!(t <= 1.0, "{kind}: joint {k} step {step:+} did not settle within 0.5° in 1 s (t = {t:.3})");
+            }
+        }
+    }
+}
+
+#[test]
+fn belt_carries_onions_at_the_set_speed() {
+    for speed in [0.05, 0.12] {
+        let mut s = scene(SceneKind::Onion, 3, EffectorMode::Hand, &[&format!("conveyor.speed={speed}"), "objects.count=3"]);
+        s.run_for(1.0).unwrap();
+        let y0: Vec<f64> = (0..3).map(|i| s.object_pose(i).translation.y).collect();
+        s.run_for(2.0).unwrap();
+        for i in 0..3 {
+            let v = (y0[i] - s.object_pose(i).translation.y) / 2.0;
+            assert!((v - speed).abs() <= 0.05 * speed, "onion {i}: belt speed {speed}, onion moved at {v:.4} m/s");
+            assert_eq!(s.region_of(i), Region::Belt);
+        }
+    }
+}
+
+/// Moves the free hand to `to` over `seconds`, stepping the physics.
+fn move_hand(s: &mut Scene, to: Isometry3<f64>, seconds: f64) {
+    let from = s.tcp_pose();
+    let n = (seconds / s.dt()).round() as usize;
+    for i in 1..=n {
+        let t = i as f64 / n as f64;
+        let t = t * t * (3.0 - 2.0 * t);
+        let pose = Isometry3::from_parts(
+            Translation3::from(from.translation.vector.lerp(&to.translation.vector, t)),
+            from.rotation.slerp(&to.rotation, t),
+        );
+        s.set_hand_target(pose).unwrap();
+        s.step().unwrap();
+    }
+}
+
+fn down() -> UnitQuaternion<f64> {
+    UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0)
+}
+
+#[test]
+fn onion_released_above_the_bin_ends_in_the_bin() {
+    let mut s = scene(SceneKind::Onion, 5, EffectorMode::Hand, &["conveyor.speed=0", "objects.count=2"]);
+    let onion = s.object_pose(0).translation.vector;
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(onion + Vector3::new(0.0, 0.0, 0.1)), down()), 1.0);
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(onion), down()), 0.5);
+    assert_eq!(s.grasp(), Some(0));
+    assert_eq!(s.region_of(0), Region::Held);
+    let bin = *s.region_box(Region::Bin).unwrap();
+    let above = Vector3::new(bin.center().x, bin.center().y, bin.max.z + 0.15);
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(onion + Vector3::new(0.0, 0.0, 0.25)), down()), 1.0);
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(above), down()), 1.5);
+    assert_eq!(s.release(), Some(0));
+    s.run_for(2.0).unwrap();
+    assert_eq!(s.region_of(0), Region::Bin, "onion at {:?}", s.object_pose(0).translation);
+    assert_eq!(s.region_of(1), Region::Belt);
+}
+
+#[test]
+fn a_tilted_bottle_pours_into_the_container() {
+    let mut s = scene(SceneKind::Pour, 2, EffectorMode::Hand, &["objects.count=1", "bottles.red_fraction=0"]);
+    s.run_for(0.5).unwrap();
+    let n = s.particles().len();
+    assert_eq!(s.particles_in_bottle(0), n, "all particles start in the bottle");
+    let bottle = s.object_pose(0).translation.vector;
+    // Side grasp: tool z along +x, fingers horizontal.
+    let side = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[-Vector3::z(), Vector3::y(), Vector3::x()]));
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(bottle - Vector3::new(0.15, 0.0, 0.0)), side), 1.0);
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(bottle), side), 0.5);
+    assert_eq!(s.grasp(), Some(0));
+    let container = *s.region_box(Region::BlueContainer).unwrap();
+    let c = container.center();
+    // Hold the bottle so that its mouth comes over the container centre when tilted 120° about x.
+    let tilt = 120f64.to_radians();
+    let h = s.objects()[0].half_extents[2];
+    let mouth_offset = UnitQuaternion::from_euler_angles(tilt, 0.0, 0.0) * Vector3::new(0.0, 0.0, h);
+    let center = Vector3::new(c.x, c.y - mouth_offset.y, container.max.z + 0.06 - mouth_offset.z);
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(bottle + Vector3::new(0.0, 0.0, 0.3)), side), 1.0);
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(center), side), 1.5);
+    let tilted = UnitQuaternion::from_euler_angles(tilt, 0.0, 0.0) * side;
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(center), tilted), 1.0);
+    s.run_for(3.0).unwrap();
+    let poured = s.particles_in(Region::BlueContainer);
+    assert!(poured as f64 >= 0.9 * n as f64, "poured {poured} of {n} particles into the container");
+    assert_eq!(s.particles_in(Region::BlackContainer), 0);
+}
+
+#[test]
+fn same_seed_same_state_other_seed_other_state() {
+    for kind in SceneKind::ALL {
+        let run = |seed| {
+            let mut s = scene(kind, seed, EffectorMode::Arm, &[]);
+            let mut script = PickPlace::new(&s).unwrap();
+            script.run(&mut s, 2.0, |_, _| {}).unwrap();
+            s.state_hash()
+        };
+        assert_eq!(run(11), run(11), "{kind}: same seed, different state");
+        assert_ne!(run(11), run(12), "{kind}: different seeds, same state");
+    }
+}
+
+#[test]
+fn snapshot_restore_repeats_the_run() {
+    let mut s = scene(SceneKind::Pour, 4, EffectorMode::Arm, &[]);
+    let mut script = PickPlace::new(&s).unwrap();
+    script.run(&mut s, 1.0, |_, _| {}).unwrap();
+    let snap = s.snapshot();
+    let q = s.arm().unwrap().command().to_vec();
+    s.run_for(1.0).unwrap();
+    let a = s.state_hash();
+    s.restore(&snap);
+    s.set_arm_command(&q).unwrap();
+    s.run_for(1.0).unwrap();
+    assert_eq!(s.state_hash(), a);
+}
+
+#[test]
+fn scripted_onion_pick_and_place_sorts_the_onion() {
+    for seed in [1, 2, 3] {
+        let mut s = scene(SceneKind::Onion, seed, EffectorMode::Arm, &[]);
+        let mut script = PickPlace::new(&s).unwrap();
+        script.run(&mut s, 14.0, |_, _| {}).unwrap();
+        let o = script.object();
+        assert!(script.grasped, "seed {seed}: the grasp failed; phases {:?}", script.events);
+        let ObjectKind::Onion { blemished, .. } = s.objects()[o].kind else { panic!() };
+        let want = if blemished { Region::Bin } else { Region::GoodZone };
+        assert_eq!(s.region_of(o), want, "seed {seed}: onion at {:?}; phases {:?}", s.object_pose(o).translation, script.events);
+    }
+}
+
+#[test]
+fn scripted_pour_fills_the_matching_container() {
+    let mut s = scene(SceneKind::Pour, 1, EffectorMode::Arm, &[]);
+    let mut script = PickPlace::new(&s).unwrap();
+    script.run(&mut s, 22.0, |_, _| {}).unwrap();
+    assert!(script.grasped, "phases {:?}", script.events);
+    let o = script.object();
+    let ObjectKind::Bottle { color } = s.objects()[o].kind else { panic!() };
+    let want = match color {
+        virl_scenes::BottleColor::Blue => Region::BlueContainer,
+        virl_scenes::BottleColor::Red => Region::BlackContainer,
+    };
+    let n = s.particles().iter().filter(|p| p.bottle == o).count();
+    let poured = s.particles_in(want);
+    assert!(poured as f64 >= 0.9 * n as f64, "poured {poured} of {n}; phases {:?}", script.events);
+    assert_eq!(s.region_of(o), Region::Bin, "bottle at {:?}", s.object_pose(o).translation);
+}
+
+#[test]
+fn nan_commands_are_rejected() {
+    let mut s = scene(SceneKind::Onion, 1, EffectorMode::Arm, &[]);
+    let before = s.state_hash();
+    assert!(s.set_arm_command(&[f64::NAN; 7]).is_err());
+    assert!(s.set_arm_command(&[0.0; 3]).is_err());
+    assert_eq!(s.state_hash(), before);
+    let mut h = scene(SceneKind::Onion, 1, EffectorMode::Hand, &[]);
+    let mut bad = h.tcp_pose();
+    bad.translation.vector.x = f64::INFINITY;
+    assert!(h.set_hand_target(bad).is_err());
+    assert!(h.set_arm_command(&[0.0; 7]).is_err(), "no arm in hand mode");
+}
