@@ -123,6 +123,10 @@ impl PickPlace {
     }
 
     fn orientation(&self, kind: SceneKind) -> Orientation {
+        if kind == SceneKind::Pour && matches!(self.phase, Phase::ToBin | Phase::Release | Phase::Retreat | Phase::Done) {
+            // Dropping into the bin beside the robot: any orientation will do.
+            return Orientation::Free;
+        }
         match kind {
             // Gripper pointing down; yaw free.
             SceneKind::Onion => Orientation::Axis { local: Vector3::z(), world: -Vector3::z() },
@@ -220,7 +224,9 @@ impl PickPlace {
         let t = scene.time() - self.phase_start;
         let tcp = scene.tcp_pose().translation.vector;
         let goal = self.goal(scene);
-        let at_goal = (tcp - goal).norm() < 0.012 && (self.setpoint - goal).norm() < 0.006;
+        // A goal that moves with the belt is tracked with a lag: widen the tolerance with its speed.
+        let tol = 0.012 + 0.3 * scene.conveyor_speed();
+        let at_goal = (tcp - goal).norm() < tol && (self.setpoint - goal).norm() < 0.006 + 1.5 * scene.conveyor_speed() * CONTROL_PERIOD;
         let timeout = t > 6.0;
         match self.phase {
             Phase::Approach | Phase::Descend | Phase::Lift | Phase::Carry | Phase::ToBin | Phase::Retreat => {

@@ -1,0 +1,256 @@
+//! Rerun recordings of a scene.
+//!
+//! Entity paths mirror the kinematic tree: `world/robot/<root>/<link>/…/<link>` for the arm (each
+//! link's transform relative to its parent, its URDF visuals under `…/<link>/visual_<k>`),
+//! `world/fixtures/<name>` for static parts, `world/objects/<name>` for onions and bottles (with
+//! colour and label), `world/liquid` for the liquid particles, `world/tcp` for the tool centre
+//! point, `world/camera` for the camera rig, `plots/joints/<joint>` for joint angles (rad) and
+//! `events` for the script's phase changes. Timelines: `step` (physics steps) and `sim_time`.
+//!
+//! The file is written to a temporary name next to the target and renamed when the stream is
+//! closed, so a recording that exists is complete (it has its footer).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use nalgebra::Isometry3;
+use virl_robots::{Geometry, Robot, Shape};
+use virl_scenes::{BottleColor, FixtureShape, ObjectKind, Scene};
+
+/// Writes a scene's evolution to an `.rrd` file.
+pub struct SceneRecorder {
+    rec: rerun::RecordingStream,
+    tmp: PathBuf,
+    path: PathBuf,
+    link_paths: Vec<String>,
+    joint_names: Vec<String>,
+}
+
+fn translation(iso: &Isometry3<f64>) -> [f32; 3] {
+    let t = iso.translation.vector;
+    [t.x as f32, t.y as f32, t.z as f32]
+}
+
+fn quaternion(iso: &Isometry3<f64>) -> rerun::Quaternion {
+    let q = iso.rotation.coords;
+    rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32])
+}
+
+fn transform(iso: &Isometry3<f64>) -> rerun::Transform3D {
+    rerun::Transform3D::from_translation_rotation(translation(iso), quaternion(iso))
+}
+
+fn color(rgba: [f32; 4]) -> rerun::Color {
+    rerun::Color::from_unmultiplied_rgba(
+        (rgba[0] * 255.0) as u8,
+        (rgba[1] * 255.0) as u8,
+        (rgba[2] * 255.0) as u8,
+        (rgba[3] * 255.0) as u8,
+    )
+}
+
+/// Entity path of every link of `robot`, under `prefix`, mirroring the tree.
+pub fn link_entity_paths(robot: &Robot, prefix: &str) -> Vec<String> {
+    let mut paths = vec![String::new(); robot.links().len()];
+    paths[robot.root_link()] = format!("{prefix}/{}", robot.links()[robot.root_link()].name);
+    for &j in robot.joint_order() {
+        let joint = &robot.joints()[j];
+        paths[joint.child] = format!("{}/{}", paths[joint.parent], robot.links()[joint.child].name);
+    }
+    paths
+}
+
+impl SceneRecorder {
+    /// Opens a recording at `path` (written as `path.tmp` until [`SceneRecorder::finish`]) and
+    /// logs the scene's static parts.
+    pub fn create(path: &Path, scene: &Scene) -> Result<SceneRecorder> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create the folder {}", dir.display()))?;
+        }
+        let tmp = path.with_extension("rrd.tmp");
+        let rec = rerun::RecordingStreamBuilder::new("virl")
+            .recording_id(format!("virl-{}-seed-{}", scene.kind, scene.seed))
+            .enabled(true)
+            .save(&tmp)
+            .with_context(|| format!("cannot write the recording {}", tmp.display()))?;
+        let mut me = SceneRecorder { rec, tmp, path: path.to_path_buf(), link_paths: Vec::new(), joint_names: Vec::new() };
+        me.log_static(scene)?;
+        Ok(me)
+    }
+
+    fn log_static(&mut self, scene: &Scene) -> Result<()> {
+        let rec = &self.rec;
+        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        for f in scene.fixtures() {
+            let path = format!("world/fixtures/{}", f.name);
+            rec.log_static(path.as_str(), &transform(&f.pose))?;
+            match f.shape {
+                FixtureShape::Box(h) => rec.log_static(
+                    path.as_str(),
+                    &rerun::Boxes3D::from_half_sizes([[h[0] as f32, h[1] as f32, h[2] as f32]])
+                        .with_colors([color(f.rgba)])
+                        .with_fill_mode(rerun::FillMode::Solid),
+                )?,
+                FixtureShape::Cylinder { radius, half_height } => rec.log_static(
+                    path.as_str(),
+                    &rerun::Cylinders3D::from_lengths_and_radii([2.0 * half_height as f32], [radius as f32])
+                        .with_colors([color(f.rgba)]),
+                )?,
+            }
+        }
+        for (i, o) in scene.objects().iter().enumerate() {
+            let path = format!("world/objects/{}", o.name);
+            let [hx, hy, hz] = o.half_extents.map(|v| v as f32);
+            match o.kind {
+                ObjectKind::Onion { blemished, blemish_dir } => {
+                    let label = if blemished { format!("{} (blemished)", o.name) } else { o.name.clone() };
+                    rec.log_static(
+                        format!("{path}/body").as_str(),
+                        &rerun::Ellipsoids3D::from_half_sizes([[hx, hy, hz]])
+                            .with_colors([color([0.80, 0.62, 0.33, 1.0])])
+                            .with_fill_mode(rerun::FillMode::Solid)
+                            .with_labels([label]),
+                    )?;
+                    if blemished {
+                        let d = blemish_dir.map(|v| v as f32);
+                        rec.log_static(
+                            format!("{path}/blemish").as_str(),
+                            &rerun::Ellipsoids3D::from_centers_and_half_sizes([[d[0] * hx, d[1] * hy, 0.0]], [[0.015, 0.015, 0.015]])
+                                .with_colors([color([0.25, 0.15, 0.05, 1.0])])
+                                .with_fill_mode(rerun::FillMode::Solid),
+                        )?;
+                    }
+                }
+                ObjectKind::Bottle { color: c } => {
+                    let rgba = match c {
+                        BottleColor::Red => [0.85, 0.1, 0.1, 0.6],
+                        BottleColor::Blue => [0.1, 0.25, 0.9, 0.6],
+                    };
+                    rec.log_static(
+                        format!("{path}/body").as_str(),
+                        &rerun::Cylinders3D::from_lengths_and_radii([2.0 * hz], [hx])
+                            .with_colors([color(rgba)])
+                            .with_labels([format!("{} ({})", o.name, if c == BottleColor::Red { "red" } else { "blue" })]),
+                    )?;
+                }
+            }
+            let _ = i;
+        }
+        let camera = scene.camera_pose();
+        rec.log_static("world/camera", &transform(&camera))?;
+        rec.log_static(
+            "world/camera",
+            &rerun::Pinhole::from_focal_length_and_resolution([600.0, 600.0], [640.0, 480.0])
+                .with_camera_xyz(rerun::components::ViewCoordinates::RDF)
+                .with_image_plane_distance(0.15),
+        )?;
+        if let Some(arm) = scene.arm() {
+            let robot = &arm.robot;
+            self.link_paths = link_entity_paths(robot, "world/robot");
+            self.joint_names = robot.actuated_joints().map(|j| j.name.clone()).collect();
+            for (l, link) in robot.links().iter().enumerate() {
+                for (k, shape) in link.visuals.iter().enumerate() {
+                    log_shape(rec, &format!("{}/visual_{k}", self.link_paths[l]), shape)?;
+                }
+            }
+            rec.log_static(self.link_paths[robot.root_link()].as_str(), &transform(&arm.world_from_root))?;
+        }
+        Ok(())
+    }
+
+    /// Logs the scene's current state at its current step and time.
+    pub fn log(&mut self, scene: &Scene) -> Result<()> {
+        let rec = &self.rec;
+        rec.set_time_sequence("step", scene.steps() as i64);
+        rec.set_duration_secs("sim_time", scene.time());
+        for (i, o) in scene.objects().iter().enumerate() {
+            rec.log(format!("world/objects/{}", o.name).as_str(), &transform(&scene.object_pose(i)))?;
+        }
+        let particles = scene.particle_positions();
+        if !particles.is_empty() {
+            let pr = scene.spec.values().get("bottles.particle_radius").copied().unwrap_or(0.009) as f32;
+            let colors: Vec<rerun::Color> = scene
+                .particles()
+                .iter()
+                .map(|p| match scene.objects()[p.bottle].kind {
+                    ObjectKind::Bottle { color: BottleColor::Red } => color([0.9, 0.35, 0.2, 1.0]),
+                    _ => color([0.3, 0.6, 1.0, 1.0]),
+                })
+                .collect();
+            rec.log(
+                "world/liquid",
+                &rerun::Points3D::new(particles.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]))
+                    .with_radii([pr])
+                    .with_colors(colors),
+            )?;
+        }
+        let tcp = scene.tcp_pose();
+        rec.log("world/tcp", &rerun::Points3D::new([translation(&tcp)]).with_radii([0.01]).with_colors([color([1.0, 0.9, 0.1, 1.0])]))?;
+        if let Some(arm) = scene.arm() {
+            let robot = &arm.robot;
+            let q = arm.joint_positions(scene.world());
+            for &j in robot.joint_order() {
+                let joint = &robot.joints()[j];
+                let v = joint.dof_index.map_or(0.0, |k| q[k]);
+                rec.log(self.link_paths[joint.child].as_str(), &transform(&robot.joint_transform(j, v)))?;
+            }
+            for (name, v) in self.joint_names.iter().zip(&q) {
+                rec.log(format!("plots/joints/{name}").as_str(), &rerun::Scalars::single(*v))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Logs a text event (e.g. a phase change).
+    pub fn event(&self, scene: &Scene, text: &str) -> Result<()> {
+        self.rec.set_time_sequence("step", scene.steps() as i64);
+        self.rec.set_duration_secs("sim_time", scene.time());
+        self.rec.log("events", &rerun::TextLog::new(text))?;
+        Ok(())
+    }
+
+    /// Closes the stream (writing the footer) and moves the file to its final name.
+    pub fn finish(self) -> Result<PathBuf> {
+        self.rec.flush_blocking().context("flushing the recording")?;
+        self.rec.disconnect();
+        drop(self.rec);
+        std::fs::rename(&self.tmp, &self.path)
+            .with_context(|| format!("cannot move {} to {}", self.tmp.display(), self.path.display()))?;
+        Ok(self.path)
+    }
+}
+
+fn log_shape(rec: &rerun::RecordingStream, path: &str, shape: &Shape) -> Result<()> {
+    let rgba = shape.rgba.map_or([0.7, 0.7, 0.7, 1.0], |c| c.map(|v| v as f32));
+    let c = color(rgba);
+    match &shape.geometry {
+        Geometry::Box { size } => {
+            rec.log_static(path, &transform(&shape.origin))?;
+            rec.log_static(
+                path,
+                &rerun::Boxes3D::from_half_sizes([[size[0] as f32 / 2.0, size[1] as f32 / 2.0, size[2] as f32 / 2.0]])
+                    .with_colors([c])
+                    .with_fill_mode(rerun::FillMode::Solid),
+            )?;
+        }
+        Geometry::Cylinder { radius, length } => {
+            rec.log_static(path, &transform(&shape.origin))?;
+            rec.log_static(path, &rerun::Cylinders3D::from_lengths_and_radii([*length as f32], [*radius as f32]).with_colors([c]))?;
+        }
+        Geometry::Capsule { radius, length } => {
+            // Rerun's capsule runs from the origin along +z; URDF's is centred.
+            let origin = shape.origin * nalgebra::Translation3::new(0.0, 0.0, -length / 2.0);
+            rec.log_static(path, &transform(&origin))?;
+            rec.log_static(path, &rerun::Capsules3D::from_lengths_and_radii([*length as f32], [*radius as f32]).with_colors([c]))?;
+        }
+        Geometry::Sphere { radius } => {
+            rec.log_static(path, &transform(&shape.origin))?;
+            rec.log_static(
+                path,
+                &rerun::Ellipsoids3D::from_radii([*radius as f32]).with_colors([c]).with_fill_mode(rerun::FillMode::Solid),
+            )?;
+        }
+        Geometry::Mesh { .. } => {}
+    }
+    Ok(())
+}

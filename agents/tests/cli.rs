@@ -1,0 +1,95 @@
+//! The `virl` binary: JSON output, errors on bad input (never a panic), recordings.
+
+use std::process::Command;
+
+fn virl(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_virl")).args(args).output().expect("run virl");
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let (code, out, err) = virl(args);
+    assert_eq!(code, 0, "virl {args:?} failed: {err}");
+    serde_json::from_str(&out).unwrap_or_else(|e| panic!("virl {args:?}: stdout is not one JSON object ({e}): {out}"))
+}
+
+fn fails(args: &[&str], needles: &[&str]) {
+    let (code, out, err) = virl(args);
+    assert_ne!(code, 0, "virl {args:?} should fail; stdout {out}");
+    assert!(!err.contains("panicked"), "virl {args:?} panicked: {err}");
+    for n in needles {
+        assert!(err.contains(n), "virl {args:?}: stderr {err:?} does not mention {n:?}");
+    }
+}
+
+#[test]
+fn fk_prints_the_end_effector() {
+    let v = json(&["fk", "sawyer", "--joints", "0,0,0,0,0,0,0", "--json"]);
+    assert_eq!(v["robot"], "sawyer");
+    let ee: Vec<f64> = v["ee"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    for (got, want) in ee.iter().zip([1.0155, 0.1603, 0.3170]) {
+        assert!((got - want).abs() < 5e-4, "{ee:?}");
+    }
+    let v = json(&["fk", "lbr_iisy", "--joints", "0,-1.5707963,0,0,0,0", "--json"]);
+    assert!((v["ee"][2].as_f64().unwrap() - 0.9755).abs() < 5e-4);
+    assert_eq!(v["frame"], "base_link");
+}
+
+#[test]
+fn robots_lists_and_validates() {
+    let v = json(&["robots", "--json"]);
+    let names: Vec<&str> = v["robots"].as_array().unwrap().iter().map(|r| r["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["sawyer", "lbr_iisy", "human_arm"]);
+    assert_eq!(v["robots"][0]["dof"], 7);
+    assert_eq!(v["robots"][1]["dof"], 6);
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.urdf");
+    std::fs::write(&bad, "<robot name=\"x\"><link name=\"a\"/><joint name=\"j\" type=\"fixed\"><parent link=\"a\"/><child link=\"nope\"/></joint></robot>").unwrap();
+    fails(&["robots", "--urdf", bad.to_str().unwrap()], &["bad.urdf", "'nope'"]);
+    fails(&["robots", "--urdf", "/no/such/file.urdf"], &["/no/such/file.urdf"]);
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_panic() {
+    fails(&["fk", "sawyer", "--joints", "0,0,x,0,0,0,0"], &["item 3", "'x'"]);
+    fails(&["fk", "sawyer", "--joints", "0,0,0"], &["7 joints", "3 values"]);
+    fails(&["fk", "sawyer", "--joints", "0,0,nan,0,0,0,0"], &["not finite"]);
+    fails(&["fk", "r2d2", "--joints", "0"], &["unknown robot 'r2d2'"]);
+    fails(&["scene", "kitchen", "--seconds", "1"], &["unknown scene 'kitchen'"]);
+    fails(&["scene", "onion", "--seconds", "1", "--set", "conveyor.sped=0.1"], &["'conveyor.sped'"]);
+    fails(&["scene", "onion", "--seconds", "1", "--set", "conveyor.speed=7"], &["'conveyor.speed'", "out of range"]);
+    fails(&["scene", "onion", "--seconds", "-1"], &["--seconds"]);
+    fails(&["scene", "onion", "--seconds", "1", "--set", "objects.count=12"], &["does not fit on the belt"]);
+    fails(&["inspect", "/no/such.rrd"], &["/no/such.rrd"]);
+}
+
+#[test]
+fn scene_runs_are_deterministic() {
+    let a = json(&["scene", "onion", "--seconds", "3", "--seed", "4", "--json"]);
+    let b = json(&["scene", "onion", "--seconds", "3", "--seed", "4", "--json"]);
+    let c = json(&["scene", "onion", "--seconds", "3", "--seed", "5", "--json"]);
+    assert_eq!(a["state_hash"], b["state_hash"]);
+    assert_ne!(a["state_hash"], c["state_hash"]);
+    assert_eq!(a["steps"], 360);
+}
+
+#[test]
+fn scene_records_a_complete_rrd() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("out/pour.rrd");
+    let v = json(&["scene", "pour", "--seconds", "2", "--record", path.to_str().unwrap(), "--json"]);
+    assert_eq!(v["recording"], path.to_str().unwrap());
+    assert!(!dir.path().join("out/pour.rrd.tmp").exists());
+    let summary = json(&["inspect", path.to_str().unwrap(), "--json"]);
+    let entities = summary["entities"].as_object().unwrap();
+    for e in ["world/robot/mount/base_link/link_1", "world/objects/bottle_0", "world/liquid", "world/fixtures/table/top", "world/camera", "plots/joints/joint_1"] {
+        assert!(entities.contains_key(e), "missing entity {e}; have {:?}", entities.keys().collect::<Vec<_>>());
+    }
+    let timelines: Vec<&str> = summary["timelines"].as_array().unwrap().iter().map(|t| t.as_str().unwrap()).collect();
+    assert!(timelines.contains(&"step") && timelines.contains(&"sim_time"), "{timelines:?}");
+    // A truncated copy is rejected, with the file named.
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.path().join("cut.rrd");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    fails(&["inspect", cut.to_str().unwrap()], &["cut.rrd"]);
+}
