@@ -91,3 +91,166 @@ pub fn progress_bar(len: u64, what: &str) -> ProgressBar {
     pb.set_prefix(what.to_string());
     pb
 }
+
+/// Median, min, max and mean of a sample.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    /// Median.
+    pub median: f64,
+    /// Minimum.
+    pub min: f64,
+    /// Maximum.
+    pub max: f64,
+    /// Mean.
+    pub mean: f64,
+}
+
+/// Summary statistics (`None` for an empty sample).
+pub fn summarize(xs: &[f64]) -> Option<Summary> {
+    if xs.is_empty() {
+        return None;
+    }
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let median = if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) };
+    Some(Summary { median, min: v[0], max: v[n - 1], mean: v.iter().sum::<f64>() / n as f64 })
+}
+
+/// One planner query's outcome.
+#[derive(Clone, Debug, Serialize)]
+pub struct QueryResult {
+    /// Query index.
+    pub query: usize,
+    /// Whether a path was found.
+    pub solved: bool,
+    /// Planning time, s.
+    pub plan_s: f64,
+    /// Validity checks.
+    pub checks: usize,
+    /// Raw path length, rad.
+    pub raw_len: Option<f64>,
+    /// Waypoints of the raw path.
+    pub raw_states: Option<usize>,
+    /// Simplification time, s.
+    pub simplify_s: Option<f64>,
+    /// Simplified path length, rad.
+    pub simp_len: Option<f64>,
+}
+
+/// `virl bench planners`: RRT-Connect and RRT over the problem's queries, with the fields the
+/// OMPL anchor prints.
+pub fn bench_planners(
+    problem: &std::path::Path,
+    queries: Option<usize>,
+    time_limit: f64,
+    resolution: f64,
+    seed: u64,
+    json_mode: bool,
+) -> Result<()> {
+    use crate::planning::{self, PlanOutcome, PlannerConfig, StateValidity, chain::ChainProblemSpec};
+    if !(time_limit.is_finite() && time_limit > 0.0) {
+        anyhow::bail!("--time-limit {time_limit}: must be > 0");
+    }
+    let (spec, checker) = ChainProblemSpec::from_file(problem)?;
+    let n = queries.unwrap_or(spec.queries.len()).min(spec.queries.len());
+    let space = checker.space.clone();
+    // Cost of one check on its own.
+    let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(123);
+    let samples: Vec<Vec<f64>> = (0..5000)
+        .map(|_| space.low.iter().zip(&space.high).map(|(l, h)| rand::RngExt::random_range(&mut rng, *l..=*h)).collect())
+        .collect();
+    let t0 = Instant::now();
+    let free = samples.iter().filter(|q| checker.is_valid(q)).count();
+    let per_check_us = t0.elapsed().as_secs_f64() / samples.len() as f64 * 1e6;
+    let load_before = load_average();
+    let mut planners = serde_json::Map::new();
+    for name in ["RRTConnect", "RRT"] {
+        let pb = progress_bar(n as u64, name);
+        let mut rows = Vec::new();
+        for (qi, q) in spec.queries.iter().take(n).enumerate() {
+            let cfg = PlannerConfig {
+                resolution,
+                time_limit: std::time::Duration::from_secs_f64(time_limit),
+                seed: seed.wrapping_add(qi as u64),
+                ..PlannerConfig::default()
+            };
+            let t = Instant::now();
+            let out = if name == "RRT" {
+                planning::rrt(&space, &checker, &q.start, &q.goal, &cfg)?
+            } else {
+                planning::rrt_connect(&space, &checker, &q.start, &q.goal, &cfg)?
+            };
+            let plan_s = t.elapsed().as_secs_f64();
+            let mut row = QueryResult {
+                query: qi,
+                solved: false,
+                plan_s,
+                checks: out.stats().checks,
+                raw_len: None,
+                raw_states: None,
+                simplify_s: None,
+                simp_len: None,
+            };
+            if let PlanOutcome::Solved { path, .. } = &out {
+                row.solved = true;
+                row.raw_len = Some(planning::path_length(path));
+                row.raw_states = Some(path.len());
+                let t = Instant::now();
+                let simple = planning::simplify(&checker, path, resolution * space.extent(), cfg.seed, std::time::Duration::from_secs(1));
+                row.simplify_s = Some(t.elapsed().as_secs_f64());
+                row.simp_len = Some(planning::path_length(&simple));
+            }
+            rows.push(row);
+            pb.inc(1);
+        }
+        pb.finish_and_clear();
+        let solved: Vec<&QueryResult> = rows.iter().filter(|r| r.solved).collect();
+        let col = |f: &dyn Fn(&QueryResult) -> Option<f64>, rs: &[&QueryResult]| summarize(&rs.iter().filter_map(|r| f(r)).collect::<Vec<_>>());
+        let all: Vec<&QueryResult> = rows.iter().collect();
+        planners.insert(
+            name.to_string(),
+            serde_json::json!({
+                "range_rad": 0.2 * space.extent(),
+                "queries": rows.len(),
+                "solved": solved.len(),
+                "plan_s": col(&|r| Some(r.plan_s), &all),
+                "plan_s_solved_only": col(&|r| Some(r.plan_s), &solved),
+                "raw_path_len_rad": col(&|r| r.raw_len, &solved),
+                "simplified_path_len_rad": col(&|r| r.simp_len, &solved),
+                "simplify_s": col(&|r| r.simplify_s, &solved),
+                "checks_per_query": col(&|r| Some(r.checks as f64), &all),
+                "per_query": rows,
+            }),
+        );
+    }
+    let value = serde_json::json!({
+        "problem": {
+            "file": problem.display().to_string(),
+            "dof": space.dof(),
+            "queries": n,
+            "time_limit_s": time_limit,
+            "validity_resolution": resolution,
+            "max_extent_rad": space.extent(),
+            "collision_free_fraction_of_cspace": free as f64 / samples.len() as f64,
+            "checker_us_per_call_standalone": per_check_us,
+        },
+        "planners": planners,
+        "machine": {"nproc": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+                    "loadavg_before": load_before, "loadavg_after": load_average()},
+    });
+    if json_mode {
+        println!("{value}");
+    } else {
+        println!("{n} queries, resolution {resolution}, checker {per_check_us:.2} µs/call");
+        for name in ["RRTConnect", "RRT"] {
+            let p = &value["planners"][name];
+            let m = |k: &str| p[k]["median"].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "{name:<11} solved {}/{}  plan {:.2} ms (median)  raw {:.2} rad  simplified {:.2} rad  checks {:.0}",
+                p["solved"], p["queries"], m("plan_s") * 1e3, m("raw_path_len_rad"), m("simplified_path_len_rad"), m("checks_per_query")
+            );
+        }
+    }
+    Ok(())
+}

@@ -50,7 +50,7 @@ pub enum Command {
         /// The scene: onion or pour.
         scene: String,
         /// Simulated seconds.
-        #[arg(long, default_value_t = 10.0)]
+        #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
         seconds: f64,
         /// Random seed (object placement, blemishes, colours).
         #[arg(long, default_value_t = 0)]
@@ -76,14 +76,40 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Benchmark the scenes' physics with the arm moving.
+    /// Benchmark the scenes' physics with the arm moving (or, with `planners`, the planners).
     Bench {
+        /// What else to benchmark.
+        #[command(subcommand)]
+        what: Option<BenchWhat>,
         /// Simulated seconds per scene.
         #[arg(long, default_value_t = 60.0)]
         sim_seconds: f64,
         /// Print one JSON object.
-        #[arg(long)]
+        #[arg(long, global = true)]
         json: bool,
+    },
+}
+
+/// Benchmarks other than the scenes.
+#[derive(Subcommand, Debug)]
+pub enum BenchWhat {
+    /// RRT-Connect and RRT on the queries of a chain-of-spheres problem file.
+    Planners {
+        /// The problem file (the format of the OMPL anchor's ompl_problem.json).
+        #[arg(long)]
+        problem: PathBuf,
+        /// Number of queries to run (the first N of the file).
+        #[arg(long)]
+        queries: Option<usize>,
+        /// Time limit per query, s.
+        #[arg(long, default_value_t = 10.0)]
+        time_limit: f64,
+        /// Validity-checking resolution, fraction of the joint space's extent.
+        #[arg(long, default_value_t = 0.01)]
+        resolution: f64,
+        /// Planner seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
     },
 }
 
@@ -96,7 +122,10 @@ pub fn run(cli: Cli) -> Result<()> {
             run_scene(&scene, seconds, seed, spec, &sets, record, json)
         }
         Command::Inspect { file, json } => inspect(&file, json),
-        Command::Bench { sim_seconds, json } => bench(sim_seconds, json),
+        Command::Bench { what: None, sim_seconds, json } => bench(sim_seconds, json),
+        Command::Bench { what: Some(BenchWhat::Planners { problem, queries, time_limit, resolution, seed }), json, .. } => {
+            crate::bench::bench_planners(&problem, queries, time_limit, resolution, seed, json)
+        }
     }
 }
 

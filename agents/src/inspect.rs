@@ -28,9 +28,9 @@ pub fn inspect_rrd(path: &Path) -> Result<RecordingSummary> {
     let size = file.metadata().map(|m| m.len()).unwrap_or(0);
     let decoder = re_log_encoding::DecoderApp::decode_lazy(BufReader::new(file));
     let mut summary = RecordingSummary::default();
-    let mut processed = 0;
     let mut iter = decoder;
-    for msg in iter.by_ref() {
+    #[allow(clippy::while_let_on_iterator)] // the iterator is queried for its byte count below
+    while let Some(msg) = iter.next() {
         let msg = msg.with_context(|| format!("{}: not a complete Rerun recording", path.display()))?;
         summary.messages += 1;
         match msg {
@@ -47,13 +47,12 @@ pub fn inspect_rrd(path: &Path) -> Result<RecordingSummary> {
             }
             re_log_types::LogMsg::BlueprintActivationCommand(_) => {}
         }
-        processed = iter.num_bytes_processed();
     }
     if summary.messages == 0 {
         bail!("{}: holds no Rerun messages (not an .rrd file, or empty)", path.display());
     }
     // A complete file ends with its footer; the decoder stops short of the end otherwise.
-    let processed = processed.max(iter.num_bytes_processed());
+    let processed = iter.num_bytes_processed();
     if processed < size {
         bail!("{}: only {processed} of {size} bytes decode; the recording is cut short or corrupt", path.display());
     }

@@ -82,9 +82,11 @@ fn scene_records_a_complete_rrd() {
     assert!(!dir.path().join("out/pour.rrd.tmp").exists());
     let summary = json(&["inspect", path.to_str().unwrap(), "--json"]);
     let entities = summary["entities"].as_object().unwrap();
-    for e in ["world/robot/mount/base_link/link_1", "world/objects/bottle_0", "world/liquid", "world/fixtures/table/top", "world/camera", "plots/joints/joint_1"] {
+    for e in ["/world/robot/mount/base_link/link_1", "/world/robot/mount/base_link/link_1/visual_0", "/world/objects/bottle_0", "/world/objects/bottle_0/body", "/world/liquid", "/world/fixtures/table/top", "/world/camera", "/world/tcp", "/plots/joints/joint_1", "/events"] {
         assert!(entities.contains_key(e), "missing entity {e}; have {:?}", entities.keys().collect::<Vec<_>>());
     }
+    // The arm's transforms are logged over time, not once.
+    assert!(entities["/world/robot/mount/base_link/link_1"].as_u64().unwrap() > 10);
     let timelines: Vec<&str> = summary["timelines"].as_array().unwrap().iter().map(|t| t.as_str().unwrap()).collect();
     assert!(timelines.contains(&"step") && timelines.contains(&"sim_time"), "{timelines:?}");
     // A truncated copy is rejected, with the file named.

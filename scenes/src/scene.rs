@@ -377,10 +377,10 @@ impl Scene {
         let t = wall / 2.0;
         self.add_box(&format!("{name}/floor"), [cx, cy, z0 - t], [hx + wall, hy + wall, t], rgba);
         let hz = wall_height / 2.0;
-        self.add_box(&format!("{name}/wall_x-"), [cx - hx - t, cy, z0 + hz], [t, hy + wall, hz], rgba);
-        self.add_box(&format!("{name}/wall_x+"), [cx + hx + t, cy, z0 + hz], [t, hy + wall, hz], rgba);
-        self.add_box(&format!("{name}/wall_y-"), [cx, cy - hy - t, z0 + hz], [hx, t, hz], rgba);
-        self.add_box(&format!("{name}/wall_y+"), [cx, cy + hy + t, z0 + hz], [hx, t, hz], rgba);
+        self.add_box(&format!("{name}/wall_x_neg"), [cx - hx - t, cy, z0 + hz], [t, hy + wall, hz], rgba);
+        self.add_box(&format!("{name}/wall_x_pos"), [cx + hx + t, cy, z0 + hz], [t, hy + wall, hz], rgba);
+        self.add_box(&format!("{name}/wall_y_neg"), [cx, cy - hy - t, z0 + hz], [hx, t, hz], rgba);
+        self.add_box(&format!("{name}/wall_y_pos"), [cx, cy + hy + t, z0 + hz], [hx, t, hz], rgba);
         RegionBox {
             region: Region::Elsewhere,
             min: Vector3::new(cx - hx, cy - hy, z0 - 0.01),
