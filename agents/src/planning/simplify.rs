@@ -58,7 +58,13 @@ pub fn simplify(
         let qb: Vec<f64> = p[b].iter().zip(&p[b + 1]).map(|(x, y)| x + (y - x) * tb).collect();
         let old = distance(&qa, &p[a + 1]) + path_length(&p[a + 1..=b]) + distance(&p[b], &qb);
         let new = distance(&qa, &qb);
-        if new + 1e-9 < old && motion_valid(checker, &qa, &qb, step) {
+        // The pieces of the old segments that stay are checked too: at a finite resolution a
+        // sub-segment of a valid segment is checked at other points.
+        if new + 1e-9 < old
+            && motion_valid(checker, &qa, &qb, step)
+            && motion_valid(checker, &p[a], &qa, step)
+            && motion_valid(checker, &qb, &p[b + 1], step)
+        {
             let mut next: Vec<Vec<f64>> = p[..=a].to_vec();
             if ta > 0.0 {
                 next.push(qa);
