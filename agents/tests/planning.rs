@@ -196,3 +196,25 @@ fn malformed_problem_files_are_named() {
     let e = format!("{:#}", ChainProblemSpec::from_file(&p).unwrap_err());
     assert!(e.contains("bad.json") && e.contains("axes[0]"), "{e}");
 }
+
+#[test]
+fn rrt_connect_plans_the_sawyer_around_the_onion_line() {
+    use virl_scenes::collision::ArmCollisionChecker;
+    use virl_scenes::{EffectorMode, Scene, SceneKind, SceneSpec, home_configuration};
+    for kind in SceneKind::ALL {
+        let scene = Scene::new(&SceneSpec::defaults(kind), 0, EffectorMode::Hand).unwrap();
+        let checker = ArmCollisionChecker::for_scene(&scene, 0.01);
+        let space = virl_agents::planning::robot_joint_space(checker.robot()).unwrap();
+        let start = home_configuration(kind);
+        // Goal: the first joint swung round by 1.5 rad (to the bin side), the rest as at home.
+        let mut goal = start.clone();
+        goal[0] += 1.5;
+        assert!(checker.is_free(&goal));
+        let cfg = PlannerConfig { resolution: 0.005, ..PlannerConfig::default() };
+        let out = rrt_connect(&space, &checker, &start, &goal, &cfg).unwrap();
+        let path = out.path().expect("solved").to_vec();
+        assert_eq!(path.first().unwrap(), &start);
+        assert_eq!(path.last().unwrap(), &goal);
+        assert!(virl_agents::planning::path_valid(&checker, &path, cfg.resolution * space.extent()));
+    }
+}

@@ -6,6 +6,8 @@
 //!   bin). Stepping, a grasp assist, ground-truth queries (object poses, regions, particles per
 //!   container), snapshot/restore and a state hash.
 //! - [`Arm`]: the robot inserted with `rapier3d-urdf`, its joints commanded as position targets.
+//! - [`collision::ArmCollisionChecker`]: arm configurations against the scene's fixtures and
+//!   the arm's own links, through Rapier's query pipeline (for the planners).
 //! - [`demo`]: a scripted pick-and-place (joint targets from our own IK), the smoke demo of
 //!   `virl scene`.
 //!
@@ -15,6 +17,7 @@
 #![warn(missing_docs)]
 
 pub mod arm;
+pub mod collision;
 pub mod convert;
 pub mod demo;
 pub mod scene;

@@ -352,11 +352,7 @@ impl Scene {
     }
 
     fn add_floor(&mut self) {
-        let c = ColliderBuilder::cuboid(3.0, 3.0, 0.05)
-            .translation(Vector::new(0.0, 0.0, -0.05))
-            .friction(0.8)
-            .collision_groups(fixture_groups());
-        self.world.colliders.insert(c);
+        self.add_box("floor", [0.0, 0.0, -0.05], [3.0, 3.0, 0.05], [0.55, 0.55, 0.55, 1.0]);
     }
 
     /// Adds a fixed box fixture; returns its collider.

@@ -12,7 +12,8 @@
 //!   start or goal is a [`PlanError`] naming which.
 //! - [`simplify`]: shortcutting and smoothing (the job of OMPL's `simplifySolution`).
 //! - [`time_parameterize`]: timestamps for a path under the joints' velocity limits.
-//! - [`chain`]: the analytic chain-of-spheres-against-boxes problem (checker 1).
+//! - [`chain`]: the analytic chain-of-spheres-against-boxes problem (checker 1); checker 2 is
+//!   [`virl_scenes::collision::ArmCollisionChecker`] (the scene's arm in Rapier).
 
 pub mod chain;
 mod rrt;
@@ -272,4 +273,20 @@ pub fn motion_valid(checker: &(impl StateValidity + ?Sized), a: &[f64], b: &[f64
 /// Checks a whole path at resolution `step`: every waypoint and every segment.
 pub fn path_valid(checker: &(impl StateValidity + ?Sized), path: &[Vec<f64>], step: f64) -> bool {
     !path.is_empty() && checker.is_valid(&path[0]) && path.windows(2).all(|w| motion_valid(checker, &w[0], &w[1], step))
+}
+
+/// Checker 2: the scene's arm against its fixtures and its own links (Rapier queries).
+impl StateValidity for virl_scenes::collision::ArmCollisionChecker {
+    fn dof(&self) -> usize {
+        self.robot().dof()
+    }
+    fn is_valid(&self, q: &[f64]) -> bool {
+        self.is_free(q)
+    }
+}
+
+/// The joint space of a robot (its position limits).
+pub fn robot_joint_space(robot: &virl_robots::Robot) -> Result<JointSpace, PlanError> {
+    let limits = robot.limits();
+    JointSpace::new(limits.iter().map(|l| l.lower).collect(), limits.iter().map(|l| l.upper).collect())
 }

@@ -1,0 +1,194 @@
+//! Collision checking of arm configurations against a scene, through Rapier's query pipeline.
+//!
+//! The checker holds the scene's fixtures (floor, belt, table, bins, containers; not the
+//! movable objects) as static colliders in a query-only world. A configuration is free when
+//! every collision shape of every arm link is at least `margin` away from every fixture and from
+//! every other link, except:
+//! - links joined by fixed joints form one rigid group and are not tested against each other;
+//! - groups joined by one joint (adjacent links) are not tested against each other;
+//! - pairs that already touch at the zero configuration are disabled, as MoveIt's setup
+//!   assistant does for "default" collisions (the primitive shapes overlap at the joints);
+//! - the root group (pedestal / mount) is not tested against the fixtures (it stands on the floor).
+//!
+//! Candidate fixtures come from the broad phase (`intersect_aabb_conservative` on the shape's
+//! AABB grown by the margin); the exact test is Parry's distance query.
+
+use nalgebra::Isometry3;
+use rapier3d::parry::query;
+use rapier3d::prelude::*;
+use virl_robots::{Geometry, JointKind, Robot};
+
+use crate::convert::to_pose;
+use crate::scene::{FixtureShape, Scene, robot_root_pose, scene_robot};
+
+struct LinkShape {
+    link: usize,
+    group: usize,
+    link_from_shape: Isometry3<f64>,
+    shape: SharedShape,
+}
+
+/// A configuration validity checker for the scene's arm.
+pub struct ArmCollisionChecker {
+    robot: Robot,
+    world_from_root: Isometry3<f64>,
+    world: PhysicsWorld,
+    shapes: Vec<LinkShape>,
+    self_pairs: Vec<(usize, usize)>,
+    root_group: usize,
+    margin: f64,
+}
+
+fn shared_shape(g: &Geometry) -> Option<(SharedShape, Isometry3<f64>)> {
+    // Rapier cylinders are along y; URDF's along z.
+    let y_to_z = Isometry3::rotation(nalgebra::Vector3::x() * std::f64::consts::FRAC_PI_2);
+    match *g {
+        Geometry::Box { size } => {
+            Some((SharedShape::cuboid(size[0] as f32 / 2.0, size[1] as f32 / 2.0, size[2] as f32 / 2.0), Isometry3::identity()))
+        }
+        Geometry::Cylinder { radius, length } => Some((SharedShape::cylinder(length as f32 / 2.0, radius as f32), y_to_z)),
+        Geometry::Capsule { radius, length } => Some((SharedShape::capsule_z(length as f32 / 2.0, radius as f32), Isometry3::identity())),
+        Geometry::Sphere { radius } => Some((SharedShape::ball(radius as f32), Isometry3::identity())),
+        Geometry::Mesh { .. } => None,
+    }
+}
+
+impl ArmCollisionChecker {
+    /// A checker for the arm of `scene`'s robot against the scene's fixtures, with a
+    /// clearance `margin` (m).
+    pub fn for_scene(scene: &Scene, margin: f64) -> ArmCollisionChecker {
+        let robot = Robot::builtin(scene_robot(scene.kind));
+        let world_from_root = robot_root_pose(scene.kind);
+        let mut world = PhysicsWorld::new();
+        for f in scene.fixtures() {
+            let shape = match f.shape {
+                FixtureShape::Box(h) => ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32),
+                FixtureShape::Cylinder { radius, half_height } => {
+                    ColliderBuilder::cylinder(half_height as f32, radius as f32).rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
+                }
+            };
+            let mut c = shape.build();
+            c.set_position(to_pose(&f.pose) * *c.position());
+            world.colliders.insert(c);
+        }
+        world.detect_collisions(&(), &());
+        // Rigid groups: a link belongs to the group of its parent when joined by a fixed joint.
+        let mut group = vec![0usize; robot.links().len()];
+        let mut parent_group = vec![usize::MAX; robot.links().len()];
+        group[robot.root_link()] = robot.root_link();
+        for &j in robot.joint_order() {
+            let joint = &robot.joints()[j];
+            if joint.kind == JointKind::Fixed {
+                group[joint.child] = group[joint.parent];
+            } else {
+                group[joint.child] = joint.child;
+                parent_group[joint.child] = group[joint.parent];
+            }
+        }
+        let mut shapes = Vec::new();
+        for (l, link) in robot.links().iter().enumerate() {
+            for s in &link.collisions {
+                if let Some((shape, fix)) = shared_shape(&s.geometry) {
+                    shapes.push(LinkShape { link: l, group: group[l], link_from_shape: s.origin * fix, shape });
+                }
+            }
+        }
+        let adjacent = |a: usize, b: usize| a == b || parent_group[a] == b || parent_group[b] == a;
+        let mut me = ArmCollisionChecker {
+            robot,
+            world_from_root,
+            world,
+            shapes,
+            self_pairs: Vec::new(),
+            root_group: 0,
+            margin,
+        };
+        me.root_group = group[me.robot.root_link()];
+        let zero = vec![0.0; me.robot.dof()];
+        let poses = me.shape_poses(&zero);
+        for i in 0..me.shapes.len() {
+            for j in i + 1..me.shapes.len() {
+                let (a, b) = (&me.shapes[i], &me.shapes[j]);
+                if adjacent(a.group, b.group) {
+                    continue;
+                }
+                let d = query::distance(&poses[i], a.shape.as_ref(), &poses[j], b.shape.as_ref()).map_or(0.0, |d| d.distance as f64);
+                if d >= margin {
+                    me.self_pairs.push((i, j));
+                }
+            }
+        }
+        me
+    }
+
+    /// The robot model.
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    /// The clearance margin, m.
+    pub fn margin(&self) -> f64 {
+        self.margin
+    }
+
+    /// Number of link-shape pairs tested for self-collision.
+    pub fn self_pair_count(&self) -> usize {
+        self.self_pairs.len()
+    }
+
+    fn shape_poses(&self, q: &[f64]) -> Vec<Pose> {
+        let fk = self.robot.link_poses_unchecked(q);
+        self.shapes.iter().map(|s| to_pose(&(self.world_from_root * fk[s.link] * s.link_from_shape))).collect()
+    }
+
+    /// Whether `q` is within the joint limits and collision-free with the margin.
+    pub fn is_free(&self, q: &[f64]) -> bool {
+        if self.robot.check_limits(q).is_err() {
+            return false;
+        }
+        let poses = self.shape_poses(q);
+        let qp = self.world.query_pipeline();
+        let m = self.margin as f32;
+        for (s, pose) in self.shapes.iter().zip(&poses) {
+            if s.group == self.root_group {
+                continue;
+            }
+            let aabb = s.shape.compute_aabb(pose).loosened(m);
+            for (_, collider) in qp.intersect_aabb_conservative(aabb) {
+                let d = query::distance(pose, s.shape.as_ref(), collider.position(), collider.shape());
+                if d.map_or(true, |d| d.distance < m) {
+                    return false;
+                }
+            }
+        }
+        for &(i, j) in &self.self_pairs {
+            let d = query::distance(&poses[i], self.shapes[i].shape.as_ref(), &poses[j], self.shapes[j].shape.as_ref());
+            if d.map_or(true, |d| d.distance < m) {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// The smallest distance from any tested link shape to any fixture or other tested link, by
+    /// testing every pair (no broad phase), m. The reference the checker is tested against.
+    pub fn min_distance_brute_force(&self, q: &[f64]) -> f64 {
+        let poses = self.shape_poses(q);
+        let mut best = f64::INFINITY;
+        for (s, pose) in self.shapes.iter().zip(&poses) {
+            if s.group == self.root_group {
+                continue;
+            }
+            for (_, c) in self.world.colliders.iter() {
+                let d = query::distance(pose, s.shape.as_ref(), c.position(), c.shape()).map_or(0.0, |d| d.distance as f64);
+                best = best.min(d);
+            }
+        }
+        for &(i, j) in &self.self_pairs {
+            let d = query::distance(&poses[i], self.shapes[i].shape.as_ref(), &poses[j], self.shapes[j].shape.as_ref())
+                .map_or(0.0, |d| d.distance as f64);
+            best = best.min(d);
+        }
+        best
+    }
+}
