@@ -61,6 +61,16 @@ fn bad_input_is_an_error_not_a_panic() {
     fails(&["scene", "onion", "--seconds", "-1"], &["--seconds"]);
     fails(&["scene", "onion", "--seconds", "1", "--set", "objects.count=12"], &["does not fit on the belt"]);
     fails(&["inspect", "/no/such.rrd"], &["/no/such.rrd"]);
+    fails(&["fk", "sawyer", "--joints", ""], &["item 1"]);
+    fails(&["fk", "sawyer", "--joints", "1e400,0,0,0,0,0,0"], &["not finite"]);
+    fails(&["scene", "pour", "--seconds", "1e9"], &["--seconds"]);
+    fails(&["scene", "pour", "--seconds", "1", "--spec", "/no/spec.toml"], &["/no/spec.toml"]);
+    fails(&["scene", "pour", "--seconds", "1", "--set", "bottles.particles"], &["key=value"]);
+    fails(&["bench", "planners", "--problem", "/no/problem.json"], &["/no/problem.json"]);
+    // Extreme but finite joint values are fine (FK is periodic), with a limits warning.
+    let (code, _, err) = virl(&["fk", "lbr_iisy", "--joints", "1e6,0,0,0,0,0", "--json"]);
+    assert_eq!(code, 0);
+    assert!(err.contains("outside its limits"), "{err}");
 }
 
 #[test]

@@ -28,6 +28,21 @@ impl StateValidity for Wall {
     }
 }
 
+/// Independent check at the stated resolution: each segment split into ceil(length / step) equal
+/// parts, every end point of a part checked, in order (the planner checks the same points in
+/// bisection order, through its own code).
+fn valid_at_resolution(checker: &impl StateValidity, path: &[Vec<f64>], step: f64) -> bool {
+    checker.is_valid(&path[0])
+        && path.windows(2).all(|w| {
+            let n = ((distance(&w[0], &w[1]) / step).ceil() as usize).max(1);
+            (1..=n).all(|k| {
+                let t = k as f64 / n as f64;
+                let q: Vec<f64> = w[0].iter().zip(&w[1]).map(|(a, b)| a + (b - a) * t).collect();
+                checker.is_valid(&q)
+            })
+        })
+}
+
 /// Independent check: every point along every segment, sampled at a quarter of the planner's step.
 fn densely_valid(checker: &impl StateValidity, path: &[Vec<f64>], step: f64) -> bool {
     path.windows(2).all(|w| {
@@ -152,12 +167,11 @@ fn chain_queries_give_valid_paths_and_simplify_shorter() {
             let path = out.path().expect("solved within 10 s").to_vec();
             assert_eq!(path.first().unwrap(), &q.start);
             assert_eq!(path.last().unwrap(), &q.goal);
-            // Independent check at the stated resolution: the planner's own segment checks.
-            assert!(virl_agents::planning::path_valid(&checker, &path, step));
+            assert!(valid_at_resolution(&checker, &path, step));
             let simple = simplify(&checker, &path, step, 1, Duration::from_secs(1));
             assert_eq!(simple.first(), path.first());
             assert_eq!(simple.last(), path.last());
-            assert!(virl_agents::planning::path_valid(&checker, &simple, step));
+            assert!(valid_at_resolution(&checker, &simple, step));
             assert!(path_length(&simple) <= path_length(&path) + 1e-9);
             let t = time_parameterize(&simple, &[1.74, 1.328, 1.957, 1.957, 3.485, 3.485, 4.545]);
             assert_eq!(t[0], 0.0);
@@ -215,6 +229,6 @@ fn rrt_connect_plans_the_sawyer_around_the_onion_line() {
         let path = out.path().expect("solved").to_vec();
         assert_eq!(path.first().unwrap(), &start);
         assert_eq!(path.last().unwrap(), &goal);
-        assert!(virl_agents::planning::path_valid(&checker, &path, cfg.resolution * space.extent()));
+        assert!(valid_at_resolution(&checker, &path, cfg.resolution * space.extent()));
     }
 }
