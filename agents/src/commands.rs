@@ -68,6 +68,20 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run the environment checker (Gymnasium's env_checker checks, plus bad-action handling).
+    CheckEnv {
+        /// The task: onion or pour.
+        task: String,
+        /// hand (a free kinematic hand) or arm (the cobot through the DLS IK controller).
+        #[arg(long, default_value = "hand")]
+        mode: String,
+        /// Override a scene key (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Read an .rrd recording back and list its entities and timelines.
     Inspect {
         /// The recording.
@@ -122,6 +136,7 @@ pub fn run(cli: Cli) -> Result<()> {
             run_scene(&scene, seconds, seed, spec, &sets, record, json)
         }
         Command::Inspect { file, json } => inspect(&file, json),
+        Command::CheckEnv { task, mode, sets, json } => check_env_cmd(&task, &mode, &sets, json),
         Command::Bench { what: None, sim_seconds, json } => bench(sim_seconds, json),
         Command::Bench { what: Some(BenchWhat::Planners { problem, queries, time_limit, resolution, seed }), json, .. } => {
             crate::bench::bench_planners(&problem, queries, time_limit, resolution, seed, json)
@@ -369,6 +384,31 @@ fn run_scene(
         }
         s
     });
+    Ok(())
+}
+
+fn check_env_cmd(task: &str, mode: &str, sets: &[String], json_mode: bool) -> Result<()> {
+    let mode = match mode {
+        "hand" => EffectorMode::Hand,
+        "arm" => EffectorMode::Arm,
+        other => bail!("--mode '{other}': expected hand or arm"),
+    };
+    let spec = build_spec(task, None, sets)?;
+    let config = virl_env::TaskConfig::default();
+    let steps = config.horizon + 5;
+    let mut env = virl_env::TaskEnv::new(spec, mode, config)?;
+    let report = virl_env::check_env(&mut env, steps);
+    let value = serde_json::to_value(&report)?;
+    print(json_mode, &value, || {
+        let mut s = format!("{}: {}\n", report.env, if report.passed { "all checks passed" } else { "FAILED" });
+        for c in &report.checks {
+            s += &format!("  [{}] {}: {}\n", if c.passed { "ok" } else { "FAIL" }, c.name, c.detail);
+        }
+        s
+    });
+    if !report.passed {
+        bail!("{}: {} check(s) failed", report.env, report.checks.iter().filter(|c| !c.passed).count());
+    }
     Ok(())
 }
 

@@ -105,3 +105,14 @@ fn scene_records_a_complete_rrd() {
     std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
     fails(&["inspect", cut.to_str().unwrap()], &["cut.rrd"]);
 }
+
+#[test]
+fn check_env_reports_every_check() {
+    let v = json(&["check-env", "onion", "--mode", "hand", "--json"]);
+    assert_eq!(v["passed"], true, "{v}");
+    let names: Vec<&str> = v["checks"].as_array().unwrap().iter().map(|c| c["name"].as_str().unwrap()).collect();
+    for n in ["reset_same_seed_same_obs", "step_deterministic", "nan_inf_actions_rejected", "truncated_exactly_at_horizon"] {
+        assert!(names.contains(&n), "{names:?}");
+    }
+    fails(&["check-env", "onion", "--mode", "legs"], &["--mode 'legs'"]);
+}

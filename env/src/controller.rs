@@ -1,0 +1,76 @@
+//! Arm controllers: an end-effector target → joint commands.
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use virl_robots::{IkOptions, IkTarget, Orientation, Robot};
+
+/// Where the tool centre point should go, in the world frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TcpTarget {
+    /// Position, m.
+    pub position: Vector3<f64>,
+    /// Tool orientation constraint, in the world frame.
+    pub orientation: Orientation,
+    /// Extra rotation of the last joint on top of the IK solution, rad (turning an onion,
+    /// tilting a bottle: the TCP lies on the last joint's axis, so it does not move).
+    pub last_joint_offset: f64,
+}
+
+/// Turns a TCP target into joint commands for a robot.
+pub trait ArmController {
+    /// Joint command for `target`, given the current command `q` (the controller may warm-start
+    /// from it). `world_from_root` places the robot.
+    fn joint_command(&mut self, robot: &Robot, tcp_link: usize, world_from_root: &Isometry3<f64>, q: &[f64], target: &TcpTarget)
+    -> Vec<f64>;
+
+    /// A short name for logs.
+    fn name(&self) -> &'static str;
+}
+
+/// The "standard URDF IK": damped least squares on the full chain from our FK (see
+/// [`virl_robots::ik`]), warm-started from the previous command, joint limits enforced.
+#[derive(Clone, Debug)]
+pub struct DlsIkController {
+    /// Solver settings.
+    pub options: IkOptions,
+    /// The IK solution without the last-joint offset.
+    base: Option<Vec<f64>>,
+}
+
+impl Default for DlsIkController {
+    fn default() -> Self {
+        DlsIkController { options: IkOptions { max_iters: 60, ..IkOptions::default() }, base: None }
+    }
+}
+
+impl ArmController for DlsIkController {
+    fn joint_command(&mut self, robot: &Robot, tcp_link: usize, world_from_root: &Isometry3<f64>, q: &[f64], target: &TcpTarget) -> Vec<f64> {
+        let root_from_world = world_from_root.inverse();
+        let orientation = match target.orientation {
+            Orientation::Free => Orientation::Free,
+            Orientation::Axis { local, world } => Orientation::Axis { local, world: root_from_world.rotation * world },
+            Orientation::Full(r) => Orientation::Full(root_from_world.rotation * r),
+        };
+        let ik_target = IkTarget {
+            link: tcp_link,
+            point_in_link: Point3::origin(),
+            position: (root_from_world * Point3::from(target.position)).coords,
+            orientation,
+        };
+        let start = self.base.clone().filter(|b| b.len() == q.len()).unwrap_or_else(|| q.to_vec());
+        let mut sol = match robot.solve_ik(&ik_target, &start, &self.options) {
+            Ok(s) => s.q,
+            Err(_) => start,
+        };
+        self.base = Some(sol.clone());
+        if target.last_joint_offset != 0.0 {
+            let last = sol.len() - 1;
+            let lim = robot.limits()[last];
+            sol[last] = (sol[last] + target.last_joint_offset).clamp(lim.lower, lim.upper);
+        }
+        sol
+    }
+
+    fn name(&self) -> &'static str {
+        "dls_ik"
+    }
+}
