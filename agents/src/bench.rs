@@ -75,6 +75,40 @@ pub fn bench_scene(kind: SceneKind, total_sim_seconds: f64, progress: &ProgressB
     })
 }
 
+/// Benchmarks a task environment: `total_sim_seconds` of env steps with seeded random actions,
+/// resetting at the end of each episode (resets counted in the wall time).
+pub fn bench_env(kind: SceneKind, mode: EffectorMode, total_sim_seconds: f64, progress: &ProgressBar) -> Result<SceneBench> {
+    use virl_env::Env;
+    let config = virl_env::TaskConfig::default();
+    let period = config.control_period;
+    let mut env = virl_env::TaskEnv::new(SceneSpec::defaults(kind), mode, config)?;
+    let total = (total_sim_seconds / period).round() as u64;
+    let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(0);
+    let start = Instant::now();
+    env.reset(Some(0))?;
+    let (bodies, colliders) = env.scene().map_or((0, 0), |s| (s.world().bodies.len(), s.world().colliders.len()));
+    let mut episodes = 1;
+    for _ in 0..total {
+        let a = env.action_space().sample(&mut rng);
+        let s = env.step(&a)?;
+        if s.terminated || s.truncated {
+            env.reset(None)?;
+            episodes += 1;
+        }
+        progress.inc(1);
+    }
+    let wall = start.elapsed().as_secs_f64();
+    Ok(SceneBench {
+        steps_per_second: total as f64 / wall,
+        sim_seconds_per_wall_second: total as f64 * period / wall,
+        steps: total,
+        dt: period,
+        bodies,
+        colliders,
+        episodes,
+    })
+}
+
 /// The machine's 1-minute load average, if readable.
 pub fn load_average() -> Option<f64> {
     std::fs::read_to_string("/proc/loadavg").ok()?.split_whitespace().next()?.parse().ok()

@@ -438,6 +438,18 @@ fn bench(sim_seconds: f64, json_mode: bool) -> Result<()> {
         pb.finish_and_clear();
         out.insert(key.to_string(), serde_json::to_value(&r)?);
     }
+    let envs = [
+        ("onion_hand", SceneKind::Onion, EffectorMode::Hand),
+        ("pour_hand", SceneKind::Pour, EffectorMode::Hand),
+        ("onion_arm_env", SceneKind::Onion, EffectorMode::Arm),
+        ("pour_arm_env", SceneKind::Pour, EffectorMode::Arm),
+    ];
+    for (key, kind, mode) in envs {
+        let pb = progress_bar((sim_seconds / 0.1).round() as u64, key);
+        let r = crate::bench::bench_env(kind, mode, sim_seconds, &pb)?;
+        pb.finish_and_clear();
+        out.insert(key.to_string(), serde_json::to_value(&r)?);
+    }
     out.insert(
         "machine".into(),
         json!({"nproc": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
@@ -446,10 +458,10 @@ fn bench(sim_seconds: f64, json_mode: bool) -> Result<()> {
     let value = Value::Object(out);
     print(json_mode, &value, || {
         let mut s = String::new();
-        for key in ["onion_arm", "pour_arm"] {
+        for key in ["onion_arm", "pour_arm", "onion_hand", "pour_hand", "onion_arm_env", "pour_arm_env"] {
             let r = &value[key];
             s += &format!(
-                "{key:<10} {:>9.0} steps/s  {:>7.1}× real time  (dt {:.4} s, {} bodies, {} colliders)\n",
+                "{key:<14} {:>9.0} steps/s  {:>7.1}× real time  (step {:.4} s, {} bodies, {} colliders)\n",
                 r["steps_per_second"].as_f64().unwrap_or(0.0),
                 r["sim_seconds_per_wall_second"].as_f64().unwrap_or(0.0),
                 r["dt"].as_f64().unwrap_or(0.0),
