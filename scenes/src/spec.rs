@@ -50,11 +50,12 @@ impl SceneKind {
     }
 
     /// Every key the scene accepts, with its range.
-    pub fn params(self) -> &'static [Param] {
-        match self {
+    pub fn params(self) -> impl Iterator<Item = &'static Param> {
+        let own = match self {
             SceneKind::Onion => ONION_PARAMS,
             SceneKind::Pour => POUR_PARAMS,
-        }
+        };
+        COMMON.iter().chain(own)
     }
 }
 
@@ -85,7 +86,8 @@ const fn int(key: &'static str, min: f64, max: f64) -> Param {
     Param { key, min, max, integer: true }
 }
 
-const COMMON: [Param; 5] = [
+/// Keys every scene has.
+const COMMON: &[Param] = &[
     p("physics.dt", 0.001, 1.0 / 30.0),
     int("physics.solver_iterations", 1.0, 32.0),
     p("grasp.radius", 0.01, 0.2),
@@ -94,11 +96,6 @@ const COMMON: [Param; 5] = [
 ];
 
 const ONION_PARAMS: &[Param] = &[
-    COMMON[0],
-    COMMON[1],
-    COMMON[2],
-    COMMON[3],
-    COMMON[4],
     p("conveyor.speed", 0.0, 0.5),
     p("conveyor.height", 0.6, 1.2),
     p("conveyor.center_x", 0.3, 1.0),
@@ -117,11 +114,6 @@ const ONION_PARAMS: &[Param] = &[
 ];
 
 const POUR_PARAMS: &[Param] = &[
-    COMMON[0],
-    COMMON[1],
-    COMMON[2],
-    COMMON[3],
-    COMMON[4],
     p("table.height", 0.5, 1.0),
     int("objects.count", 1.0, 4.0),
     p("bottles.red_fraction", 0.0, 1.0),
@@ -266,11 +258,11 @@ impl SceneSpec {
     }
 
     fn param(&self, key: &str, source: &str) -> Result<&'static Param, SpecError> {
-        self.kind.params().iter().find(|p| p.key == key).ok_or_else(|| SpecError::UnknownKey {
+        self.kind.params().find(|p| p.key == key).ok_or_else(|| SpecError::UnknownKey {
             origin: source.to_string(),
             key: key.to_string(),
             scene: self.kind,
-            known: self.kind.params().iter().map(|p| p.key).collect::<Vec<_>>().join(", "),
+            known: self.kind.params().map(|p| p.key).collect::<Vec<_>>().join(", "),
         })
     }
 
@@ -330,7 +322,7 @@ mod tests {
         for kind in SceneKind::ALL {
             let spec = SceneSpec::defaults(kind);
             let keys: Vec<&str> = spec.values().keys().map(String::as_str).collect();
-            let mut want: Vec<&str> = kind.params().iter().map(|p| p.key).collect();
+            let mut want: Vec<&str> = kind.params().map(|p| p.key).collect();
             want.sort();
             assert_eq!(keys, want, "scene {kind}");
         }
