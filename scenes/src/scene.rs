@@ -423,7 +423,7 @@ impl Scene {
             let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
             let dir_angle: f64 = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
             let pose = Isometry3::from_parts(Translation3::new(x, y, top + h / 2.0 + 0.001), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw));
-            let body = self.world.bodies.insert(RigidBodyBuilder::dynamic().pose(to_pose(&pose)).ccd_enabled(true).can_sleep(false));
+            let body = self.world.bodies.insert(RigidBodyBuilder::dynamic().pose(to_pose(&pose)).can_sleep(false));
             // A round cylinder (Rapier's is along y; turn it to z): flat top and bottom, so it rides the belt.
             let c = ColliderBuilder::round_cylinder((h / 2.0 - border) as f32, (r - border) as f32, border as f32)
                 .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
