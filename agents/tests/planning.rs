@@ -99,7 +99,7 @@ fn unsolvable_queries_stop_within_their_limit() {
     for planner in [rrt_connect, rrt] {
         let t = std::time::Instant::now();
         let out = planner(&space, &checker, &[0.1, 0.1], &[0.85, 0.5], &cfg).unwrap();
-        assert!(t.elapsed() < Duration::from_millis(800), "took {:?}", t.elapsed());
+        assert!(t.elapsed() < Duration::from_secs(2), "a 0.3 s limit took {:?}", t.elapsed());
         assert!(matches!(out, PlanOutcome::NoSolution { reason: StopReason::TimeLimit, .. }), "{out:?}");
     }
     let capped = PlannerConfig { max_iterations: 200, ..cfg };

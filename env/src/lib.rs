@@ -7,6 +7,8 @@
 //!   errors that leave the state untouched.
 //! - [`task::TaskEnv`]: onion sorting and bottle pouring with the paper's MDP, in hand mode (a free
 //!   kinematic hand) or arm mode (the cobot, through an [`controller::ArmController`]).
+//! - [`perception`]: pinhole camera, projection, ray-cast depth, detector noise, deprojection,
+//!   and the object-of-interest rules.
 //! - [`check::check_env`]: the checks of Gymnasium's `env_checker`, plus bad-action handling.
 //!
 //! Not yet here: the simulated human demonstrator, simulated RGB-D perception and demonstration
@@ -16,6 +18,7 @@
 
 pub mod check;
 pub mod controller;
+pub mod perception;
 pub mod spaces;
 pub mod task;
 

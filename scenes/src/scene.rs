@@ -760,6 +760,20 @@ impl Scene {
         self.particles.iter().map(|p| to_vec3(self.world.bodies[p.body].translation())).collect()
     }
 
+    /// Casts a ray (world frame, `dir` need not be unit) and returns the distance along the unit
+    /// direction to the first surface hit within `max` m, and the object hit (`None` for a
+    /// fixture, the arm or liquid). Solid: a ray starting inside a shape hits at 0.
+    pub fn cast_ray(&self, origin: &Vector3<f64>, dir: &Vector3<f64>, max: f64) -> Option<(f64, Option<usize>)> {
+        let n = dir.norm();
+        if !(n > 0.0 && n.is_finite() && max > 0.0) || !origin.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let ray = Ray::new(to_vector(origin), to_vector(&(dir / n)));
+        let (handle, toi) = self.world.query_pipeline().cast_ray(&ray, max as f32, true)?;
+        let object = self.objects.iter().position(|o| o.collider == handle);
+        Some((toi as f64, object))
+    }
+
     /// A copy of the physical state.
     pub fn snapshot(&self) -> Snapshot {
         Snapshot {

@@ -1,0 +1,114 @@
+//! Projection / deprojection, noise statistics, ray-cast occlusion, object-of-interest rules.
+
+use nalgebra::Vector3;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use virl_env::perception::{Camera, Detection, Intrinsics, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, object_of_interest};
+use virl_scenes::{EffectorMode, Scene, SceneKind, SceneSpec};
+
+fn camera() -> Camera {
+    // 1.5 m up, 1.4 m in front of the station, looking back at it and down.
+    let scene = Scene::new(&SceneSpec::defaults(SceneKind::Onion), 0, EffectorMode::Hand).unwrap();
+    Camera { intrinsics: Intrinsics::l515(), pose: scene.camera_pose() }
+}
+
+#[test]
+fn deprojection_inverts_projection_exactly() {
+    let cam = camera();
+    let mut rng = StdRng::seed_from_u64(1);
+    let mut n = 0;
+    for _ in 0..2000 {
+        let p = Vector3::new(rng.random_range(-0.3..1.0), rng.random_range(-0.8..0.8), rng.random_range(0.5..1.8));
+        if let Some(px) = cam.project(&p) {
+            let back = cam.deproject(&px);
+            assert!((back - p).norm() < 1e-9, "{p:?} → {px:?} → {back:?}");
+            n += 1;
+        }
+    }
+    assert!(n > 1000, "only {n} points in view");
+    // Points behind the camera do not project.
+    let behind = cam.pose * nalgebra::Point3::new(0.0, 0.0, -1.0);
+    assert!(cam.project(&behind.coords).is_none());
+}
+
+#[test]
+fn detection_error_matches_the_configured_noise() {
+    let cam = camera();
+    let noise = NoiseModel { pixel_sigma: 3.0, depth_sigma: 0.01, miss_probability: 0.0, occlusion_tolerance: 0.03 };
+    let mut rng = StdRng::seed_from_u64(2);
+    let p = Vector3::new(0.3, -0.1, 1.2);
+    let z = cam.project(&p).unwrap().z;
+    let (mut sq, mut count) = (0.0, 0);
+    for _ in 0..20000 {
+        if let Detection::Seen { pixel, .. } = cam.detect(None, &p, None, &noise, &mut rng) {
+            sq += (cam.deproject(&pixel) - p).norm_squared();
+            count += 1;
+        }
+    }
+    let rms = (sq / count as f64).sqrt();
+    // Lateral error per axis σ_px·z/f, depth error σ_z (and the small lateral effect of depth noise).
+    let k = cam.intrinsics;
+    let want = (2.0 * (noise.pixel_sigma * z / k.fx).powi(2) + noise.depth_sigma.powi(2)).sqrt();
+    assert!((rms - want).abs() / want < 0.05, "RMS error {rms:.5} m, expected {want:.5} m");
+    // Misses at the configured rate.
+    let dropping = NoiseModel { miss_probability: 0.2, ..noise };
+    let missed = (0..10000).filter(|_| matches!(cam.detect(None, &p, None, &dropping, &mut rng), Detection::Missed(Missed::Dropped))).count();
+    assert!((missed as f64 / 10000.0 - 0.2).abs() < 0.015, "{missed} of 10000 dropped");
+}
+
+#[test]
+fn ray_cast_depth_sees_the_scene_and_occlusion_is_real() {
+    let mut scene = Scene::new(&SceneSpec::defaults(SceneKind::Pour), 0, EffectorMode::Hand).unwrap();
+    scene.run_for(0.2).unwrap();
+    let cam = Camera { intrinsics: Intrinsics::l515(), pose: scene.camera_pose() };
+    let table_top = scene.spec.get("table.height");
+    // A point on the table top in clear view: the ray depth equals its depth.
+    let on_table = Vector3::new(0.35, -0.2, table_top);
+    let px = cam.project(&on_table).unwrap();
+    let (z, hit) = cam.ray_depth(&scene, px.u, px.v, 5.0).unwrap();
+    assert!((z - px.z).abs() < 2e-3, "ray depth {z}, point depth {}", px.z);
+    assert_eq!(hit, None, "the table is a fixture");
+    let exact = NoiseModel::exact();
+    let mut rng = StdRng::seed_from_u64(3);
+    assert!(matches!(cam.detect(Some(&scene), &(on_table + Vector3::new(0.0, 0.0, 0.01)), None, &exact, &mut rng), Detection::Seen { .. }));
+    // A point under the table top is hidden by it.
+    let under = on_table + (on_table - cam.pose.translation.vector).normalize() * 0.1;
+    assert_eq!(cam.detect(Some(&scene), &under, None, &exact, &mut rng), Detection::Missed(Missed::Occluded));
+    // A bottle's centre is inside the bottle: the bottle's own surface does not occlude it.
+    let b = scene.object_pose(0).translation.vector;
+    assert!(matches!(cam.detect(Some(&scene), &b, Some(0), &exact, &mut rng), Detection::Seen { .. }));
+    // …but another object's surface in front does (seen from behind the bottle).
+    let behind_bottle = b + (b - cam.pose.translation.vector).normalize() * 0.06;
+    assert_eq!(cam.detect(Some(&scene), &behind_bottle, None, &exact, &mut rng), Detection::Missed(Missed::Occluded));
+    // A world point out of the image is out of view.
+    let far_side = cam.pose * nalgebra::Point3::new(50.0, 0.0, 1.0);
+    assert_eq!(cam.detect(Some(&scene), &far_side.coords, None, &exact, &mut rng), Detection::Missed(Missed::OutOfView));
+}
+
+fn det(object: usize, x: f64, y: f64, confidence: f64, dealt_with: bool) -> ObjectDetection {
+    ObjectDetection { object, position: Vector3::new(x, y, 0.9), confidence, label: 1, dealt_with }
+}
+
+#[test]
+fn object_of_interest_rules() {
+    let ee = Vector3::new(0.6, 0.0, 1.0);
+    let pick = |dets: &[ObjectDetection]| match object_of_interest(dets, &ee) {
+        ObjectOfInterest::Object { object, .. } => Some(object),
+        ObjectOfInterest::Missing => None,
+    };
+    // Rule: nothing detected → missing (label unknown, position missing).
+    assert_eq!(pick(&[]), None);
+    // Rule: nothing with confidence ≥ 0.5 → missing.
+    assert_eq!(pick(&[det(0, 0.6, 0.3, 0.49, false), det(1, 0.6, -0.3, 0.1, false)]), None);
+    // Rule: objects already dealt with are no candidates.
+    assert_eq!(pick(&[det(0, 0.6, -0.5, 0.9, true), det(1, 0.6, 0.4, 0.9, false)]), Some(1));
+    // Rule: none within 20 cm of the end effector → the lowest world y.
+    assert_eq!(pick(&[det(0, 0.6, 0.5, 0.9, false), det(1, 0.6, -0.4, 0.9, false), det(2, 0.6, 0.3, 0.9, false)]), Some(1));
+    // Rule: one within 20 cm wins over a lower-y one.
+    assert_eq!(pick(&[det(0, 0.6, -0.6, 0.9, false), det(1, 0.6, 0.05, 0.9, false)]), Some(1));
+    // Several within 20 cm: the nearest.
+    let near = [det(0, 0.6, -0.15, 0.9, false), det(1, 0.6, 0.05, 0.9, false)];
+    assert_eq!(pick(&near), Some(1));
+    // Low-confidence near object does not win.
+    assert_eq!(pick(&[det(0, 0.6, -0.6, 0.9, false), det(1, 0.6, 0.02, 0.3, false)]), Some(0));
+}
