@@ -63,7 +63,7 @@ fn ray_cast_depth_sees_the_scene_and_occlusion_is_real() {
     let cam = Camera { intrinsics: Intrinsics::l515(), pose: scene.camera_pose() };
     let table_top = scene.spec.get("table.height");
     // A point on the table top in clear view: the ray depth equals its depth.
-    let on_table = Vector3::new(0.35, -0.2, table_top);
+    let on_table = Vector3::new(0.3, -0.05, table_top);
     let px = cam.project(&on_table).unwrap();
     let (z, hit) = cam.ray_depth(&scene, px.u, px.v, 5.0).unwrap();
     assert!((z - px.z).abs() < 2e-3, "ray depth {z}, point depth {}", px.z);

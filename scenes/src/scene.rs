@@ -264,10 +264,10 @@ pub fn scene_robot(kind: SceneKind) -> Builtin {
 /// The arm's start configuration in each scene (elbow up, gripper above the work area).
 pub fn home_configuration(kind: SceneKind) -> Vec<f64> {
     match kind {
-        // Sawyer: arm folded over the belt, hand pointing down.
-        SceneKind::Onion => vec![0.0, -0.9, 0.0, 1.9, 0.0, 0.6, 0.0],
-        // iisy: upper arm raised, forearm forward, flange pointing down.
-        SceneKind::Pour => vec![0.0, -1.2, 1.5, 0.0, 1.3, 0.0],
+        // Sawyer: gripper pointing down at (0.45, 0.05, 1.2), 20 cm above the belt.
+        SceneKind::Onion => vec![-0.076, -1.498, -0.214, 2.01, 0.018, 1.061, 0.0],
+        // iisy: gripper pointing down at (0.35, 0, 1.08), 18 cm above the table.
+        SceneKind::Pour => vec![0.0, -1.39, 1.221, 0.0, 1.739, 0.0],
     }
 }
 
@@ -399,13 +399,15 @@ impl Scene {
             min: Vector3::new(cx - width / 2.0, cy - length / 2.0, top - 0.01),
             max: Vector3::new(cx + width / 2.0, cy + length / 2.0, top + 0.15),
         });
-        // Bin on the floor, left of the robot; good zone: a tray beside the belt's downstream corner.
-        let mut bin = self.add_open_box("bin", [0.25, 0.62, 0.02], [0.15, 0.15], 0.6, 0.02, [0.35, 0.25, 0.15, 1.0]);
+        // Downstream (−y), within reach of the robot and of the worker's right hand: a bin on the
+        // floor, and the good tray on a stand beside the belt's downstream corner.
+        let mut bin = self.add_open_box("bin", [-0.01, -0.52, 0.02], [0.13, 0.13], 0.78, 0.02, [0.35, 0.25, 0.15, 1.0]);
         bin.region = Region::Bin;
         self.regions.push(bin);
-        let good_y = cy - length / 2.0 + 0.15;
-        self.add_box("good_zone/stand", [0.28, good_y, 0.42], [0.1, 0.1, 0.42], [0.45, 0.47, 0.5, 1.0]);
-        let mut good = self.add_open_box("good_zone", [0.28, good_y, 0.86], [0.12, 0.12], 0.05, 0.02, [0.2, 0.6, 0.25, 1.0]);
+        let good_y = (cy - length / 2.0 + 0.2).max(-0.45);
+        let tray_floor = top - 0.04;
+        self.add_box("good_zone/stand", [0.255, good_y, (tray_floor - 0.02) / 2.0], [0.08, 0.08, (tray_floor - 0.02) / 2.0], [0.45, 0.47, 0.5, 1.0]);
+        let mut good = self.add_open_box("good_zone", [0.255, good_y, tray_floor], [0.09, 0.09], 0.05, 0.02, [0.2, 0.6, 0.25, 1.0]);
         good.region = Region::GoodZone;
         self.regions.push(good);
 
@@ -440,14 +442,14 @@ impl Scene {
             });
         }
         // The camera stands across the belt, facing the worker's station (camera z forward, y down).
-        self.camera = look_at(Vector3::new(1.45, -0.05, 1.55), Vector3::new(0.0, -0.1, 1.15));
+        self.camera = look_at(Vector3::new(1.4, 0.05, 1.6), Vector3::new(0.25, 0.0, 1.2));
     }
 
     fn build_pour(&mut self, rng: &mut StdRng) {
         let s = self.spec.clone();
         let top = s.get("table.height");
-        let table_c = [0.55, 0.0];
-        let table_half = [0.3, 0.5];
+        let table_c = [0.5, 0.0];
+        let table_half = [0.25, 0.5];
         let wood = [0.55, 0.42, 0.3, 1.0];
         self.add_box("table/top", [table_c[0], table_c[1], top - 0.02], [table_half[0], table_half[1], 0.02], wood);
         for (k, (dx, dy)) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)].iter().enumerate() {
@@ -459,11 +461,11 @@ impl Scene {
             min: Vector3::new(table_c[0] - table_half[0], table_c[1] - table_half[1], top - 0.01),
             max: Vector3::new(table_c[0] + table_half[0], table_c[1] + table_half[1], top + 0.4),
         });
-        let mut blue = self.add_open_box("blue_container", [0.45, 0.33, top + 0.01], [0.1, 0.1], 0.1, 0.01, [0.15, 0.3, 0.85, 1.0]);
+        let mut blue = self.add_open_box("blue_container", [0.4, 0.28, top + 0.01], [0.1, 0.1], 0.1, 0.01, [0.15, 0.3, 0.85, 1.0]);
         blue.region = Region::BlueContainer;
-        let mut black = self.add_open_box("black_container", [0.45, -0.33, top + 0.01], [0.1, 0.1], 0.1, 0.01, [0.08, 0.08, 0.08, 1.0]);
+        let mut black = self.add_open_box("black_container", [0.4, -0.28, top + 0.01], [0.1, 0.1], 0.1, 0.01, [0.08, 0.08, 0.08, 1.0]);
         black.region = Region::BlackContainer;
-        let mut bin = self.add_open_box("bin", [0.05, -0.5, 0.02], [0.14, 0.12], 0.5, 0.02, [0.35, 0.25, 0.15, 1.0]);
+        let mut bin = self.add_open_box("bin", [0.05, -0.5, 0.02], [0.13, 0.12], 0.78, 0.02, [0.35, 0.25, 0.15, 1.0]);
         bin.region = Region::Bin;
         // Containers before the table, so a particle inside a container counts as in the container.
         self.regions.insert(0, black);
@@ -480,7 +482,7 @@ impl Scene {
         let (pr, pm) = (s.get("bottles.particle_radius"), s.get("bottles.particle_mass"));
         for (i, color) in colors.into_iter().enumerate() {
             let y = (i as f64 - (count as f64 - 1.0) / 2.0) * 0.13;
-            let center = Vector3::new(0.6, y, top + h / 2.0 + 0.001);
+            let center = Vector3::new(0.57, y, top + h / 2.0 + 0.001);
             let body = self.world.bodies.insert(
                 RigidBodyBuilder::dynamic().translation(to_vector(&center)).ccd_enabled(true).angular_damping(0.5),
             );
@@ -510,7 +512,7 @@ impl Scene {
                 self.particles.push(Particle { body: pb, bottle: i });
             }
         }
-        self.camera = look_at(Vector3::new(1.5, 0.1, 1.5), Vector3::new(0.1, 0.0, 1.1));
+        self.camera = look_at(Vector3::new(1.4, 0.1, 1.6), Vector3::new(0.15, 0.0, 1.2));
     }
 
     /// Advances the physics by one timestep.
