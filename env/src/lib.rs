@@ -7,17 +7,20 @@
 //!   errors that leave the state untouched.
 //! - [`task::TaskEnv`]: onion sorting and bottle pouring with the paper's MDP, in hand mode (a free
 //!   kinematic hand) or arm mode (the cobot, through an [`controller::ArmController`]).
+//! - [`expert::HumanExpert`]: the simulated human demonstrator (minimum-jerk reaches, two
+//!   subjects), doing the tasks the paper's way in hand mode.
 //! - [`perception`]: pinhole camera, projection, ray-cast depth, detector noise, deprojection,
 //!   and the object-of-interest rules.
 //! - [`check::check_env`]: the checks of Gymnasium's `env_checker`, plus bad-action handling.
 //!
-//! Not yet here: the simulated human demonstrator, simulated RGB-D perception and demonstration
-//! files (the observation is currently the ground-truth state).
+//! Not yet here: the human's arm IK and keypoints, perception in the loop, demonstration files
+//! (the observation is currently the ground-truth state).
 
 #![warn(missing_docs)]
 
 pub mod check;
 pub mod controller;
+pub mod expert;
 pub mod perception;
 pub mod spaces;
 pub mod task;

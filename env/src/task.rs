@@ -110,6 +110,10 @@ pub struct TaskEnv {
     steps: usize,
     done: bool,
     episode_seed: u64,
+    /// Length of the last action (the hand is still when it is small).
+    last_action_norm: f64,
+    /// Sign of the last joint that tilts a held bottle like the hand does (arm mode).
+    tilt_sign: f64,
 }
 
 fn grasp_rotation(kind: SceneKind) -> UnitQuaternion<f64> {
@@ -169,6 +173,8 @@ impl TaskEnv {
             steps: 0,
             done: false,
             episode_seed: 0,
+            last_action_norm: 0.0,
+            tilt_sign: 1.0,
         })
     }
 
@@ -238,6 +244,11 @@ impl TaskEnv {
                 0
             }
         }
+    }
+
+    /// Liquid fraction still in object `i` (0 for onions).
+    pub fn fill_of(&self, i: usize) -> f64 {
+        self.scene.as_ref().map_or(0.0, |s| self.fill(s, i))
     }
 
     fn fill(&self, scene: &Scene, i: usize) -> f64 {
@@ -331,10 +342,20 @@ impl TaskEnv {
                             scene.release();
                             events.push(format!("release {} over the bin", scene.objects()[h].name));
                         } else {
-                            let over_container = [Region::BlueContainer, Region::BlackContainer].iter().any(|r| {
-                                let b = scene.region_box(*r).expect("container");
-                                Self::footprint(b, &tcp) && tcp.z >= b.max.z + 0.03
-                            });
+                            // Where the mouth will be once tilted: the tilt turns the held bottle
+                            // about world x through the TCP.
+                            let pose = scene.object_pose(h);
+                            let mouth = pose * nalgebra::Point3::new(0.0, 0.0, scene.objects()[h].half_extents[2]);
+                            let tilt = UnitQuaternion::from_euler_angles(TILT, 0.0, 0.0);
+                            let mouth = tcp + tilt * (mouth.coords - tcp);
+                            let still = self.last_action_norm < 0.01;
+                            let over_container = still
+                                && [Region::BlueContainer, Region::BlackContainer].iter().any(|r| {
+                                    let b = scene.region_box(*r).expect("container");
+                                    let m = 0.03;
+                                    mouth.x >= b.min.x + m && mouth.x <= b.max.x - m && mouth.y >= b.min.y + m && mouth.y <= b.max.y - m
+                                        && mouth.z >= b.max.z
+                                });
                             let fill = if self.initial_particles[h] > 0 {
                                 scene.particles_in_bottle(h) as f64 / self.initial_particles[h] as f64
                             } else {
@@ -487,6 +508,21 @@ impl Env for TaskEnv {
         self.steps = 0;
         self.done = false;
         self.controller = Box::new(DlsIkController::default());
+        self.last_action_norm = 0.0;
+        // Arm mode: turn the last joint the way that turns the tool like the hand's tilt (about +x).
+        self.tilt_sign = 1.0;
+        if let Some(arm) = scene.arm() {
+            let robot = &arm.robot;
+            let poses = robot.link_poses_unchecked(&self.command);
+            let j = &robot.joints()[robot.dof_joint(robot.dof() - 1)];
+            let axis = arm.world_from_root.rotation * (poses[j.parent] * j.origin).rotation * j.axis.into_inner();
+            let tool_z = {
+                let tcp = robot.link_index(arm.which.tcp_link()).unwrap_or(0);
+                (arm.world_from_root * poses[tcp]).rotation * Vector3::z()
+            };
+            // The tool axis points along +x when pouring; the joint axis is parallel or antiparallel to it.
+            self.tilt_sign = if axis.dot(&tool_z) >= 0.0 { 1.0 } else { -1.0 };
+        }
         self.scene = Some(scene);
         // Start with the hand oriented for grasping, where it is.
         if self.mode == EffectorMode::Hand {
@@ -513,6 +549,7 @@ impl Env for TaskEnv {
             return Err(EnvError::InvalidAction { index: i, value: *v });
         }
         let clipped_action = self.act_space.clip(action);
+        self.last_action_norm = clipped_action.iter().map(|v| v * v).sum::<f64>().sqrt();
         let clipped = clipped_action != action;
         let mut events = Vec::new();
         if self.routine == Routine::Free {
@@ -552,7 +589,7 @@ impl Env for TaskEnv {
                     SceneKind::Onion => Orientation::Axis { local: Vector3::z(), world: -Vector3::z() },
                     SceneKind::Pour => Orientation::Full(grasp_rotation(self.kind)),
                 };
-                let target = TcpTarget { position: self.setpoint, orientation, last_joint_offset: angle };
+                let target = TcpTarget { position: self.setpoint, orientation, last_joint_offset: self.tilt_sign * angle };
                 self.command = self.controller.joint_command(&robot, tcp_link, &world_from_root, &self.command, &target);
                 scene.set_arm_command(&self.command)?;
                 scene.run_for(substeps as f64 * scene.dt())

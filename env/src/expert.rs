@@ -1,0 +1,281 @@
+//! The simulated human expert: does the tasks the way the paper's demonstrators do, with
+//! minimum-jerk reaches, in hand mode (its hand is the task's end effector).
+//!
+//! Onions: watch the belt; take the most downstream onion (the object of interest); if its
+//! blemish is visible, pick it and drop it in the bin; otherwise pick it, bring it in front of
+//! the eyes and let it be turned (the task's inspection rule), then bin it if blemished or put it
+//! in the good tray; next onion. Bottles: take the next bottle from the robot's side, lift it,
+//! carry it over the container of its colour so that the mouth comes over the container when
+//! tilted, let it pour (the task's tilt rule), drop the empty bottle in the bin; next bottle.
+//!
+//! Reaches follow the minimum-jerk profile `s(τ) = 10τ³ − 15τ⁴ + 6τ⁵` (Flash & Hogan), straight in
+//! Cartesian space; moving onions are intercepted where they will be at the end of the reach.
+//! Each step's action is the displacement to the next point of the current reach, so the hand
+//! closes small errors. Subjects differ in body height (for the human IK and keypoints),
+//! movement time and hesitation before each reach.
+
+use nalgebra::Vector3;
+use serde::Serialize;
+use virl_scenes::{BottleColor, ObjectKind, Region, SceneKind};
+
+use crate::task::{Routine, TaskEnv, inspection_point};
+
+/// A demonstrator's parameters.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Subject {
+    /// Name.
+    pub name: &'static str,
+    /// Body height, m.
+    pub height_m: f64,
+    /// Body mass, kg.
+    pub mass_kg: f64,
+    /// Movement time of a 0.5 m reach, s (scaled by √(D / 0.5) for other distances).
+    pub reach_time_s: f64,
+    /// Pause before each reach, s.
+    pub hesitation_s: f64,
+}
+
+/// The two subjects (as the paper's two humans): a taller, quicker one and a shorter, slower one.
+pub fn subjects() -> [Subject; 2] {
+    [
+        Subject { name: "subject_1", height_m: 1.78, mass_kg: 78.0, reach_time_s: 0.8, hesitation_s: 0.1 },
+        Subject { name: "subject_2", height_m: 1.62, mass_kg: 60.0, reach_time_s: 1.05, hesitation_s: 0.3 },
+    ]
+}
+
+/// What the expert is doing, recorded as the phase label of each step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExpertPhase {
+    /// Nothing to do (waiting for an onion, or done).
+    Idle,
+    /// Pausing before a reach.
+    Hesitate,
+    /// Reaching to the pre-grasp point.
+    Reach,
+    /// Closing in on the object.
+    Grasp,
+    /// Lifting it.
+    Lift,
+    /// Carrying an onion to the eyes.
+    ToInspection,
+    /// Turning it in front of the eyes.
+    Inspect,
+    /// Carrying an object to the bin.
+    ToBin,
+    /// Carrying an onion to the good tray.
+    ToGoodZone,
+    /// Carrying a bottle over its container.
+    ToContainer,
+    /// Pouring.
+    Pour,
+    /// Moving away after a release.
+    Retreat,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Reach {
+    from: Vector3<f64>,
+    to: Vector3<f64>,
+    duration: f64,
+    t: f64,
+}
+
+impl Reach {
+    fn position(&self, t: f64) -> Vector3<f64> {
+        let tau = (t / self.duration).clamp(0.0, 1.0);
+        let s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+        self.from + (self.to - self.from) * s
+    }
+    fn done(&self) -> bool {
+        self.t >= self.duration - 1e-9
+    }
+}
+
+/// The expert policy.
+pub struct HumanExpert {
+    /// The subject.
+    pub subject: Subject,
+    phase: ExpertPhase,
+    reach: Option<Reach>,
+    hesitate_left: f64,
+    target: Option<usize>,
+}
+
+const DT: f64 = 0.1;
+
+impl HumanExpert {
+    /// An expert with a subject's parameters.
+    pub fn new(subject: Subject) -> HumanExpert {
+        HumanExpert { subject, phase: ExpertPhase::Idle, reach: None, hesitate_left: 0.0, target: None }
+    }
+
+    /// The current phase.
+    pub fn phase(&self) -> ExpertPhase {
+        self.phase
+    }
+
+    fn duration(&self, from: &Vector3<f64>, to: &Vector3<f64>, max_step: f64) -> f64 {
+        let d = (to - from).norm();
+        let human = self.subject.reach_time_s * (d / 0.5).sqrt().max(0.5);
+        // The minimum-jerk peak speed is 1.875·D/T per axis; keep it inside the action bound.
+        let axis = (to - from).amax();
+        let bound = 1.875 * axis / (0.95 * max_step / DT);
+        human.max(bound).max(DT)
+    }
+
+    fn start(&mut self, phase: ExpertPhase, from: Vector3<f64>, to: Vector3<f64>, max_step: f64) {
+        self.phase = phase;
+        self.reach = Some(Reach { from, to, duration: self.duration(&from, &to, max_step), t: 0.0 });
+    }
+
+    /// The next action (Δxyz for one step) and the phase label, given the environment's state.
+    pub fn act(&mut self, env: &TaskEnv) -> ([f64; 3], ExpertPhase) {
+        let scene = env.scene().expect("reset before acting");
+        let max_step = env.config().max_step;
+        let tcp = scene.tcp_pose().translation.vector;
+        // The task's own routines (inspection, pouring) move the hand: wait, then plan afresh.
+        match env.routine() {
+            Routine::Inspecting(_) => {
+                self.reach = None;
+                return ([0.0; 3], ExpertPhase::Inspect);
+            }
+            Routine::Tilting(_) | Routine::Pouring(_) | Routine::Untilting(_) => {
+                self.reach = None;
+                self.phase = ExpertPhase::Pour;
+                return ([0.0; 3], ExpertPhase::Pour);
+            }
+            Routine::Free => {}
+        }
+        let held = scene.held();
+        // Decide what to do when no reach is running, or the running one is obsolete (the grasp
+        // closed, or the object was released).
+        let obsolete = match (self.phase, held) {
+            (ExpertPhase::Reach | ExpertPhase::Grasp, Some(_)) => true,
+            (ExpertPhase::ToBin | ExpertPhase::ToGoodZone | ExpertPhase::ToInspection, None) => true,
+            _ => false,
+        };
+        let finished = obsolete || self.reach.is_none_or(|r| r.done());
+        if finished {
+            if self.hesitate_left > 0.0 {
+                self.hesitate_left -= DT;
+                return ([0.0; 3], ExpertPhase::Hesitate);
+            }
+            self.plan_next(env, tcp, held, max_step);
+        }
+        // Moving onions: keep re-aiming the grasp at where the onion will be.
+        if let (Some(i), None, Some(r)) = (self.target, held, self.reach.as_mut()) {
+            if matches!(self.phase, ExpertPhase::Reach | ExpertPhase::Grasp) && scene.conveyor_speed() > 0.0 {
+                let left = (r.duration - r.t).max(0.0);
+                let o = scene.object_pose(i).translation.vector + Vector3::new(0.0, -scene.conveyor_speed() * left, 0.0);
+                let above = if self.phase == ExpertPhase::Reach { 0.08 } else { 0.0 };
+                r.to = o + Vector3::new(0.0, 0.0, above);
+            }
+        }
+        let Some(r) = self.reach.as_mut() else { return ([0.0; 3], self.phase) };
+        r.t = (r.t + DT).min(r.duration);
+        let next = r.position(r.t);
+        let a = next - tcp;
+        let clip = |v: f64| v.clamp(-max_step, max_step);
+        ([clip(a.x), clip(a.y), clip(a.z)], self.phase)
+    }
+
+    fn plan_next(&mut self, env: &TaskEnv, tcp: Vector3<f64>, held: Option<usize>, max_step: f64) {
+        let scene = env.scene().expect("reset");
+        let kind = scene.kind;
+        let previous = self.phase;
+        self.reach = None;
+        match held {
+            None => {
+                // After a release, lift away first.
+                if matches!(previous, ExpertPhase::ToBin | ExpertPhase::ToGoodZone) {
+                    self.start(ExpertPhase::Retreat, tcp, tcp + Vector3::new(0.0, 0.0, 0.12), max_step);
+                    self.hesitate_left = self.subject.hesitation_s;
+                    return;
+                }
+                let Some(i) = env.object_of_interest() else {
+                    self.phase = ExpertPhase::Idle;
+                    return;
+                };
+                // Onions are taken once they are on the belt within reach.
+                let o = scene.object_pose(i).translation.vector;
+                if kind == SceneKind::Onion && (scene.region_of(i) != Region::Belt || o.y > 0.45) {
+                    self.phase = ExpertPhase::Idle;
+                    return;
+                }
+                self.target = Some(i);
+                match (previous, kind) {
+                    (ExpertPhase::Reach, SceneKind::Onion) => self.start(ExpertPhase::Grasp, tcp, o, max_step),
+                    (ExpertPhase::Reach, SceneKind::Pour) => self.start(ExpertPhase::Grasp, tcp, o, max_step),
+                    (ExpertPhase::Grasp, _) => {
+                        // Missed (the object moved): try again from above.
+                        self.start(ExpertPhase::Reach, tcp, o + Vector3::new(0.0, 0.0, 0.08), max_step)
+                    }
+                    (_, SceneKind::Onion) => self.start(ExpertPhase::Reach, tcp, o + Vector3::new(0.0, 0.0, 0.08), max_step),
+                    // Bottles: come in from the robot's side, at the bottle's height.
+                    (_, SceneKind::Pour) => self.start(ExpertPhase::Reach, tcp, o - Vector3::new(0.12, 0.0, 0.0), max_step),
+                }
+            }
+            Some(h) => {
+                let label = env.visible_label(h);
+                let lift_z = match kind {
+                    SceneKind::Onion => scene.spec.get("conveyor.height") + 0.2,
+                    SceneKind::Pour => scene.spec.get("table.height") + 0.45,
+                };
+                if matches!(previous, ExpertPhase::Grasp | ExpertPhase::Reach) {
+                    self.start(ExpertPhase::Lift, tcp, Vector3::new(tcp.x, tcp.y, lift_z), max_step);
+                    return;
+                }
+                match kind {
+                    SceneKind::Onion => {
+                        let bin = *scene.region_box(Region::Bin).expect("bin");
+                        let good = *scene.region_box(Region::GoodZone).expect("good zone");
+                        match label {
+                            1 => {
+                                let c = bin.center();
+                                let above = Vector3::new(c.x, c.y, bin.max.z + 0.2);
+                                self.start(ExpertPhase::ToBin, tcp, above, max_step);
+                            }
+                            2 => {
+                                // A free spot in the tray: the quadrant farthest from the onions there.
+                                let spots = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)].map(|(dx, dy)| {
+                                    good.center() + Vector3::new(dx * 0.045, dy * 0.045, 0.0)
+                                });
+                                let lying: Vec<Vector3<f64>> = (0..scene.objects().len())
+                                    .filter(|&k| k != h && scene.region_of(k) == Region::GoodZone)
+                                    .map(|k| scene.object_pose(k).translation.vector)
+                                    .collect();
+                                let clearance = |p: &Vector3<f64>| lying.iter().map(|q| (q.xy() - p.xy()).norm()).fold(f64::INFINITY, f64::min);
+                                let c = *spots.iter().max_by(|a, b| clearance(a).total_cmp(&clearance(b))).expect("four spots");
+                                let above = Vector3::new(c.x, c.y, good.min.z + 0.18);
+                                let into = Vector3::new(c.x, c.y, good.min.z + 0.07);
+                                let to = if previous == ExpertPhase::ToGoodZone || (tcp - above).norm() < 0.02 { into } else { above };
+                                self.start(ExpertPhase::ToGoodZone, tcp, to, max_step);
+                            }
+                            _ => self.start(ExpertPhase::ToInspection, tcp, inspection_point(kind), max_step),
+                        }
+                    }
+                    SceneKind::Pour => {
+                        let fill = env.fill_of(h);
+                        if fill > 0.1 {
+                            let region = match scene.objects()[h].kind {
+                                ObjectKind::Bottle { color: BottleColor::Red } => Region::BlackContainer,
+                                _ => Region::BlueContainer,
+                            };
+                            let b = *scene.region_box(region).expect("container");
+                            let c = b.center();
+                            // The tilt swings the mouth 9 cm towards −y: hold the bottle 9 cm to +y.
+                            let pour = Vector3::new(c.x, c.y + 0.085, b.max.z + 0.1);
+                            self.start(ExpertPhase::ToContainer, tcp, pour, max_step);
+                        } else {
+                            let bin = *scene.region_box(Region::Bin).expect("bin");
+                            let c = bin.center();
+                            let above = Vector3::new(c.x, c.y, bin.max.z + 0.2);
+                            self.start(ExpertPhase::ToBin, tcp, above, max_step);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
