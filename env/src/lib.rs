@@ -21,6 +21,7 @@
 pub mod check;
 pub mod controller;
 pub mod expert;
+pub mod human;
 pub mod perception;
 pub mod spaces;
 pub mod task;

@@ -1,0 +1,142 @@
+//! The demonstrator's body: the human-arm model standing at the station, a human IK with a
+//! natural-posture preference, and the keypoints a pose detector reports.
+//!
+//! The human stands at the cobot's station facing +x (the belt or table), so its hand and the
+//! cobot's TCP share one world frame. Like a worker at a line, it side-steps along y (up to
+//! 0.5 m either way, at most 0.8 m/s) to keep its right shoulder in line with the hand's target. The IK is damped least squares on the 7-DoF arm for the
+//! grasp site's position, pulled in its null space towards a relaxed posture (upper arm slightly
+//! forward and out, elbow bent, wrist neutral), warm-started from the previous solution so the
+//! arm moves continuously.
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use serde::{Deserialize, Serialize};
+use virl_robots::{IkOptions, IkTarget, Orientation, Robot, human};
+use virl_scenes::SceneKind;
+
+use crate::expert::Subject;
+
+/// The keypoints, in the order files and detectors use.
+pub const KEYPOINTS: [&str; 6] = ["hip", "shoulder", "elbow", "wrist", "index", "thumb"];
+
+/// World positions of the six keypoints, m.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Keypoints(pub [[f64; 3]; 6]);
+
+/// Where the demonstrator stands in each scene (floor point between the feet, facing +x).
+pub fn station(kind: SceneKind) -> Isometry3<f64> {
+    match kind {
+        SceneKind::Onion => Isometry3::translation(0.2, 0.1, 0.0),
+        SceneKind::Pour => Isometry3::translation(0.12, 0.12, 0.0),
+    }
+}
+
+/// A relaxed posture: shoulder flexed 25° and abducted 10°, elbow bent 70°, the rest neutral.
+pub fn natural_posture() -> Vec<f64> {
+    [25.0f64, 10.0, 0.0, 70.0, 0.0, 0.0, 0.0].iter().map(|d| d.to_radians()).collect()
+}
+
+/// The demonstrator's arm.
+#[derive(Clone, Debug)]
+pub struct HumanBody {
+    /// The arm model for the subject's height and mass.
+    pub robot: Robot,
+    /// `world_from_human_base`.
+    pub world_from_base: Isometry3<f64>,
+    /// Current joint angles, rad.
+    pub q: Vec<f64>,
+    options: IkOptions,
+    links: [usize; 6],
+    thumb_in_hand: Point3<f64>,
+    hip_in_base: Point3<f64>,
+    station_y: f64,
+    shoulder_offset: f64,
+}
+
+impl HumanBody {
+    /// The body of `subject` at the station of `kind`, in the natural posture.
+    pub fn new(subject: &Subject, kind: SceneKind) -> Result<HumanBody, virl_robots::Error> {
+        let robot = human::human_arm(subject.height_m, subject.mass_kg)?;
+        let l = |n: &str| robot.link_index(n);
+        let links = [l("human_base")?, l("r_shoulder_flex_link")?, l("r_elbow_link")?, l("r_wrist_link")?, l("fingertip")?, l("r_hand")?];
+        let h = subject.height_m;
+        let q = natural_posture();
+        let options = IkOptions {
+            max_iters: 80,
+            tol_position: 1e-3,
+            rest: Some(q.clone()),
+            rest_gain: 0.1,
+            ..IkOptions::default()
+        };
+        Ok(HumanBody {
+            robot,
+            world_from_base: station(kind),
+            q,
+            options,
+            links,
+            // Thumb tip: forward of the palm (thumb forward at the zero pose), half a hand down.
+            thumb_in_hand: Point3::new(0.02 * h, 0.0, -0.05 * h),
+            // Right hip joint: half the hip width to the right, at hip height.
+            hip_in_base: Point3::new(0.0, -0.0955 * h, 0.53 * h),
+            station_y: station(kind).translation.y,
+            shoulder_offset: 0.1295 * h,
+        })
+    }
+
+    /// Moves the hand (grasp site) towards `hand_world` for one 100 ms step (side-stepping as
+    /// needed); returns the remaining error, m.
+    pub fn reach(&mut self, hand_world: &Vector3<f64>) -> f64 {
+        let want_y = (hand_world.y + self.shoulder_offset).clamp(self.station_y - 0.5, self.station_y + 0.5);
+        let y = &mut self.world_from_base.translation.vector.y;
+        *y += (want_y - *y).clamp(-0.08, 0.08);
+        let target = IkTarget {
+            link: self.robot.ee_link(),
+            point_in_link: Point3::origin(),
+            position: (self.world_from_base.inverse() * Point3::from(*hand_world)).coords,
+            orientation: Orientation::Free,
+        };
+        // Warm start first (continuity); if that is stuck in a poor posture, restart from the
+        // relaxed posture and from the arm hanging, and keep the best.
+        let mut best: Option<(f64, Vec<f64>)> = None;
+        let starts = [self.q.clone(), natural_posture(), vec![0.0; self.q.len()]];
+        for (k, start) in starts.iter().enumerate() {
+            if let Ok(sol) = self.robot.solve_ik(&target, start, &self.options) {
+                if best.as_ref().is_none_or(|(e, _)| sol.position_error < *e - 1e-4) {
+                    best = Some((sol.position_error, sol.q));
+                }
+            }
+            if k == 0 && best.as_ref().is_some_and(|(e, _)| *e < 5e-3) {
+                break;
+            }
+        }
+        match best {
+            Some((err, q)) => {
+                self.q = q;
+                err
+            }
+            None => f64::INFINITY,
+        }
+    }
+
+    /// The keypoints at the current posture, world.
+    pub fn keypoints(&self) -> Keypoints {
+        let poses = self.robot.link_poses_unchecked(&self.q);
+        let w = |p: Point3<f64>| {
+            let v = (self.world_from_base * p).coords;
+            [v.x, v.y, v.z]
+        };
+        let at = |link: usize| w(Point3::from(poses[link].translation.vector));
+        Keypoints([
+            w(self.hip_in_base),
+            at(self.links[1]),
+            at(self.links[2]),
+            at(self.links[3]),
+            at(self.links[4]),
+            w(poses[self.links[5]] * self.thumb_in_hand),
+        ])
+    }
+
+    /// World pose of every link (for drawing and for the body's colliders).
+    pub fn link_poses(&self) -> Vec<Isometry3<f64>> {
+        self.robot.link_poses_unchecked(&self.q).into_iter().map(|p| self.world_from_base * p).collect()
+    }
+}

@@ -1,0 +1,61 @@
+//! The demonstrator's body reaches every place the tasks need, for both subjects.
+
+use nalgebra::Vector3;
+use virl_env::expert::subjects;
+use virl_env::human::{HumanBody, KEYPOINTS};
+use virl_env::task::inspection_point;
+use virl_scenes::{EffectorMode, Region, Scene, SceneKind, SceneSpec};
+
+fn places(kind: SceneKind) -> Vec<(String, Vector3<f64>)> {
+    let scene = Scene::new(&SceneSpec::defaults(kind), 0, EffectorMode::Hand).unwrap();
+    let mut out = Vec::new();
+    let bin = *scene.region_box(Region::Bin).unwrap();
+    out.push(("above the bin".into(), Vector3::new(bin.center().x, bin.center().y, bin.max.z + 0.2)));
+    match kind {
+        SceneKind::Onion => {
+            let top = scene.spec.get("conveyor.height") + 0.033;
+            for y in [0.45, 0.2, 0.0, -0.3] {
+                for x in [0.53, 0.57] {
+                    out.push((format!("onion on the belt at ({x}, {y})"), Vector3::new(x, y, top)));
+                }
+            }
+            let good = *scene.region_box(Region::GoodZone).unwrap();
+            out.push(("into the good tray".into(), Vector3::new(good.center().x, good.center().y, good.min.z + 0.07)));
+            out.push(("inspection point".into(), inspection_point(kind)));
+        }
+        SceneKind::Pour => {
+            for i in 0..scene.objects().len() {
+                out.push((format!("bottle {i}"), scene.object_pose(i).translation.vector - Vector3::new(0.04, 0.0, 0.0)));
+            }
+            for r in [Region::BlueContainer, Region::BlackContainer] {
+                let b = *scene.region_box(r).unwrap();
+                out.push((format!("pouring over the {}", r.name()), Vector3::new(b.center().x, b.center().y + 0.085, b.max.z + 0.1)));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn every_task_place_is_within_the_humans_reach() {
+    for kind in SceneKind::ALL {
+        for subject in subjects() {
+            let mut body = HumanBody::new(&subject, kind).unwrap();
+            for (what, p) in places(kind) {
+                let mut err = f64::INFINITY;
+                for _ in 0..20 {
+                    err = body.reach(&p);
+                }
+                assert!(err < 0.01, "{kind}, {}: {what} at {p:?} missed by {:.3} m; q {:?} base {:?} hand {:?}", subject.name, err, body.q, body.world_from_base.translation.vector, body.keypoints().0);
+                body.robot.check_limits(&body.q).unwrap();
+                // The hand keypoints are near the grasp site, the shoulder where the body puts it.
+                let k = body.keypoints().0;
+                let shoulder = Vector3::from(k[1]);
+                assert!((shoulder.z - 0.818 * subject.height_m).abs() < 1e-9);
+                let wrist = Vector3::from(k[3]);
+                assert!((wrist - p).norm() < 0.13 * subject.height_m, "wrist far from the hand");
+            }
+        }
+    }
+    assert_eq!(KEYPOINTS.len(), 6);
+}
