@@ -82,6 +82,33 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Record demonstrations of the simulated human (or validate a folder of them).
+    Demos {
+        /// The task: onion or pour.
+        #[arg(long, required_unless_present = "validate")]
+        task: Option<String>,
+        /// Number of episodes.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Seed of the first episode (episode k uses seed + k).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output folder.
+        #[arg(long, required_unless_present = "validate")]
+        out: Option<PathBuf>,
+        /// Override a scene key (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Demonstrator: 1 or 2.
+        #[arg(long, default_value_t = 1)]
+        subject: usize,
+        /// Validate the demonstration folder DIR instead of recording.
+        #[arg(long, value_name = "DIR")]
+        validate: Option<PathBuf>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Read an .rrd recording back and list its entities and timelines.
     Inspect {
         /// The recording.
@@ -137,6 +164,9 @@ pub fn run(cli: Cli) -> Result<()> {
         }
         Command::Inspect { file, json } => inspect(&file, json),
         Command::CheckEnv { task, mode, sets, json } => check_env_cmd(&task, &mode, &sets, json),
+        Command::Demos { task, episodes, seed, out, sets, subject, validate, json } => {
+            demos_cmd(task, episodes, seed, out, &sets, subject, validate, json)
+        }
         Command::Bench { what: None, sim_seconds, json } => bench(sim_seconds, json),
         Command::Bench { what: Some(BenchWhat::Planners { problem, queries, time_limit, resolution, seed }), json, .. } => {
             crate::bench::bench_planners(&problem, queries, time_limit, resolution, seed, json)
@@ -409,6 +439,50 @@ fn check_env_cmd(task: &str, mode: &str, sets: &[String], json_mode: bool) -> Re
     if !report.passed {
         bail!("{}: {} check(s) failed", report.env, report.checks.iter().filter(|c| !c.passed).count());
     }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn demos_cmd(
+    task: Option<String>,
+    episodes: usize,
+    seed: u64,
+    out: Option<PathBuf>,
+    sets: &[String],
+    subject: usize,
+    validate: Option<PathBuf>,
+    json_mode: bool,
+) -> Result<()> {
+    use virl_env::demos;
+    let summary = match (validate, task, out) {
+        (Some(dir), _, _) => demos::validate_dir(&dir)?,
+        (None, Some(task), Some(out)) => {
+            let subjects = virl_env::expert::subjects();
+            let Some(who) = subject.checked_sub(1).and_then(|k| subjects.get(k)) else {
+                bail!("--subject {subject}: expected 1 or 2");
+            };
+            if episodes == 0 || episodes > 10_000 {
+                bail!("--episodes {episodes}: must be in 1..=10000");
+            }
+            let spec = build_spec(&task, None, sets)?;
+            let pb = progress_bar(episodes as u64, "demos");
+            let s = demos::write_demos(&spec, who, seed, episodes, &out, &virl_env::perception::NoiseModel::default(), |n| pb.set_position(n as u64))?;
+            pb.finish_and_clear();
+            s
+        }
+        _ => bail!("give --task and --out to record, or --validate DIR"),
+    };
+    let value = serde_json::to_value(&summary)?;
+    print(json_mode, &value, || {
+        format!(
+            "{} episodes, {} steps: expert success {:.0} %, keypoints missed {:.1} %, deprojection error {:.1} mm",
+            summary.episodes,
+            summary.steps,
+            100.0 * summary.expert_success_rate,
+            100.0 * summary.keypoint_miss_rate,
+            1000.0 * summary.deprojection_error_m
+        )
+    });
     Ok(())
 }
 

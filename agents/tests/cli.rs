@@ -116,3 +116,20 @@ fn check_env_reports_every_check() {
     }
     fails(&["check-env", "onion", "--mode", "legs"], &["--mode 'legs'"]);
 }
+
+#[test]
+fn demos_are_recorded_and_validated() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demos");
+    let v = json(&["demos", "--task", "onion", "--episodes", "2", "--seed", "3", "--out", out.to_str().unwrap(), "--set", "objects.count=2", "--json"]);
+    assert_eq!(v["episodes"], 2);
+    assert_eq!(v["expert_success_rate"], 1.0);
+    for k in ["steps", "keypoint_miss_rate", "deprojection_error_m"] {
+        assert!(v[k].is_number(), "{k} missing: {v}");
+    }
+    let w = json(&["demos", "--validate", out.to_str().unwrap(), "--json"]);
+    assert_eq!(w["steps"], v["steps"]);
+    std::fs::write(out.join("episode_0001.json"), "{\"format\": \"virl-demo\"").unwrap();
+    fails(&["demos", "--validate", out.to_str().unwrap()], &["episode_0001.json"]);
+    fails(&["demos", "--task", "onion", "--out", out.to_str().unwrap(), "--subject", "3"], &["--subject 3"]);
+}

@@ -15,7 +15,7 @@
 //! movement time and hesitation before each reach.
 
 use nalgebra::Vector3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use virl_scenes::{BottleColor, ObjectKind, Region, SceneKind};
 
 use crate::task::{Routine, TaskEnv, inspection_point};
@@ -44,7 +44,7 @@ pub fn subjects() -> [Subject; 2] {
 }
 
 /// What the expert is doing, recorded as the phase label of each step.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ExpertPhase {
     /// Nothing to do (waiting for an onion, or done).

@@ -20,6 +20,7 @@
 
 pub mod check;
 pub mod controller;
+pub mod demos;
 pub mod expert;
 pub mod human;
 pub mod perception;
