@@ -109,6 +109,32 @@ pub fn bench_env(kind: SceneKind, mode: EffectorMode, total_sim_seconds: f64, pr
     })
 }
 
+/// Benchmarks demonstration recording (expert, human IK, camera ray casts) for about
+/// `total_sim_seconds` of demonstrations; steps are 100 ms frames.
+pub fn bench_demos(kind: SceneKind, total_sim_seconds: f64, progress: &ProgressBar) -> Result<SceneBench> {
+    let spec = SceneSpec::defaults(kind);
+    let subject = virl_env::expert::subjects()[0].clone();
+    let noise = virl_env::perception::NoiseModel::default();
+    let start = Instant::now();
+    let (mut frames, mut episodes) = (0usize, 0usize);
+    while (frames as f64) * 0.1 < total_sim_seconds {
+        let d = virl_env::demos::record_episode(&spec, &subject, episodes as u64, &noise, 900)?;
+        frames += d.steps.len();
+        episodes += 1;
+        progress.set_position(((frames as f64 * 0.1) / total_sim_seconds * 100.0).min(100.0) as u64);
+    }
+    let wall = start.elapsed().as_secs_f64();
+    Ok(SceneBench {
+        steps_per_second: frames as f64 / wall,
+        sim_seconds_per_wall_second: frames as f64 * 0.1 / wall,
+        steps: frames as u64,
+        dt: 0.1,
+        bodies: 0,
+        colliders: 0,
+        episodes,
+    })
+}
+
 /// The machine's 1-minute load average, if readable.
 pub fn load_average() -> Option<f64> {
     std::fs::read_to_string("/proc/loadavg").ok()?.split_whitespace().next()?.parse().ok()

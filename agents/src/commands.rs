@@ -524,6 +524,12 @@ fn bench(sim_seconds: f64, json_mode: bool) -> Result<()> {
         pb.finish_and_clear();
         out.insert(key.to_string(), serde_json::to_value(&r)?);
     }
+    for (key, kind) in [("demos_onion", SceneKind::Onion), ("demos_pour", SceneKind::Pour)] {
+        let pb = progress_bar(100, key);
+        let r = crate::bench::bench_demos(kind, sim_seconds, &pb)?;
+        pb.finish_and_clear();
+        out.insert(key.to_string(), serde_json::to_value(&r)?);
+    }
     out.insert(
         "machine".into(),
         json!({"nproc": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
@@ -532,7 +538,7 @@ fn bench(sim_seconds: f64, json_mode: bool) -> Result<()> {
     let value = Value::Object(out);
     print(json_mode, &value, || {
         let mut s = String::new();
-        for key in ["onion_arm", "pour_arm", "onion_hand", "pour_hand", "onion_arm_env", "pour_arm_env"] {
+        for key in ["onion_arm", "pour_arm", "onion_hand", "pour_hand", "onion_arm_env", "pour_arm_env", "demos_onion", "demos_pour"] {
             let r = &value[key];
             s += &format!(
                 "{key:<14} {:>9.0} steps/s  {:>7.1}× real time  (step {:.4} s, {} bodies, {} colliders)\n",

@@ -11,8 +11,9 @@
 //! `s_star` and action `a_star` (ground truth), and the expert's phase. A hash of the steps
 //! detects edits; loading checks the schema and names the file and the field that is wrong.
 //!
-//! Limitations of this version: the demonstrator's body does not occlude (keypoints are occluded
-//! by the scene's fixtures and objects only).
+//! Occlusion is real: keypoints are hidden by the scene (fixtures, objects) and by the
+//! demonstrator's own body (torso, head, the other arm, the arm's other segments), but not by the
+//! segments the keypoint's joint connects. Objects are hidden by the body too.
 
 use std::path::{Path, PathBuf};
 
@@ -217,7 +218,13 @@ pub fn record_episode(spec: &SceneSpec, subject: &Subject, seed: u64, noise: &No
         let tcp = scene.tcp_pose().translation.vector;
         body.reach(&tcp);
         let kp = body.keypoints();
-        let detections: Vec<Detection> = kp.0.iter().map(|p| camera.detect(Some(scene), &Vector3::from(*p), None, noise, &mut rng)).collect();
+        let occluders = body.occluders();
+        let detections: Vec<Detection> = kp
+            .0
+            .iter()
+            .enumerate()
+            .map(|(k, p)| camera.detect_with(Some(scene), &occluders, &body.own_links(k), &Vector3::from(*p), None, noise, &mut rng))
+            .collect();
         let kp3: Vec<Option<[f64; 3]>> = detections
             .iter()
             .map(|d| match d {
@@ -233,7 +240,7 @@ pub fn record_episode(spec: &SceneSpec, subject: &Subject, seed: u64, noise: &No
         let mut dets = Vec::new();
         for i in 0..scene.objects().len() {
             let p = scene.object_pose(i).translation.vector;
-            let d = camera.detect(Some(scene), &p, Some(i), noise, &mut rng);
+            let d = camera.detect_with(Some(scene), &occluders, &[], &p, Some(i), noise, &mut rng);
             let label = env.visible_label(i) as u8;
             let position = match &d {
                 Detection::Seen { pixel, .. } => Some(arr(&camera.deproject(pixel))),

@@ -135,6 +135,31 @@ impl HumanBody {
         ])
     }
 
+    /// The body's collision shapes (torso, legs, head, arms) as camera occluders, tagged with
+    /// their link index.
+    pub fn occluders(&self) -> Vec<virl_scenes::collision::Occluder> {
+        let poses = self.link_poses();
+        let mut out = Vec::new();
+        for (l, link) in self.robot.links().iter().enumerate() {
+            for c in &link.collisions {
+                out.push(virl_scenes::collision::Occluder { tag: l, geometry: c.geometry.clone(), pose: poses[l] * c.origin });
+            }
+        }
+        out
+    }
+
+    /// The links keypoint `k` lies in (they do not hide it): the joint's neighbours.
+    pub fn own_links(&self, k: usize) -> Vec<usize> {
+        let l = |n: &str| self.robot.link_index(n).unwrap_or(usize::MAX);
+        match k {
+            0 => vec![l("human_base")],
+            1 => vec![l("human_base"), l("r_upper_arm")],
+            2 => vec![l("r_upper_arm"), l("r_forearm")],
+            3 => vec![l("r_forearm"), l("r_hand")],
+            _ => vec![l("r_hand")],
+        }
+    }
+
     /// World pose of every link (for drawing and for the body's colliders).
     pub fn link_poses(&self) -> Vec<Isometry3<f64>> {
         self.robot.link_poses_unchecked(&self.q).into_iter().map(|p| self.world_from_base * p).collect()

@@ -11,6 +11,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 use virl_scenes::Scene;
+use virl_scenes::collision::{Occluder, cast_ray_occluders};
 
 /// Pinhole intrinsics.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -165,7 +166,32 @@ impl Camera {
         noise: &NoiseModel,
         rng: &mut impl Rng,
     ) -> Detection {
+        self.detect_with(scene, &[], &[], p_world, own_object, noise, rng)
+    }
+
+    /// [`Camera::detect`] with extra occluders outside the physics (the demonstrator's body);
+    /// occluders tagged with a value in `skip` (the links a keypoint lies in) do not hide it.
+    #[allow(clippy::too_many_arguments)]
+    pub fn detect_with(
+        &self,
+        scene: Option<&Scene>,
+        occluders: &[Occluder],
+        skip: &[usize],
+        p_world: &Vector3<f64>,
+        own_object: Option<usize>,
+        noise: &NoiseModel,
+        rng: &mut impl Rng,
+    ) -> Detection {
         let Some(px) = self.project(p_world) else { return Detection::Missed(Missed::OutOfView) };
+        if !occluders.is_empty() {
+            let origin = self.pose.translation.vector;
+            let to_point = p_world - origin;
+            if let Some(t) = cast_ray_occluders(occluders, skip, &origin, &to_point, to_point.norm() + 1.0) {
+                if t < to_point.norm() - noise.occlusion_tolerance {
+                    return Detection::Missed(Missed::Occluded);
+                }
+            }
+        }
         if let Some(scene) = scene {
             if let Some((z, hit)) = self.ray_depth(scene, px.u, px.v, px.z + 1.0) {
                 let own = own_object.is_some() && hit == own_object;

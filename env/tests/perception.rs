@@ -112,3 +112,33 @@ fn object_of_interest_rules() {
     // Low-confidence near object does not win.
     assert_eq!(pick(&[det(0, 0.6, -0.6, 0.9, false), det(1, 0.6, 0.02, 0.3, false)]), Some(0));
 }
+
+#[test]
+fn the_torso_hides_the_elbow() {
+    use virl_env::expert::subjects;
+    use virl_env::human::HumanBody;
+    let subject = &subjects()[0];
+    let mut body = HumanBody::new(subject, SceneKind::Onion).unwrap();
+    body.q = vec![0.0; 7]; // arm hanging beside the torso
+    let k = body.keypoints().0;
+    let elbow = Vector3::from(k[2]);
+    let base = body.world_from_base.translation.vector;
+    // A camera at the person's left, level with the elbow, looking right: the torso stands
+    // between it and the right elbow.
+    let eye = Vector3::new(elbow.x, base.y + 1.5, elbow.z);
+    let z = (elbow - eye).normalize();
+    let x = z.cross(&Vector3::z()).normalize();
+    let y = z.cross(&x);
+    let rot = nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]));
+    let cam = Camera { intrinsics: Intrinsics::l515(), pose: nalgebra::Isometry3::from_parts(nalgebra::Translation3::from(eye), rot) };
+    let exact = NoiseModel::exact();
+    let mut rng = StdRng::seed_from_u64(4);
+    let occ = body.occluders();
+    assert_eq!(cam.detect_with(None, &occ, &body.own_links(2), &elbow, None, &exact, &mut rng), Detection::Missed(Missed::Occluded));
+    // Without the body the elbow is in plain view; from the front it is seen with the body.
+    assert!(matches!(cam.detect_with(None, &[], &[], &elbow, None, &exact, &mut rng), Detection::Seen { .. }));
+    let front = camera();
+    assert!(matches!(front.detect_with(None, &occ, &body.own_links(2), &elbow, None, &exact, &mut rng), Detection::Seen { .. }));
+    // The joint's own segments do not hide it, but the segments' shapes would if not skipped.
+    assert_eq!(front.detect_with(None, &occ, &[], &elbow, None, &exact, &mut rng), Detection::Missed(Missed::Occluded));
+}

@@ -39,7 +39,7 @@ pub struct ArmCollisionChecker {
     margin: f64,
 }
 
-fn shared_shape(g: &Geometry) -> Option<(SharedShape, Isometry3<f64>)> {
+pub(crate) fn shared_shape(g: &Geometry) -> Option<(SharedShape, Isometry3<f64>)> {
     // Rapier cylinders are along y; URDF's along z.
     let y_to_z = Isometry3::rotation(nalgebra::Vector3::x() * std::f64::consts::FRAC_PI_2);
     match *g {
@@ -191,4 +191,33 @@ impl ArmCollisionChecker {
         }
         best
     }
+}
+
+/// A shape outside the physics that still blocks the camera (e.g. the demonstrator's body).
+#[derive(Clone, Debug)]
+pub struct Occluder {
+    /// A tag the caller uses to skip some occluders (e.g. the link a keypoint lies in).
+    pub tag: usize,
+    /// The shape.
+    pub geometry: Geometry,
+    /// Its world pose.
+    pub pose: Isometry3<f64>,
+}
+
+/// Distance along the unit ray from `origin` towards `dir` to the nearest occluder whose tag is
+/// not in `skip`, within `max` m.
+pub fn cast_ray_occluders(occluders: &[Occluder], skip: &[usize], origin: &nalgebra::Vector3<f64>, dir: &nalgebra::Vector3<f64>, max: f64) -> Option<f64> {
+    let n = dir.norm();
+    if !(n > 0.0 && n.is_finite()) {
+        return None;
+    }
+    let ray = Ray::new(crate::convert::to_vector(origin), crate::convert::to_vector(&(dir / n)));
+    occluders
+        .iter()
+        .filter(|o| !skip.contains(&o.tag))
+        .filter_map(|o| {
+            let (shape, fix) = shared_shape(&o.geometry)?;
+            shape.cast_ray(&to_pose(&(o.pose * fix)), &ray, max as f32, true).map(|t| t as f64)
+        })
+        .min_by(f64::total_cmp)
 }
