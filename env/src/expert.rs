@@ -12,7 +12,7 @@
 //! Cartesian space; moving onions are intercepted where they will be at the end of the reach.
 //! Each step's action is the displacement to the next point of the current reach, so the hand
 //! closes small errors. Subjects differ in body height (for the human IK and keypoints),
-//! movement time and hesitation before each reach.
+//! preferred posture, movement time and hesitation before each reach.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -33,13 +33,31 @@ pub struct Subject {
     pub reach_time_s: f64,
     /// Pause before each reach, s.
     pub hesitation_s: f64,
+    /// Preferred arm posture (the human IK's rest pose), degrees: shoulder flexion, abduction,
+    /// rotation, elbow flexion, pronation, wrist flexion, wrist deviation.
+    pub posture_deg: [f64; 7],
 }
 
 /// The two subjects (as the paper's two humans): a taller, quicker one and a shorter, slower one.
 pub fn subjects() -> [Subject; 2] {
     [
-        Subject { name: "subject_1", height_m: 1.78, mass_kg: 78.0, reach_time_s: 0.8, hesitation_s: 0.1 },
-        Subject { name: "subject_2", height_m: 1.62, mass_kg: 60.0, reach_time_s: 1.05, hesitation_s: 0.3 },
+        Subject {
+            name: "subject_1",
+            height_m: 1.78,
+            mass_kg: 78.0,
+            reach_time_s: 0.8,
+            hesitation_s: 0.1,
+            posture_deg: [25.0, 10.0, 0.0, 70.0, 0.0, 0.0, 0.0],
+        },
+        // Elbow held out and more bent, wrist slightly flexed.
+        Subject {
+            name: "subject_2",
+            height_m: 1.62,
+            mass_kg: 60.0,
+            reach_time_s: 1.05,
+            hesitation_s: 0.3,
+            posture_deg: [30.0, 25.0, 10.0, 90.0, 10.0, 10.0, 0.0],
+        },
     ]
 }
 

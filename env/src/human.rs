@@ -59,7 +59,7 @@ impl HumanBody {
         let l = |n: &str| robot.link_index(n);
         let links = [l("human_base")?, l("r_shoulder_flex_link")?, l("r_elbow_link")?, l("r_wrist_link")?, l("fingertip")?, l("r_hand")?];
         let h = subject.height_m;
-        let q = natural_posture();
+        let q: Vec<f64> = subject.posture_deg.iter().map(|d| d.to_radians()).collect();
         let options = IkOptions {
             max_iters: 80,
             tol_position: 1e-3,
@@ -97,7 +97,8 @@ impl HumanBody {
         // Warm start first (continuity); if that is stuck in a poor posture, restart from the
         // relaxed posture and from the arm hanging, and keep the best.
         let mut best: Option<(f64, Vec<f64>)> = None;
-        let starts = [self.q.clone(), natural_posture(), vec![0.0; self.q.len()]];
+        let rest = self.options.rest.clone().unwrap_or_else(natural_posture);
+        let starts = [self.q.clone(), rest, vec![0.0; self.q.len()]];
         for (k, start) in starts.iter().enumerate() {
             if let Ok(sol) = self.robot.solve_ik(&target, start, &self.options) {
                 if best.as_ref().is_none_or(|(e, _)| sol.position_error < *e - 1e-4) {
