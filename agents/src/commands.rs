@@ -105,6 +105,9 @@ pub enum Command {
         /// Validate the demonstration folder DIR instead of recording.
         #[arg(long, value_name = "DIR")]
         validate: Option<PathBuf>,
+        /// Also write a Rerun recording of each episode (episode_NNNN.rrd).
+        #[arg(long)]
+        record: bool,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -164,8 +167,8 @@ pub fn run(cli: Cli) -> Result<()> {
         }
         Command::Inspect { file, json } => inspect(&file, json),
         Command::CheckEnv { task, mode, sets, json } => check_env_cmd(&task, &mode, &sets, json),
-        Command::Demos { task, episodes, seed, out, sets, subject, validate, json } => {
-            demos_cmd(task, episodes, seed, out, &sets, subject, validate, json)
+        Command::Demos { task, episodes, seed, out, sets, subject, validate, record, json } => {
+            demos_cmd(task, episodes, seed, out, &sets, subject, validate, record, json)
         }
         Command::Bench { what: None, sim_seconds, json } => bench(sim_seconds, json),
         Command::Bench { what: Some(BenchWhat::Planners { problem, queries, time_limit, resolution, seed }), json, .. } => {
@@ -451,6 +454,7 @@ fn demos_cmd(
     sets: &[String],
     subject: usize,
     validate: Option<PathBuf>,
+    record: bool,
     json_mode: bool,
 ) -> Result<()> {
     use virl_env::demos;
@@ -468,6 +472,12 @@ fn demos_cmd(
             let pb = progress_bar(episodes as u64, "demos");
             let s = demos::write_demos(&spec, who, seed, episodes, &out, &virl_env::perception::NoiseModel::default(), |n| pb.set_position(n as u64))?;
             pb.finish_and_clear();
+            if record {
+                for file in &s.files {
+                    let demo = demos::read_demo(file)?;
+                    crate::record::record_demo(&file.with_extension("rrd"), &demo)?;
+                }
+            }
             s
         }
         _ => bail!("give --task and --out to record, or --validate DIR"),

@@ -209,6 +209,11 @@ impl SceneRecorder {
         Ok(())
     }
 
+    /// The underlying stream, to log more entities.
+    pub fn stream(&self) -> &rerun::RecordingStream {
+        &self.rec
+    }
+
     /// Closes the stream (writing the footer) and moves the file to its final name.
     pub fn finish(self) -> Result<PathBuf> {
         self.rec.flush_blocking().context("flushing the recording")?;
@@ -253,4 +258,52 @@ fn log_shape(rec: &rerun::RecordingStream, path: &str, shape: &Shape) -> Result<
         Geometry::Mesh { .. } => {}
     }
     Ok(())
+}
+
+/// Writes a demonstration as a Rerun recording: the scene's fixtures, the human skeleton (true
+/// keypoints, detected keypoints deprojected, and the true positions of missed ones in red), the
+/// objects, the object of interest, and the state/action time series (`plots/s/*`, `plots/a/*`).
+pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration) -> Result<PathBuf> {
+    let kind = virl_scenes::SceneKind::from_name(&demo.task)?;
+    let mut spec = virl_scenes::SceneSpec::defaults(kind);
+    for (k, v) in &demo.spec {
+        spec.set(k, *v, "demonstration file")?;
+    }
+    let scene = Scene::new(&spec, demo.episode_seed, virl_scenes::EffectorMode::Hand)?;
+    let recorder = SceneRecorder::create(path, &scene)?;
+    let rec = recorder.stream();
+    let bones = [(0usize, 1usize), (1, 2), (2, 3), (3, 4), (3, 5)];
+    let f = |p: &[f64; 3]| [p[0] as f32, p[1] as f32, p[2] as f32];
+    for (k, s) in demo.steps.iter().enumerate() {
+        rec.set_time_sequence("step", k as i64);
+        rec.set_duration_secs("sim_time", s.t);
+        let truth: Vec<[f32; 3]> = s.keypoints_true.iter().map(f).collect();
+        rec.log("world/human/keypoints_true", &rerun::Points3D::new(truth.clone()).with_radii([0.012]).with_colors([color([0.9, 0.9, 0.9, 1.0])]).with_labels(demo.keypoint_names.clone()))?;
+        rec.log(
+            "world/human/skeleton",
+            &rerun::LineStrips3D::new(bones.iter().map(|(a, b)| vec![truth[*a], truth[*b]])).with_colors([color([0.95, 0.75, 0.55, 1.0])]),
+        )?;
+        let seen: Vec<[f32; 3]> = s.keypoints_3d.iter().flatten().map(f).collect();
+        rec.log("world/human/keypoints_detected", &rerun::Points3D::new(seen).with_radii([0.01]).with_colors([color([0.1, 0.8, 0.3, 1.0])]))?;
+        let missed: Vec<[f32; 3]> = s.keypoints_true.iter().zip(&s.keypoints_3d).filter(|(_, d)| d.is_none()).map(|(t, _)| f(t)).collect();
+        rec.log("world/human/keypoints_missed", &rerun::Points3D::new(missed).with_radii([0.015]).with_colors([color([0.9, 0.1, 0.1, 1.0])]))?;
+        for o in &s.objects {
+            rec.log(format!("world/objects/{}", o.name).as_str(), &rerun::Transform3D::from_translation(f(&o.true_position)))?;
+        }
+        if let Some(p) = s.s.object {
+            rec.log("world/object_of_interest", &rerun::Points3D::new([f(&p)]).with_radii([0.05]).with_colors([color([1.0, 0.9, 0.1, 0.5])]))?;
+        }
+        for (i, name) in ["ee_x", "ee_y", "ee_z"].iter().enumerate() {
+            if let Some(e) = s.s.ee {
+                rec.log(format!("plots/s/{name}").as_str(), &rerun::Scalars::single(e[i]))?;
+            }
+            rec.log(format!("plots/s_star/{name}").as_str(), &rerun::Scalars::single(s.s_star[i]))?;
+            rec.log(format!("plots/a_star/{}", ["dx", "dy", "dz"][i]).as_str(), &rerun::Scalars::single(s.a_star[i]))?;
+            if let Some(a) = s.a {
+                rec.log(format!("plots/a/{}", ["dx", "dy", "dz"][i]).as_str(), &rerun::Scalars::single(a[i]))?;
+            }
+        }
+        rec.log("events/phase", &rerun::TextLog::new(format!("{:?}", s.phase)))?;
+    }
+    recorder.finish()
 }

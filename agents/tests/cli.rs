@@ -127,6 +127,13 @@ fn demos_are_recorded_and_validated() {
     for k in ["steps", "keypoint_miss_rate", "deprojection_error_m"] {
         assert!(v[k].is_number(), "{k} missing: {v}");
     }
+    let rec = dir.path().join("rec");
+    json(&["demos", "--task", "pour", "--episodes", "1", "--out", rec.to_str().unwrap(), "--set", "objects.count=1", "--record", "--json"]);
+    let summary = json(&["inspect", rec.join("episode_0000.rrd").to_str().unwrap(), "--json"]);
+    let entities = summary["entities"].as_object().unwrap();
+    for e in ["/world/human/keypoints_true", "/world/human/skeleton", "/world/human/keypoints_detected", "/world/camera", "/world/objects/bottle_0", "/plots/s_star/ee_x", "/plots/a_star/dx"] {
+        assert!(entities.contains_key(e), "missing {e}: {:?}", entities.keys().collect::<Vec<_>>());
+    }
     let w = json(&["demos", "--validate", out.to_str().unwrap(), "--json"]);
     assert_eq!(w["steps"], v["steps"]);
     std::fs::write(out.join("episode_0001.json"), "{\"format\": \"virl-demo\"").unwrap();
