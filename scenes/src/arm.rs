@@ -189,32 +189,22 @@ impl Arm {
         }
     }
 
-    /// The joint positions of the simulated arm, rad.
-    pub fn joint_positions(&self, world: &PhysicsWorld) -> Vec<f64> {
+    /// A value per actuated joint, read from its multibody link (0 if the link is gone).
+    fn per_joint(&self, world: &PhysicsWorld, read: impl Fn(&Multibody, &MultibodyLink) -> f64) -> Vec<f64> {
         self.dof_joints
             .iter()
-            .map(|h| {
-                world
-                    .multibody_joints
-                    .get(*h)
-                    .and_then(|(mb, id)| mb.link(id))
-                    .map_or(0.0, |l| l.joint.coords()[3] as f64)
-            })
+            .map(|h| world.multibody_joints.get(*h).and_then(|(mb, id)| mb.link(id).map(|l| read(mb, l))).unwrap_or(0.0))
             .collect()
+    }
+
+    /// The joint positions of the simulated arm, rad.
+    pub fn joint_positions(&self, world: &PhysicsWorld) -> Vec<f64> {
+        self.per_joint(world, |_, l| l.joint.coords()[3] as f64)
     }
 
     /// The joint velocities of the simulated arm, rad/s.
     pub fn joint_velocities(&self, world: &PhysicsWorld) -> Vec<f64> {
-        self.dof_joints
-            .iter()
-            .map(|h| {
-                world
-                    .multibody_joints
-                    .get(*h)
-                    .and_then(|(mb, id)| mb.link(id).map(|l| mb.joint_velocity(l).get(0).copied().unwrap_or(0.0) as f64))
-                    .unwrap_or(0.0)
-            })
-            .collect()
+        self.per_joint(world, |mb, l| mb.joint_velocity(l).get(0).copied().unwrap_or(0.0) as f64)
     }
 
     /// World pose of every arm body's link frame, as `(robot link index, world_from_link)`.
