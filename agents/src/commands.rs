@@ -85,7 +85,7 @@ pub enum Command {
     /// Record demonstrations of the simulated human (or validate a folder of them).
     Demos {
         /// The task: onion or pour.
-        #[arg(long, required_unless_present = "validate")]
+        #[arg(long, required_unless_present_any = ["validate", "import"])]
         task: Option<String>,
         /// Number of episodes.
         #[arg(long, default_value_t = 10)]
@@ -108,6 +108,9 @@ pub enum Command {
         /// Also write a Rerun recording of each episode (episode_NNNN.rrd).
         #[arg(long)]
         record: bool,
+        /// Import a real recording (format `virl-keypoints`, see the README) into --out.
+        #[arg(long, value_name = "FILE")]
+        import: Option<PathBuf>,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -167,7 +170,14 @@ pub fn run(cli: Cli) -> Result<()> {
         }
         Command::Inspect { file, json } => inspect(&file, json),
         Command::CheckEnv { task, mode, sets, json } => check_env_cmd(&task, &mode, &sets, json),
-        Command::Demos { task, episodes, seed, out, sets, subject, validate, record, json } => {
+        Command::Demos { task, episodes, seed, out, sets, subject, validate, record, import, json } => {
+            if let Some(file) = import {
+                let Some(out) = out else { bail!("--import needs --out DIR") };
+                let summary = virl_env::demos::import_to_dir(&file, &out)?;
+                let value = serde_json::to_value(&summary)?;
+                print(json, &value, || format!("imported {} steps from {} into {}", summary.steps, file.display(), out.display()));
+                return Ok(());
+            }
             demos_cmd(task, episodes, seed, out, &sets, subject, validate, record, json)
         }
         Command::Bench { what: None, sim_seconds, json } => bench(sim_seconds, json),

@@ -277,18 +277,22 @@ pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration) -> Result
     for (k, s) in demo.steps.iter().enumerate() {
         rec.set_time_sequence("step", k as i64);
         rec.set_duration_secs("sim_time", s.t);
-        let truth: Vec<[f32; 3]> = s.keypoints_true.iter().map(f).collect();
-        rec.log("world/human/keypoints_true", &rerun::Points3D::new(truth.clone()).with_radii([0.012]).with_colors([color([0.9, 0.9, 0.9, 1.0])]).with_labels(demo.keypoint_names.clone()))?;
-        rec.log(
-            "world/human/skeleton",
-            &rerun::LineStrips3D::new(bones.iter().map(|(a, b)| vec![truth[*a], truth[*b]])).with_colors([color([0.95, 0.75, 0.55, 1.0])]),
-        )?;
+        if let Some(kt) = &s.keypoints_true {
+            let truth: Vec<[f32; 3]> = kt.iter().map(f).collect();
+            rec.log("world/human/keypoints_true", &rerun::Points3D::new(truth.clone()).with_radii([0.012]).with_colors([color([0.9, 0.9, 0.9, 1.0])]).with_labels(demo.keypoint_names.clone()))?;
+            rec.log(
+                "world/human/skeleton",
+                &rerun::LineStrips3D::new(bones.iter().map(|(a, b)| vec![truth[*a], truth[*b]])).with_colors([color([0.95, 0.75, 0.55, 1.0])]),
+            )?;
+            let missed: Vec<[f32; 3]> = kt.iter().zip(&s.keypoints_3d).filter(|(_, d)| d.is_none()).map(|(t, _)| f(t)).collect();
+            rec.log("world/human/keypoints_missed", &rerun::Points3D::new(missed).with_radii([0.015]).with_colors([color([0.9, 0.1, 0.1, 1.0])]))?;
+        }
         let seen: Vec<[f32; 3]> = s.keypoints_3d.iter().flatten().map(f).collect();
         rec.log("world/human/keypoints_detected", &rerun::Points3D::new(seen).with_radii([0.01]).with_colors([color([0.1, 0.8, 0.3, 1.0])]))?;
-        let missed: Vec<[f32; 3]> = s.keypoints_true.iter().zip(&s.keypoints_3d).filter(|(_, d)| d.is_none()).map(|(t, _)| f(t)).collect();
-        rec.log("world/human/keypoints_missed", &rerun::Points3D::new(missed).with_radii([0.015]).with_colors([color([0.9, 0.1, 0.1, 1.0])]))?;
         for o in &s.objects {
-            rec.log(format!("world/objects/{}", o.name).as_str(), &rerun::Transform3D::from_translation(f(&o.true_position)))?;
+            if let Some(p) = o.true_position.or(o.position) {
+                rec.log(format!("world/objects/{}", o.name).as_str(), &rerun::Transform3D::from_translation(f(&p)))?;
+            }
         }
         if let Some(p) = s.s.object {
             rec.log("world/object_of_interest", &rerun::Points3D::new([f(&p)]).with_radii([0.05]).with_colors([color([1.0, 0.9, 0.1, 0.5])]))?;
@@ -297,13 +301,19 @@ pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration) -> Result
             if let Some(e) = s.s.ee {
                 rec.log(format!("plots/s/{name}").as_str(), &rerun::Scalars::single(e[i]))?;
             }
-            rec.log(format!("plots/s_star/{name}").as_str(), &rerun::Scalars::single(s.s_star[i]))?;
-            rec.log(format!("plots/a_star/{}", ["dx", "dy", "dz"][i]).as_str(), &rerun::Scalars::single(s.a_star[i]))?;
+            if let Some(star) = &s.s_star {
+                rec.log(format!("plots/s_star/{name}").as_str(), &rerun::Scalars::single(star[i]))?;
+            }
+            if let Some(a) = s.a_star {
+                rec.log(format!("plots/a_star/{}", ["dx", "dy", "dz"][i]).as_str(), &rerun::Scalars::single(a[i]))?;
+            }
             if let Some(a) = s.a {
                 rec.log(format!("plots/a/{}", ["dx", "dy", "dz"][i]).as_str(), &rerun::Scalars::single(a[i]))?;
             }
         }
-        rec.log("events/phase", &rerun::TextLog::new(format!("{:?}", s.phase)))?;
+        if let Some(phase) = s.phase {
+            rec.log("events/phase", &rerun::TextLog::new(format!("{phase:?}")))?;
+        }
     }
     recorder.finish()
 }

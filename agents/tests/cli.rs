@@ -139,4 +139,7 @@ fn demos_are_recorded_and_validated() {
     std::fs::write(out.join("episode_0001.json"), "{\"format\": \"virl-demo\"").unwrap();
     fails(&["demos", "--validate", out.to_str().unwrap()], &["episode_0001.json"]);
     fails(&["demos", "--task", "onion", "--out", out.to_str().unwrap(), "--subject", "3"], &["--subject 3"]);
+    let bad = dir.path().join("real.json");
+    std::fs::write(&bad, "{\"format\": \"virl-keypoints\", \"version\": 1, \"task\": \"onion\"}").unwrap();
+    fails(&["demos", "--import", bad.to_str().unwrap(), "--out", dir.path().join("imp").to_str().unwrap()], &["real.json", "intrinsics"]);
 }

@@ -60,8 +60,8 @@ impl From<Detection> for DetectionRecord {
 pub struct ObjectRecord {
     /// Object name.
     pub name: String,
-    /// True world position, m.
-    pub true_position: [f64; 3],
+    /// True world position, m (null for imported recordings).
+    pub true_position: Option<[f64; 3]>,
     /// The detection of its centre.
     pub detection: DetectionRecord,
     /// Deprojected world position, m (null when missed).
@@ -76,10 +76,10 @@ pub struct ObjectRecord {
 pub struct StepRecord {
     /// Simulated time, s.
     pub t: f64,
-    /// The expert's phase.
-    pub phase: ExpertPhase,
-    /// True keypoints (hip, shoulder, elbow, wrist, index, thumb), world, m.
-    pub keypoints_true: [[f64; 3]; 6],
+    /// The expert's phase (null for imported recordings).
+    pub phase: Option<ExpertPhase>,
+    /// True keypoints (hip, shoulder, elbow, wrist, index, thumb), world, m (null for imports).
+    pub keypoints_true: Option<[[f64; 3]; 6]>,
     /// Detector output per keypoint.
     pub keypoints_detected: [DetectionRecord; 6],
     /// Deprojected keypoints, world, m (null when missed).
@@ -91,10 +91,10 @@ pub struct StepRecord {
     pub s: PerceivedState,
     /// Action from perception: Δ end effector to the next step (null if either is missing).
     pub a: Option<[f64; 3]>,
-    /// The expert's own state (the environment's 12-number observation).
-    pub s_star: Vec<f64>,
-    /// The expert's own action, m.
-    pub a_star: [f64; 3],
+    /// The expert's own state (the environment's 12-number observation; null for imports).
+    pub s_star: Option<Vec<f64>>,
+    /// The expert's own action, m (null for imports).
+    pub a_star: Option<[f64; 3]>,
 }
 
 /// The paper's state as perception gives it.
@@ -119,10 +119,12 @@ pub struct Demonstration {
     pub version: u32,
     /// `onion` or `pour`.
     pub task: String,
+    /// `simulated` or `imported`.
+    pub source: String,
     /// The demonstrator.
     pub subject: String,
-    /// Body height, m.
-    pub subject_height_m: f64,
+    /// Body height, m (null when unknown).
+    pub subject_height_m: Option<f64>,
     /// Seed of the episode stream, and the episode's own scene seed.
     pub seed: u64,
     /// The episode's scene seed.
@@ -139,8 +141,8 @@ pub struct Demonstration {
     pub noise: NoiseModel,
     /// Keypoint names, in order.
     pub keypoint_names: Vec<String>,
-    /// Whether the expert succeeded.
-    pub success: bool,
+    /// Whether the expert succeeded (null when unknown).
+    pub success: Option<bool>,
     /// The steps.
     pub steps: Vec<StepRecord>,
     /// FNV-1a hash of the steps' JSON, hex.
@@ -232,10 +234,6 @@ pub fn record_episode(spec: &SceneSpec, subject: &Subject, seed: u64, noise: &No
                 Detection::Missed(_) => None,
             })
             .collect();
-        let ee = match (kp3[4], kp3[5]) {
-            (Some(i), Some(t)) => Some([(i[0] + t[0]) / 2.0, (i[1] + t[1]) / 2.0, (i[2] + t[2]) / 2.0]),
-            _ => None,
-        };
         let mut objects = Vec::new();
         let mut dets = Vec::new();
         for i in 0..scene.objects().len() {
@@ -250,28 +248,24 @@ pub fn record_episode(spec: &SceneSpec, subject: &Subject, seed: u64, noise: &No
                 let dealt = matches!(scene.region_of(i), virl_scenes::Region::Bin | virl_scenes::Region::GoodZone);
                 dets.push(ObjectDetection { object: i, position: Vector3::from(pos), confidence: *confidence, label: label as usize, dealt_with: dealt });
             }
-            objects.push(ObjectRecord { name: scene.objects()[i].name.clone(), true_position: arr(&p), detection: d.into(), position, label });
+            objects.push(ObjectRecord { name: scene.objects()[i].name.clone(), true_position: Some(arr(&p)), detection: d.into(), position, label });
         }
-        let ee_for_rules = ee.map(Vector3::from).unwrap_or(tcp);
-        let (object, label) = match object_of_interest(&dets, &ee_for_rules) {
-            ObjectOfInterest::Object { position, label, .. } => (Some(arr(&position)), label as u8),
-            ObjectOfInterest::Missing => (None, 0),
-        };
+        let perceived_state = perceived(&kp3, &dets);
         let (a_star, phase) = expert.act(&env);
         let s_star = obs.clone();
         let step = env.step(&a_star)?;
         obs = step.obs.clone();
         steps.push(StepRecord {
             t: env.scene().expect("reset").time(),
-            phase,
-            keypoints_true: kp.0,
+            phase: Some(phase),
+            keypoints_true: Some(kp.0),
             keypoints_detected: detections.into_iter().map(DetectionRecord::from).collect::<Vec<_>>().try_into().expect("six keypoints"),
             keypoints_3d: kp3.try_into().expect("six keypoints"),
             objects,
-            s: PerceivedState { ee, object, label },
+            s: perceived_state,
             a: None,
-            s_star,
-            a_star,
+            s_star: Some(s_star),
+            a_star: Some(a_star),
         });
         if step.terminated || step.truncated {
             success = step.info.success;
@@ -291,8 +285,9 @@ pub fn record_episode(spec: &SceneSpec, subject: &Subject, seed: u64, noise: &No
         format: FORMAT.into(),
         version: VERSION,
         task: kind.name().into(),
+        source: "simulated".into(),
         subject: subject.name.into(),
-        subject_height_m: subject.height_m,
+        subject_height_m: Some(subject.height_m),
         seed,
         episode_seed: info.episode_seed,
         spec: scene.spec.values().clone(),
@@ -301,7 +296,7 @@ pub fn record_episode(spec: &SceneSpec, subject: &Subject, seed: u64, noise: &No
         camera_rotation_xyzw: [q.x, q.y, q.z, q.w],
         noise: *noise,
         keypoint_names: KEYPOINTS.iter().map(|s| s.to_string()).collect(),
-        success,
+        success: Some(success),
         steps_hash: steps_hash(&steps),
         steps,
     })
@@ -337,10 +332,19 @@ pub fn read_demo(path: &Path) -> Result<Demonstration, DemoError> {
         return Err(invalid("keypoint_names", format!("{:?} are not {KEYPOINTS:?}", demo.keypoint_names)));
     }
     for (k, s) in demo.steps.iter().enumerate() {
-        if s.s_star.len() != 12 {
-            return Err(invalid(&format!("steps[{k}].s_star"), format!("{} values, expected 12", s.s_star.len())));
+        if let Some(star) = &s.s_star {
+            if star.len() != 12 {
+                return Err(invalid(&format!("steps[{k}].s_star"), format!("{} values, expected 12", star.len())));
+            }
         }
-        let finite = s.s_star.iter().chain(s.a_star.iter()).chain(s.keypoints_true.iter().flatten()).all(|v| v.is_finite());
+        let finite = s
+            .s_star
+            .iter()
+            .flatten()
+            .chain(s.a_star.iter().flatten())
+            .chain(s.keypoints_true.iter().flatten().flatten())
+            .chain(s.keypoints_3d.iter().flatten().flatten())
+            .all(|v| v.is_finite());
         if !finite {
             return Err(invalid(&format!("steps[{k}]"), "a non-finite number".into()));
         }
@@ -388,14 +392,15 @@ pub fn summarize(demos: &[Demonstration], files: Vec<PathBuf>) -> DemoSummary {
     let (mut n, mut missed, mut err_sum, mut seen) = (0usize, 0usize, 0.0, 0usize);
     for d in demos {
         for s in &d.steps {
-            for (t, p) in s.keypoints_true.iter().zip(&s.keypoints_3d) {
+            for (k, p) in s.keypoints_3d.iter().enumerate() {
                 n += 1;
-                match p {
-                    Some(p) => {
-                        err_sum += (Vector3::from(*p) - Vector3::from(*t)).norm();
+                match (p, &s.keypoints_true) {
+                    (Some(p), Some(t)) => {
+                        err_sum += (Vector3::from(*p) - Vector3::from(t[k])).norm();
                         seen += 1;
                     }
-                    None => missed += 1,
+                    (Some(_), None) => {}
+                    (None, _) => missed += 1,
                 }
             }
         }
@@ -403,7 +408,10 @@ pub fn summarize(demos: &[Demonstration], files: Vec<PathBuf>) -> DemoSummary {
     DemoSummary {
         episodes: demos.len(),
         steps: demos.iter().map(|d| d.steps.len()).sum(),
-        expert_success_rate: if demos.is_empty() { 0.0 } else { demos.iter().filter(|d| d.success).count() as f64 / demos.len() as f64 },
+        expert_success_rate: {
+            let known: Vec<bool> = demos.iter().filter_map(|d| d.success).collect();
+            if known.is_empty() { 0.0 } else { known.iter().filter(|s| **s).count() as f64 / known.len() as f64 }
+        },
         keypoint_miss_rate: if n == 0 { 0.0 } else { missed as f64 / n as f64 },
         deprojection_error_m: if seen == 0 { 0.0 } else { err_sum / seen as f64 },
         files,
@@ -469,4 +477,213 @@ pub fn validate_dir(dir: &Path) -> Result<DemoSummary, DemoError> {
         files.push(path);
     }
     Ok(summarize(&demos, files))
+}
+
+/// One 2-D detection in a real recording: pixel, metric depth, confidence.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImportedPoint {
+    /// Column, px.
+    pub u: f64,
+    /// Row, px.
+    pub v: f64,
+    /// Depth along the camera's z axis, m.
+    pub depth: f64,
+    /// Detector confidence, 0..1.
+    pub confidence: f64,
+}
+
+/// One object detection in a real recording.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImportedObject {
+    /// A stable name (track id).
+    pub name: String,
+    /// Its centre.
+    #[serde(flatten)]
+    pub point: ImportedPoint,
+    /// Label: 0 unknown, 1 blemished / red, 2 unblemished / blue.
+    pub label: u8,
+    /// Whether it is already dealt with (placed), if the annotator knows.
+    #[serde(default)]
+    pub dealt_with: bool,
+}
+
+/// One frame of a real recording.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImportedFrame {
+    /// Time, s.
+    pub t: f64,
+    /// Hip, shoulder, elbow, wrist, index, thumb: a detection or null.
+    pub keypoints: [Option<ImportedPoint>; 6],
+    /// Object detections.
+    #[serde(default)]
+    pub objects: Vec<ImportedObject>,
+}
+
+/// A real recording to import (`format: "virl-keypoints"`, version 1): per-frame 2-D keypoints
+/// with confidence and metric depth, and the camera's intrinsics and pose.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImportedRecording {
+    /// Always `virl-keypoints`.
+    pub format: String,
+    /// Format version (1).
+    pub version: u32,
+    /// `onion` or `pour`.
+    pub task: String,
+    /// Camera intrinsics.
+    pub intrinsics: Intrinsics,
+    /// `world_from_camera` translation, m.
+    pub camera_translation: [f64; 3],
+    /// `world_from_camera` rotation quaternion (x, y, z, w).
+    pub camera_rotation_xyzw: [f64; 4],
+    /// The frames, in time order.
+    pub frames: Vec<ImportedFrame>,
+}
+
+fn deproject_imported(camera: &Camera, p: &ImportedPoint) -> Option<[f64; 3]> {
+    (p.confidence >= crate::perception::MIN_CONFIDENCE)
+        .then(|| arr(&camera.deproject(&crate::perception::Pixel { u: p.u, v: p.v, z: p.depth })))
+}
+
+/// Perceived state and action from detections: the end effector is the mean of the index and
+/// thumb keypoints; the object of interest follows the paper's rules.
+fn perceived(kp3: &[Option<[f64; 3]>], dets: &[ObjectDetection]) -> PerceivedState {
+    let ee = match (kp3[4], kp3[5]) {
+        (Some(i), Some(t)) => Some([(i[0] + t[0]) / 2.0, (i[1] + t[1]) / 2.0, (i[2] + t[2]) / 2.0]),
+        _ => None,
+    };
+    // Without a hand, no object is near it: the lowest-y rule decides.
+    let hand = ee.map_or(Vector3::repeat(f64::INFINITY), Vector3::from);
+    let (object, label) = match object_of_interest(dets, &hand) {
+        ObjectOfInterest::Object { position, label, .. } => (Some(arr(&position)), label as u8),
+        ObjectOfInterest::Missing => (None, 0),
+    };
+    PerceivedState { ee, object, label }
+}
+
+/// Converts a real recording through the same deprojection path into a demonstration.
+pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| DemoError::Io { file: file.clone(), message: e.to_string() })?;
+    let de = &mut serde_json::Deserializer::from_str(&text);
+    let rec: ImportedRecording = serde_path_to_error::deserialize(de)
+        .map_err(|e| DemoError::Schema { file: file.clone(), field: e.path().to_string(), message: e.inner().to_string() })?;
+    let invalid = |field: String, message: String| DemoError::Invalid { file: file.clone(), field, message };
+    if rec.format != "virl-keypoints" || rec.version != 1 {
+        return Err(invalid("format".into(), format!("'{}' v{} is not 'virl-keypoints' v1", rec.format, rec.version)));
+    }
+    let kind = SceneKind::from_name(&rec.task).map_err(|e| invalid("task".into(), e.to_string()))?;
+    let k = rec.intrinsics;
+    if !(k.fx > 0.0 && k.fy > 0.0 && k.width > 0 && k.height > 0 && k.cx.is_finite() && k.cy.is_finite()) {
+        return Err(invalid("intrinsics".into(), format!("{k:?}: focal lengths and size must be positive")));
+    }
+    let q = rec.camera_rotation_xyzw;
+    let quat = nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]);
+    if !(quat.norm() > 1e-9) || rec.camera_translation.iter().chain(q.iter()).any(|v| !v.is_finite()) {
+        return Err(invalid("camera_rotation_xyzw".into(), "not a finite, non-zero quaternion".into()));
+    }
+    let pose = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::from(Vector3::from(rec.camera_translation)),
+        nalgebra::UnitQuaternion::from_quaternion(quat),
+    );
+    let camera = Camera { intrinsics: k, pose };
+    if rec.frames.is_empty() {
+        return Err(invalid("frames".into(), "no frames".into()));
+    }
+    let mut steps = Vec::with_capacity(rec.frames.len());
+    for (fi, f) in rec.frames.iter().enumerate() {
+        let check = |p: &ImportedPoint, what: String| -> Result<(), DemoError> {
+            if !(p.u.is_finite() && p.v.is_finite() && p.depth.is_finite() && p.depth > 0.0 && (0.0..=1.0).contains(&p.confidence)) {
+                return Err(invalid(what, format!("{p:?}: needs finite u, v, depth > 0 and confidence in [0, 1]")));
+            }
+            Ok(())
+        };
+        let mut detected = Vec::new();
+        let mut kp3 = Vec::new();
+        for (j, p) in f.keypoints.iter().enumerate() {
+            match p {
+                Some(p) => {
+                    check(p, format!("frames[{fi}].keypoints[{j}]"))?;
+                    let d = deproject_imported(&camera, p);
+                    detected.push(match d {
+                        Some(_) => DetectionRecord { uvz: Some([p.u, p.v, p.depth]), confidence: p.confidence, missed: None },
+                        None => DetectionRecord { uvz: None, confidence: p.confidence, missed: Some(Missed::Dropped) },
+                    });
+                    kp3.push(d);
+                }
+                None => {
+                    detected.push(DetectionRecord { uvz: None, confidence: 0.0, missed: Some(Missed::Dropped) });
+                    kp3.push(None);
+                }
+            }
+        }
+        let mut objects = Vec::new();
+        let mut dets = Vec::new();
+        for (oi, o) in f.objects.iter().enumerate() {
+            check(&o.point, format!("frames[{fi}].objects[{oi}]"))?;
+            let position = deproject_imported(&camera, &o.point);
+            if let Some(p) = position {
+                dets.push(ObjectDetection { object: oi, position: Vector3::from(p), confidence: o.point.confidence, label: o.label as usize, dealt_with: o.dealt_with });
+            }
+            objects.push(ObjectRecord {
+                name: o.name.clone(),
+                true_position: None,
+                detection: DetectionRecord { uvz: Some([o.point.u, o.point.v, o.point.depth]), confidence: o.point.confidence, missed: None },
+                position,
+                label: o.label,
+            });
+        }
+        steps.push(StepRecord {
+            t: f.t,
+            phase: None,
+            keypoints_true: None,
+            keypoints_detected: detected.try_into().expect("six keypoints"),
+            keypoints_3d: kp3.clone().try_into().expect("six keypoints"),
+            objects,
+            s: perceived(&kp3, &dets),
+            a: None,
+            s_star: None,
+            a_star: None,
+        });
+    }
+    for i in 0..steps.len().saturating_sub(1) {
+        if let (Some(a), Some(b)) = (steps[i].s.ee, steps[i + 1].s.ee) {
+            steps[i].a = Some([b[0] - a[0], b[1] - a[1], b[2] - a[2]]);
+        }
+    }
+    let t = pose.translation.vector;
+    let r = pose.rotation.coords;
+    Ok(Demonstration {
+        format: FORMAT.into(),
+        version: VERSION,
+        task: kind.name().into(),
+        source: "imported".into(),
+        subject: path.file_stem().map_or_else(|| "imported".into(), |s| s.to_string_lossy().into_owned()),
+        subject_height_m: None,
+        seed: 0,
+        episode_seed: 0,
+        spec: SceneSpec::defaults(kind).values().clone(),
+        intrinsics: k,
+        camera_translation: [t.x, t.y, t.z],
+        camera_rotation_xyzw: [r.x, r.y, r.z, r.w],
+        noise: NoiseModel::exact(),
+        keypoint_names: KEYPOINTS.iter().map(|s| s.to_string()).collect(),
+        success: None,
+        steps_hash: steps_hash(&steps),
+        steps,
+    })
+}
+
+/// Imports a real recording into `out` as `episode_0000.json` with an index.
+pub fn import_to_dir(file: &Path, out: &Path) -> Result<DemoSummary, DemoError> {
+    let demo = import_recording(file)?;
+    std::fs::create_dir_all(out).map_err(|e| DemoError::Io { file: out.display().to_string(), message: e.to_string() })?;
+    let path = out.join("episode_0000.json");
+    write_json_atomic(&path, &demo)?;
+    let index = DemoIndex { format: FORMAT.into(), version: VERSION, task: demo.task.clone(), episodes: vec!["episode_0000.json".into()] };
+    write_json_atomic(&out.join("index.json"), &index)?;
+    Ok(summarize(&[demo], vec![path]))
 }
