@@ -17,6 +17,9 @@ use nalgebra::Isometry3;
 use virl_robots::{Geometry, Robot, Shape};
 use virl_scenes::{BottleColor, FixtureShape, ObjectKind, Scene};
 
+/// Depth images are logged at 1/DEPTH_SCALE of the camera's resolution.
+pub const DEPTH_SCALE: u32 = 10;
+
 /// Writes a scene's evolution to an `.rrd` file.
 pub struct SceneRecorder {
     rec: rerun::RecordingStream,
@@ -138,9 +141,14 @@ impl SceneRecorder {
         }
         let camera = scene.camera_pose();
         rec.log_static("world/camera", &transform(&camera))?;
+        // The L515-like colour camera, logged at a tenth of its resolution (as its depth images are).
+        let k = virl_env::perception::Intrinsics::l515();
+        let (w, h) = (k.width / DEPTH_SCALE, k.height / DEPTH_SCALE);
+        let s = DEPTH_SCALE as f64;
         rec.log_static(
             "world/camera",
-            &rerun::Pinhole::from_focal_length_and_resolution([600.0, 600.0], [640.0, 480.0])
+            &rerun::Pinhole::from_focal_length_and_resolution([(k.fx / s) as f32, (k.fy / s) as f32], [w as f32, h as f32])
+                .with_principal_point([(k.cx / s) as f32, (k.cy / s) as f32])
                 .with_camera_xyz(rerun::components::ViewCoordinates::RDF)
                 .with_image_plane_distance(0.15),
         )?;
@@ -272,6 +280,28 @@ pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration) -> Result
     let scene = Scene::new(&spec, demo.episode_seed, virl_scenes::EffectorMode::Hand)?;
     let recorder = SceneRecorder::create(path, &scene)?;
     let rec = recorder.stream();
+    // Simulated demonstrations are re-run (bit for bit) to ray cast a depth image every 0.5 s.
+    let subject = virl_env::expert::subjects().into_iter().find(|s| s.name == demo.subject && demo.source == "simulated");
+    if let Some(subject) = subject {
+        let k = virl_env::perception::Intrinsics::l515();
+        let (w, h) = (k.width / DEPTH_SCALE, k.height / DEPTH_SCALE);
+        let mut result = Ok(());
+        let again = virl_env::demos::record_episode_with(&spec, &subject, demo.seed, &demo.noise, demo.steps.len().max(1), |v| {
+            if v.index % 5 != 0 || result.is_err() {
+                return;
+            }
+            let Some(scene) = v.env.scene() else { return };
+            let depth = v.camera.depth_image(scene, &v.body.occluders(), w, h, 5.0);
+            let mm: Vec<u8> = depth.iter().flat_map(|d| ((d * 1000.0).round().clamp(0.0, 65535.0) as u16).to_le_bytes()).collect();
+            rec.set_time_sequence("step", v.index as i64);
+            rec.set_duration_secs("sim_time", scene.time());
+            result = rec.log("world/camera/depth", &rerun::DepthImage::from_gray16(mm, [w, h]).with_meter(1000.0)).map_err(anyhow::Error::from);
+        })?;
+        result?;
+        if again.steps_hash != demo.steps_hash {
+            anyhow::bail!("re-running the demonstration did not reproduce it (steps hash {} vs {})", again.steps_hash, demo.steps_hash);
+        }
+    }
     let bones = [(0usize, 1usize), (1, 2), (2, 3), (3, 4), (3, 5)];
     let f = |p: &[f64; 3]| [p[0] as f32, p[1] as f32, p[2] as f32];
     for (k, s) in demo.steps.iter().enumerate() {

@@ -131,7 +131,7 @@ fn demos_are_recorded_and_validated() {
     json(&["demos", "--task", "pour", "--episodes", "1", "--out", rec.to_str().unwrap(), "--set", "objects.count=1", "--record", "--json"]);
     let summary = json(&["inspect", rec.join("episode_0000.rrd").to_str().unwrap(), "--json"]);
     let entities = summary["entities"].as_object().unwrap();
-    for e in ["/world/human/keypoints_true", "/world/human/skeleton", "/world/human/keypoints_detected", "/world/camera", "/world/objects/bottle_0", "/plots/s_star/ee_x", "/plots/a_star/dx"] {
+    for e in ["/world/human/keypoints_true", "/world/human/skeleton", "/world/human/keypoints_detected", "/world/camera", "/world/camera/depth", "/world/objects/bottle_0", "/plots/s_star/ee_x", "/plots/a_star/dx"] {
         assert!(entities.contains_key(e), "missing {e}: {:?}", entities.keys().collect::<Vec<_>>());
     }
     let w = json(&["demos", "--validate", out.to_str().unwrap(), "--json"]);

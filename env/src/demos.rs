@@ -204,6 +204,30 @@ fn arr(v: &Vector3<f64>) -> [f64; 3] {
 
 /// Generates one demonstration: the expert does the task in hand mode while the camera watches.
 pub fn record_episode(spec: &SceneSpec, subject: &Subject, seed: u64, noise: &NoiseModel, horizon: usize) -> Result<Demonstration, DemoError> {
+    record_episode_with(spec, subject, seed, noise, horizon, |_| {})
+}
+
+/// What [`record_episode_with`] shows its callback at every step, before the step is taken.
+pub struct StepView<'a> {
+    /// Step index.
+    pub index: usize,
+    /// The environment (scene, state).
+    pub env: &'a TaskEnv,
+    /// The demonstrator's body.
+    pub body: &'a HumanBody,
+    /// The camera.
+    pub camera: &'a Camera,
+}
+
+/// [`record_episode`], calling `on_step` at every step (e.g. to render depth images).
+pub fn record_episode_with(
+    spec: &SceneSpec,
+    subject: &Subject,
+    seed: u64,
+    noise: &NoiseModel,
+    horizon: usize,
+    mut on_step: impl FnMut(&StepView),
+) -> Result<Demonstration, DemoError> {
     let kind = spec.kind;
     let config = TaskConfig { horizon, early_termination: true, ..TaskConfig::default() };
     let mut env = TaskEnv::new(spec.clone(), EffectorMode::Hand, config)?;
@@ -251,6 +275,7 @@ pub fn record_episode(spec: &SceneSpec, subject: &Subject, seed: u64, noise: &No
             objects.push(ObjectRecord { name: scene.objects()[i].name.clone(), true_position: Some(arr(&p)), detection: d.into(), position, label });
         }
         let perceived_state = perceived(&kp3, &dets);
+        on_step(&StepView { index: steps.len(), env: &env, body: &body, camera: &camera });
         let (a_star, phase) = expert.act(&env);
         let s_star = obs.clone();
         let step = env.step(&a_star)?;

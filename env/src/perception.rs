@@ -268,3 +268,31 @@ pub fn object_of_interest(detections: &[ObjectDetection], ee: &Vector3<f64>) -> 
         .unwrap_or(candidates[0]);
     ObjectOfInterest::Object { object: pick.object, position: pick.position, label: pick.label }
 }
+
+impl Camera {
+    /// A `width` × `height` depth image (m along the camera's z axis; 0 where nothing is hit
+    /// within `max_range`), ray cast into the scene and the occluders, at a reduced resolution of
+    /// the camera's intrinsics.
+    pub fn depth_image(&self, scene: &Scene, occluders: &[Occluder], width: u32, height: u32, max_range: f64) -> Vec<f32> {
+        let k = &self.intrinsics;
+        let (sx, sy) = (k.width as f64 / width as f64, k.height as f64 / height as f64);
+        let origin = self.pose.translation.vector;
+        let mut out = Vec::with_capacity((width * height) as usize);
+        for r in 0..height {
+            for c in 0..width {
+                let (u, v) = ((c as f64 + 0.5) * sx, (r as f64 + 0.5) * sy);
+                let dir_cam = Vector3::new((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
+                let scale = dir_cam.norm();
+                let dir = self.pose.rotation * dir_cam;
+                let scene_t = scene.cast_ray(&origin, &dir, max_range * scale).map(|(t, _)| t);
+                let body_t = cast_ray_occluders(occluders, &[], &origin, &dir, max_range * scale);
+                let t = match (scene_t, body_t) {
+                    (Some(a), Some(b)) => Some(a.min(b)),
+                    (a, b) => a.or(b),
+                };
+                out.push(t.map_or(0.0, |t| (t / scale) as f32));
+            }
+        }
+        out
+    }
+}

@@ -142,3 +142,23 @@ fn the_torso_hides_the_elbow() {
     // The joint's own segments do not hide it, but the segments' shapes would if not skipped.
     assert_eq!(front.detect_with(None, &occ, &[], &elbow, None, &exact, &mut rng), Detection::Missed(Missed::Occluded));
 }
+
+#[test]
+fn depth_image_is_the_ray_cast_depth() {
+    let mut scene = Scene::new(&SceneSpec::defaults(SceneKind::Pour), 0, EffectorMode::Hand).unwrap();
+    scene.run_for(0.1).unwrap();
+    let cam = Camera { intrinsics: Intrinsics::l515(), pose: scene.camera_pose() };
+    let (w, h) = (64, 36);
+    let img = cam.depth_image(&scene, &[], w, h, 6.0);
+    assert_eq!(img.len(), (w * h) as usize);
+    let hits = img.iter().filter(|d| **d > 0.0).count();
+    // The lower part sees the table and the floor; above the horizon there is nothing (no room).
+    assert!(hits > img.len() / 4, "{hits} of {} pixels hit something", img.len());
+    assert!(img[((h - 1) * w) as usize..].iter().all(|d| *d > 0.0), "the bottom row sees the floor");
+    // Pixel (r, c) samples the camera ray through its centre.
+    let (r, c) = (20u32, 31u32);
+    let k = cam.intrinsics;
+    let (u, v) = ((c as f64 + 0.5) * k.width as f64 / w as f64, (r as f64 + 0.5) * k.height as f64 / h as f64);
+    let (z, _) = cam.ray_depth(&scene, u, v, 6.0).unwrap();
+    assert!((img[(r * w + c) as usize] as f64 - z).abs() < 1e-5);
+}
