@@ -7,7 +7,7 @@
 //! held or next bottle's liquid fraction; 0 for onions).
 //!
 //! **Action**: Δxyz of the TCP for one 100 ms control step, each component in
-//! `[-max_step, max_step]` (default 0.05 m). Larger values are clipped (`info.action_clipped`);
+//! `[-max_step, max_step]` (default 0.1 m: up to 1 m/s per axis, a brisk human reach). Larger values are clipped (`info.action_clipped`);
 //! NaN, ±∞ or a wrong length is an error and leaves the state untouched.
 //!
 //! **Rules** (the action is only a displacement, so these are triggered by the state):
@@ -63,7 +63,7 @@ pub struct TaskConfig {
 
 impl Default for TaskConfig {
     fn default() -> Self {
-        TaskConfig { control_period: 0.1, max_step: 0.05, horizon: 300, early_termination: false, grasp_radius: 0.04 }
+        TaskConfig { control_period: 0.1, max_step: 0.1, horizon: 300, early_termination: false, grasp_radius: 0.04 }
     }
 }
 
