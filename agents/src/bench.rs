@@ -77,7 +77,12 @@ pub fn bench_scene(kind: SceneKind, total_sim_seconds: f64, progress: &ProgressB
 
 /// Benchmarks a task environment: `total_sim_seconds` of env steps with seeded random actions,
 /// resetting at the end of each episode (resets counted in the wall time).
-pub fn bench_env(kind: SceneKind, mode: EffectorMode, total_sim_seconds: f64, progress: &ProgressBar) -> Result<SceneBench> {
+pub fn bench_env(
+    kind: SceneKind,
+    mode: EffectorMode,
+    total_sim_seconds: f64,
+    progress: &ProgressBar,
+) -> Result<SceneBench> {
     use virl_env::Env;
     let config = virl_env::TaskConfig::default();
     let period = config.control_period;
@@ -218,7 +223,9 @@ pub fn bench_planners(
     // Cost of one check on its own.
     let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(123);
     let samples: Vec<Vec<f64>> = (0..5000)
-        .map(|_| space.low.iter().zip(&space.high).map(|(l, h)| rand::RngExt::random_range(&mut rng, *l..=*h)).collect())
+        .map(|_| {
+            space.low.iter().zip(&space.high).map(|(l, h)| rand::RngExt::random_range(&mut rng, *l..=*h)).collect()
+        })
         .collect();
     let t0 = Instant::now();
     let free = samples.iter().filter(|q| checker.is_valid(q)).count();
@@ -257,7 +264,13 @@ pub fn bench_planners(
                 row.raw_len = Some(planning::path_length(path));
                 row.raw_states = Some(path.len());
                 let t = Instant::now();
-                let simple = planning::simplify(&checker, path, resolution * space.extent(), cfg.seed, std::time::Duration::from_secs(1));
+                let simple = planning::simplify(
+                    &checker,
+                    path,
+                    resolution * space.extent(),
+                    cfg.seed,
+                    std::time::Duration::from_secs(1),
+                );
                 row.simplify_s = Some(t.elapsed().as_secs_f64());
                 row.simp_len = Some(planning::path_length(&simple));
             }
@@ -266,7 +279,9 @@ pub fn bench_planners(
         }
         pb.finish_and_clear();
         let solved: Vec<&QueryResult> = rows.iter().filter(|r| r.solved).collect();
-        let col = |f: &dyn Fn(&QueryResult) -> Option<f64>, rs: &[&QueryResult]| summarize(&rs.iter().filter_map(|r| f(r)).collect::<Vec<_>>());
+        let col = |f: &dyn Fn(&QueryResult) -> Option<f64>, rs: &[&QueryResult]| {
+            summarize(&rs.iter().filter_map(|r| f(r)).collect::<Vec<_>>())
+        };
         let all: Vec<&QueryResult> = rows.iter().collect();
         planners.insert(
             name.to_string(),
@@ -308,7 +323,12 @@ pub fn bench_planners(
             let m = |k: &str| p[k]["median"].as_f64().unwrap_or(f64::NAN);
             println!(
                 "{name:<11} solved {}/{}  plan {:.2} ms (median)  raw {:.2} rad  simplified {:.2} rad  checks {:.0}",
-                p["solved"], p["queries"], m("plan_s") * 1e3, m("raw_path_len_rad"), m("simplified_path_len_rad"), m("checks_per_query")
+                p["solved"],
+                p["queries"],
+                m("plan_s") * 1e3,
+                m("raw_path_len_rad"),
+                m("simplified_path_len_rad"),
+                m("checks_per_query")
             );
         }
     }

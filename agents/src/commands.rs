@@ -175,15 +175,19 @@ pub fn run(cli: Cli) -> Result<()> {
                 let Some(out) = out else { bail!("--import needs --out DIR") };
                 let summary = virl_env::demos::import_to_dir(&file, &out)?;
                 let value = serde_json::to_value(&summary)?;
-                print(json, &value, || format!("imported {} steps from {} into {}", summary.steps, file.display(), out.display()));
+                print(json, &value, || {
+                    format!("imported {} steps from {} into {}", summary.steps, file.display(), out.display())
+                });
                 return Ok(());
             }
             demos_cmd(task, episodes, seed, out, &sets, subject, validate, record, json)
         }
         Command::Bench { what: None, sim_seconds, json } => bench(sim_seconds, json),
-        Command::Bench { what: Some(BenchWhat::Planners { problem, queries, time_limit, resolution, seed }), json, .. } => {
-            crate::bench::bench_planners(&problem, queries, time_limit, resolution, seed, json)
-        }
+        Command::Bench {
+            what: Some(BenchWhat::Planners { problem, queries, time_limit, resolution, seed }),
+            json,
+            ..
+        } => crate::bench::bench_planners(&problem, queries, time_limit, resolution, seed, json),
     }
 }
 
@@ -252,11 +256,7 @@ fn robots(urdf: Option<PathBuf>, json_mode: bool) -> Result<()> {
 }
 
 fn load_robot(name: &str) -> Result<Robot> {
-    if name.ends_with(".urdf") || name.contains('/') {
-        Ok(Robot::from_file(name)?)
-    } else {
-        Ok(Robot::by_name(name)?)
-    }
+    if name.ends_with(".urdf") || name.contains('/') { Ok(Robot::from_file(name)?) } else { Ok(Robot::by_name(name)?) }
 }
 
 /// Parses `a,b,c` into numbers, naming the bad item.
@@ -480,7 +480,15 @@ fn demos_cmd(
             }
             let spec = build_spec(&task, None, sets)?;
             let pb = progress_bar(episodes as u64, "demos");
-            let s = demos::write_demos(&spec, who, seed, episodes, &out, &virl_env::perception::NoiseModel::default(), |n| pb.set_position(n as u64))?;
+            let s = demos::write_demos(
+                &spec,
+                who,
+                seed,
+                episodes,
+                &out,
+                &virl_env::perception::NoiseModel::default(),
+                |n| pb.set_position(n as u64),
+            )?;
             pb.finish_and_clear();
             if record {
                 for file in &s.files {
@@ -558,7 +566,16 @@ fn bench(sim_seconds: f64, json_mode: bool) -> Result<()> {
     let value = Value::Object(out);
     print(json_mode, &value, || {
         let mut s = String::new();
-        for key in ["onion_arm", "pour_arm", "onion_hand", "pour_hand", "onion_arm_env", "pour_arm_env", "demos_onion", "demos_pour"] {
+        for key in [
+            "onion_arm",
+            "pour_arm",
+            "onion_hand",
+            "pour_hand",
+            "onion_arm_env",
+            "pour_arm_env",
+            "demos_onion",
+            "demos_pour",
+        ] {
             let r = &value[key];
             s += &format!(
                 "{key:<14} {:>9.0} steps/s  {:>7.1}× real time  (step {:.4} s, {} bodies, {} colliders)\n",

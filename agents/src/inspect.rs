@@ -56,7 +56,9 @@ pub fn inspect_rrd(path: &Path) -> Result<RecordingSummary> {
     if processed < size {
         bail!("{}: only {processed} of {size} bytes decode; the recording is cut short or corrupt", path.display());
     }
-    let manifests = iter.rrd_manifests().with_context(|| format!("{}: no RRD footer; the recording is incomplete", path.display()))?;
+    let manifests = iter
+        .rrd_manifests()
+        .with_context(|| format!("{}: no RRD footer; the recording is incomplete", path.display()))?;
     if manifests.is_empty() {
         bail!("{}: no RRD footer; the recording is incomplete (was the writer stopped?)", path.display());
     }

@@ -76,7 +76,8 @@ impl SceneRecorder {
             .enabled(true)
             .save(&tmp)
             .with_context(|| format!("cannot write the recording {}", tmp.display()))?;
-        let mut me = SceneRecorder { rec, tmp, path: path.to_path_buf(), link_paths: Vec::new(), joint_names: Vec::new() };
+        let mut me =
+            SceneRecorder { rec, tmp, path: path.to_path_buf(), link_paths: Vec::new(), joint_names: Vec::new() };
         me.log_static(scene)?;
         Ok(me)
     }
@@ -118,9 +119,12 @@ impl SceneRecorder {
                         let d = blemish_dir.map(|v| v as f32);
                         rec.log_static(
                             format!("{path}/blemish").as_str(),
-                            &rerun::Ellipsoids3D::from_centers_and_half_sizes([[d[0] * hx, d[1] * hy, 0.0]], [[0.015, 0.015, 0.015]])
-                                .with_colors([color([0.25, 0.15, 0.05, 1.0])])
-                                .with_fill_mode(rerun::FillMode::Solid),
+                            &rerun::Ellipsoids3D::from_centers_and_half_sizes(
+                                [[d[0] * hx, d[1] * hy, 0.0]],
+                                [[0.015, 0.015, 0.015]],
+                            )
+                            .with_colors([color([0.25, 0.15, 0.05, 1.0])])
+                            .with_fill_mode(rerun::FillMode::Solid),
                         )?;
                     }
                 }
@@ -133,7 +137,11 @@ impl SceneRecorder {
                         format!("{path}/body").as_str(),
                         &rerun::Cylinders3D::from_lengths_and_radii([2.0 * hz], [hx])
                             .with_colors([color(rgba)])
-                            .with_labels([format!("{} ({})", o.name, if c == BottleColor::Red { "red" } else { "blue" })]),
+                            .with_labels([format!(
+                                "{} ({})",
+                                o.name,
+                                if c == BottleColor::Red { "red" } else { "blue" }
+                            )]),
                     )?;
                 }
             }
@@ -147,10 +155,13 @@ impl SceneRecorder {
         let s = DEPTH_SCALE as f64;
         rec.log_static(
             "world/camera",
-            &rerun::Pinhole::from_focal_length_and_resolution([(k.fx / s) as f32, (k.fy / s) as f32], [w as f32, h as f32])
-                .with_principal_point([(k.cx / s) as f32, (k.cy / s) as f32])
-                .with_camera_xyz(rerun::components::ViewCoordinates::RDF)
-                .with_image_plane_distance(0.15),
+            &rerun::Pinhole::from_focal_length_and_resolution(
+                [(k.fx / s) as f32, (k.fy / s) as f32],
+                [w as f32, h as f32],
+            )
+            .with_principal_point([(k.cx / s) as f32, (k.cy / s) as f32])
+            .with_camera_xyz(rerun::components::ViewCoordinates::RDF)
+            .with_image_plane_distance(0.15),
         )?;
         if let Some(arm) = scene.arm() {
             let robot = &arm.robot;
@@ -193,7 +204,10 @@ impl SceneRecorder {
             )?;
         }
         let tcp = scene.tcp_pose();
-        rec.log("world/tcp", &rerun::Points3D::new([translation(&tcp)]).with_radii([0.01]).with_colors([color([1.0, 0.9, 0.1, 1.0])]))?;
+        rec.log(
+            "world/tcp",
+            &rerun::Points3D::new([translation(&tcp)]).with_radii([0.01]).with_colors([color([1.0, 0.9, 0.1, 1.0])]),
+        )?;
         if let Some(arm) = scene.arm() {
             let robot = &arm.robot;
             let q = arm.joint_positions(scene.world());
@@ -248,19 +262,27 @@ fn log_shape(rec: &rerun::RecordingStream, path: &str, shape: &Shape) -> Result<
         }
         Geometry::Cylinder { radius, length } => {
             rec.log_static(path, &transform(&shape.origin))?;
-            rec.log_static(path, &rerun::Cylinders3D::from_lengths_and_radii([*length as f32], [*radius as f32]).with_colors([c]))?;
+            rec.log_static(
+                path,
+                &rerun::Cylinders3D::from_lengths_and_radii([*length as f32], [*radius as f32]).with_colors([c]),
+            )?;
         }
         Geometry::Capsule { radius, length } => {
             // Rerun's capsule runs from the origin along +z; URDF's is centred.
             let origin = shape.origin * nalgebra::Translation3::new(0.0, 0.0, -length / 2.0);
             rec.log_static(path, &transform(&origin))?;
-            rec.log_static(path, &rerun::Capsules3D::from_lengths_and_radii([*length as f32], [*radius as f32]).with_colors([c]))?;
+            rec.log_static(
+                path,
+                &rerun::Capsules3D::from_lengths_and_radii([*length as f32], [*radius as f32]).with_colors([c]),
+            )?;
         }
         Geometry::Sphere { radius } => {
             rec.log_static(path, &transform(&shape.origin))?;
             rec.log_static(
                 path,
-                &rerun::Ellipsoids3D::from_radii([*radius as f32]).with_colors([c]).with_fill_mode(rerun::FillMode::Solid),
+                &rerun::Ellipsoids3D::from_radii([*radius as f32])
+                    .with_colors([c])
+                    .with_fill_mode(rerun::FillMode::Solid),
             )?;
         }
         Geometry::Mesh { .. } => {}
@@ -281,25 +303,42 @@ pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration) -> Result
     let recorder = SceneRecorder::create(path, &scene)?;
     let rec = recorder.stream();
     // Simulated demonstrations are re-run (bit for bit) to ray cast a depth image every 0.5 s.
-    let subject = virl_env::expert::subjects().into_iter().find(|s| s.name == demo.subject && demo.source == "simulated");
+    let subject =
+        virl_env::expert::subjects().into_iter().find(|s| s.name == demo.subject && demo.source == "simulated");
     if let Some(subject) = subject {
         let k = virl_env::perception::Intrinsics::l515();
         let (w, h) = (k.width / DEPTH_SCALE, k.height / DEPTH_SCALE);
         let mut result = Ok(());
-        let again = virl_env::demos::record_episode_with(&spec, &subject, demo.seed, &demo.noise, demo.steps.len().max(1), |v| {
-            if v.index % 5 != 0 || result.is_err() {
-                return;
-            }
-            let Some(scene) = v.env.scene() else { return };
-            let depth = v.camera.depth_image(scene, &v.body.occluders(), w, h, 5.0);
-            let mm: Vec<u8> = depth.iter().flat_map(|d| ((d * 1000.0).round().clamp(0.0, 65535.0) as u16).to_le_bytes()).collect();
-            rec.set_time_sequence("step", v.index as i64);
-            rec.set_duration_secs("sim_time", scene.time());
-            result = rec.log("world/camera/depth", &rerun::DepthImage::from_gray16(mm, [w, h]).with_meter(1000.0)).map_err(anyhow::Error::from);
-        })?;
+        let again = virl_env::demos::record_episode_with(
+            &spec,
+            &subject,
+            demo.seed,
+            &demo.noise,
+            demo.steps.len().max(1),
+            |v| {
+                if v.index % 5 != 0 || result.is_err() {
+                    return;
+                }
+                let Some(scene) = v.env.scene() else { return };
+                let depth = v.camera.depth_image(scene, &v.body.occluders(), w, h, 5.0);
+                let mm: Vec<u8> = depth
+                    .iter()
+                    .flat_map(|d| ((d * 1000.0).round().clamp(0.0, 65535.0) as u16).to_le_bytes())
+                    .collect();
+                rec.set_time_sequence("step", v.index as i64);
+                rec.set_duration_secs("sim_time", scene.time());
+                result = rec
+                    .log("world/camera/depth", &rerun::DepthImage::from_gray16(mm, [w, h]).with_meter(1000.0))
+                    .map_err(anyhow::Error::from);
+            },
+        )?;
         result?;
         if again.steps_hash != demo.steps_hash {
-            anyhow::bail!("re-running the demonstration did not reproduce it (steps hash {} vs {})", again.steps_hash, demo.steps_hash);
+            anyhow::bail!(
+                "re-running the demonstration did not reproduce it (steps hash {} vs {})",
+                again.steps_hash,
+                demo.steps_hash
+            );
         }
     }
     let bones = [(0usize, 1usize), (1, 2), (2, 3), (3, 4), (3, 5)];
@@ -309,23 +348,40 @@ pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration) -> Result
         rec.set_duration_secs("sim_time", s.t);
         if let Some(kt) = &s.keypoints_true {
             let truth: Vec<[f32; 3]> = kt.iter().map(f).collect();
-            rec.log("world/human/keypoints_true", &rerun::Points3D::new(truth.clone()).with_radii([0.012]).with_colors([color([0.9, 0.9, 0.9, 1.0])]).with_labels(demo.keypoint_names.clone()))?;
+            rec.log(
+                "world/human/keypoints_true",
+                &rerun::Points3D::new(truth.clone())
+                    .with_radii([0.012])
+                    .with_colors([color([0.9, 0.9, 0.9, 1.0])])
+                    .with_labels(demo.keypoint_names.clone()),
+            )?;
             rec.log(
                 "world/human/skeleton",
-                &rerun::LineStrips3D::new(bones.iter().map(|(a, b)| vec![truth[*a], truth[*b]])).with_colors([color([0.95, 0.75, 0.55, 1.0])]),
+                &rerun::LineStrips3D::new(bones.iter().map(|(a, b)| vec![truth[*a], truth[*b]]))
+                    .with_colors([color([0.95, 0.75, 0.55, 1.0])]),
             )?;
-            let missed: Vec<[f32; 3]> = kt.iter().zip(&s.keypoints_3d).filter(|(_, d)| d.is_none()).map(|(t, _)| f(t)).collect();
-            rec.log("world/human/keypoints_missed", &rerun::Points3D::new(missed).with_radii([0.015]).with_colors([color([0.9, 0.1, 0.1, 1.0])]))?;
+            let missed: Vec<[f32; 3]> =
+                kt.iter().zip(&s.keypoints_3d).filter(|(_, d)| d.is_none()).map(|(t, _)| f(t)).collect();
+            rec.log(
+                "world/human/keypoints_missed",
+                &rerun::Points3D::new(missed).with_radii([0.015]).with_colors([color([0.9, 0.1, 0.1, 1.0])]),
+            )?;
         }
         let seen: Vec<[f32; 3]> = s.keypoints_3d.iter().flatten().map(f).collect();
-        rec.log("world/human/keypoints_detected", &rerun::Points3D::new(seen).with_radii([0.01]).with_colors([color([0.1, 0.8, 0.3, 1.0])]))?;
+        rec.log(
+            "world/human/keypoints_detected",
+            &rerun::Points3D::new(seen).with_radii([0.01]).with_colors([color([0.1, 0.8, 0.3, 1.0])]),
+        )?;
         for o in &s.objects {
             if let Some(p) = o.true_position.or(o.position) {
                 rec.log(format!("world/objects/{}", o.name).as_str(), &rerun::Transform3D::from_translation(f(&p)))?;
             }
         }
         if let Some(p) = s.s.object {
-            rec.log("world/object_of_interest", &rerun::Points3D::new([f(&p)]).with_radii([0.05]).with_colors([color([1.0, 0.9, 0.1, 0.5])]))?;
+            rec.log(
+                "world/object_of_interest",
+                &rerun::Points3D::new([f(&p)]).with_radii([0.05]).with_colors([color([1.0, 0.9, 0.1, 0.5])]),
+            )?;
         }
         for (i, name) in ["ee_x", "ee_y", "ee_z"].iter().enumerate() {
             if let Some(e) = s.s.ee {

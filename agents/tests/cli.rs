@@ -4,7 +4,11 @@ use std::process::Command;
 
 fn virl(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_virl")).args(args).output().expect("run virl");
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 fn json(args: &[&str]) -> serde_json::Value {
@@ -92,7 +96,18 @@ fn scene_records_a_complete_rrd() {
     assert!(!dir.path().join("out/pour.rrd.tmp").exists());
     let summary = json(&["inspect", path.to_str().unwrap(), "--json"]);
     let entities = summary["entities"].as_object().unwrap();
-    for e in ["/world/robot/mount/base_link/link_1", "/world/robot/mount/base_link/link_1/visual_0", "/world/objects/bottle_0", "/world/objects/bottle_0/body", "/world/liquid", "/world/fixtures/table/top", "/world/camera", "/world/tcp", "/plots/joints/joint_1", "/events"] {
+    for e in [
+        "/world/robot/mount/base_link/link_1",
+        "/world/robot/mount/base_link/link_1/visual_0",
+        "/world/objects/bottle_0",
+        "/world/objects/bottle_0/body",
+        "/world/liquid",
+        "/world/fixtures/table/top",
+        "/world/camera",
+        "/world/tcp",
+        "/plots/joints/joint_1",
+        "/events",
+    ] {
         assert!(entities.contains_key(e), "missing entity {e}; have {:?}", entities.keys().collect::<Vec<_>>());
     }
     // The arm's transforms are logged over time, not once.
@@ -111,7 +126,9 @@ fn check_env_reports_every_check() {
     let v = json(&["check-env", "onion", "--mode", "hand", "--json"]);
     assert_eq!(v["passed"], true, "{v}");
     let names: Vec<&str> = v["checks"].as_array().unwrap().iter().map(|c| c["name"].as_str().unwrap()).collect();
-    for n in ["reset_same_seed_same_obs", "step_deterministic", "nan_inf_actions_rejected", "truncated_exactly_at_horizon"] {
+    for n in
+        ["reset_same_seed_same_obs", "step_deterministic", "nan_inf_actions_rejected", "truncated_exactly_at_horizon"]
+    {
         assert!(names.contains(&n), "{names:?}");
     }
     fails(&["check-env", "onion", "--mode", "legs"], &["--mode 'legs'"]);
@@ -121,17 +138,51 @@ fn check_env_reports_every_check() {
 fn demos_are_recorded_and_validated() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demos");
-    let v = json(&["demos", "--task", "onion", "--episodes", "2", "--seed", "3", "--out", out.to_str().unwrap(), "--set", "objects.count=2", "--json"]);
+    let v = json(&[
+        "demos",
+        "--task",
+        "onion",
+        "--episodes",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "objects.count=2",
+        "--json",
+    ]);
     assert_eq!(v["episodes"], 2);
     assert_eq!(v["expert_success_rate"], 1.0);
     for k in ["steps", "keypoint_miss_rate", "deprojection_error_m"] {
         assert!(v[k].is_number(), "{k} missing: {v}");
     }
     let rec = dir.path().join("rec");
-    json(&["demos", "--task", "pour", "--episodes", "1", "--out", rec.to_str().unwrap(), "--set", "objects.count=1", "--record", "--json"]);
+    json(&[
+        "demos",
+        "--task",
+        "pour",
+        "--episodes",
+        "1",
+        "--out",
+        rec.to_str().unwrap(),
+        "--set",
+        "objects.count=1",
+        "--record",
+        "--json",
+    ]);
     let summary = json(&["inspect", rec.join("episode_0000.rrd").to_str().unwrap(), "--json"]);
     let entities = summary["entities"].as_object().unwrap();
-    for e in ["/world/human/keypoints_true", "/world/human/skeleton", "/world/human/keypoints_detected", "/world/camera", "/world/camera/depth", "/world/objects/bottle_0", "/plots/s_star/ee_x", "/plots/a_star/dx"] {
+    for e in [
+        "/world/human/keypoints_true",
+        "/world/human/skeleton",
+        "/world/human/keypoints_detected",
+        "/world/camera",
+        "/world/camera/depth",
+        "/world/objects/bottle_0",
+        "/plots/s_star/ee_x",
+        "/plots/a_star/dx",
+    ] {
         assert!(entities.contains_key(e), "missing {e}: {:?}", entities.keys().collect::<Vec<_>>());
     }
     let w = json(&["demos", "--validate", out.to_str().unwrap(), "--json"]);
@@ -141,5 +192,8 @@ fn demos_are_recorded_and_validated() {
     fails(&["demos", "--task", "onion", "--out", out.to_str().unwrap(), "--subject", "3"], &["--subject 3"]);
     let bad = dir.path().join("real.json");
     std::fs::write(&bad, "{\"format\": \"virl-keypoints\", \"version\": 1, \"task\": \"onion\"}").unwrap();
-    fails(&["demos", "--import", bad.to_str().unwrap(), "--out", dir.path().join("imp").to_str().unwrap()], &["real.json", "intrinsics"]);
+    fails(
+        &["demos", "--import", bad.to_str().unwrap(), "--out", dir.path().join("imp").to_str().unwrap()],
+        &["real.json", "intrinsics"],
+    );
 }

@@ -5,8 +5,8 @@ use std::time::Duration;
 
 use virl_agents::planning::chain::{ChainProblemSpec, Query};
 use virl_agents::planning::{
-    JointSpace, PlanError, PlanOutcome, PlannerConfig, StateValidity, StopReason, distance, path_length, rrt, rrt_connect,
-    simplify, time_parameterize,
+    JointSpace, PlanError, PlanOutcome, PlannerConfig, StateValidity, StopReason, distance, path_length, rrt,
+    rrt_connect, simplify, time_parameterize,
 };
 
 /// A 2-D box world: the unit square with a wall at x = 0.5 that has a gap of `gap` around y = 0.5.
@@ -23,7 +23,10 @@ impl StateValidity for Wall {
     fn is_valid(&self, q: &[f64]) -> bool {
         let (x, y) = (q[0], q[1]);
         let in_wall = (x - 0.5).abs() < 0.02 && (y - 0.5).abs() > self.gap / 2.0;
-        let in_cage = self.enclose_goal && (x - 0.85).abs() <= 0.1 && (y - 0.5).abs() <= 0.1 && ((x - 0.85).abs() >= 0.08 || (y - 0.5).abs() >= 0.08);
+        let in_cage = self.enclose_goal
+            && (x - 0.85).abs() <= 0.1
+            && (y - 0.5).abs() <= 0.1
+            && ((x - 0.85).abs() >= 0.08 || (y - 0.5).abs() >= 0.08);
         !in_wall && !in_cage
     }
 }
@@ -84,7 +87,8 @@ fn same_seed_same_path() {
     let a = rrt_connect(&space, &checker, &[0.1, 0.2], &[0.9, 0.7], &cfg).unwrap();
     let b = rrt_connect(&space, &checker, &[0.1, 0.2], &[0.9, 0.7], &cfg).unwrap();
     assert_eq!(a.path(), b.path());
-    let c = rrt_connect(&space, &checker, &[0.1, 0.2], &[0.9, 0.7], &PlannerConfig { seed: 43, ..cfg.clone() }).unwrap();
+    let c =
+        rrt_connect(&space, &checker, &[0.1, 0.2], &[0.9, 0.7], &PlannerConfig { seed: 43, ..cfg.clone() }).unwrap();
     assert_ne!(a.path(), c.path());
     let d = rrt(&space, &checker, &[0.1, 0.2], &[0.9, 0.7], &cfg).unwrap();
     let e = rrt(&space, &checker, &[0.1, 0.2], &[0.9, 0.7], &cfg).unwrap();
@@ -129,10 +133,23 @@ fn chain_problem(dir: &std::path::Path) -> std::path::PathBuf {
         joint_low: vec![-3.0503, -3.8095, -3.0426, -3.0439, -2.9761, -2.9761, -4.7124],
         joint_high: vec![3.0503, 2.2736, 3.0426, 3.0439, 2.9761, 2.9761, 4.7124],
         axes: ["z", "y", "x", "y", "x", "y", "x"].map(String::from).to_vec(),
-        offsets: vec![[0.0, 0.0, 0.317], [0.081, 0.05, 0.0], [0.4, -0.05, 0.0], [0.0; 3], [0.4, 0.0, 0.0], [0.0; 3], [0.17, 0.0, 0.0]],
+        offsets: vec![
+            [0.0, 0.0, 0.317],
+            [0.081, 0.05, 0.0],
+            [0.4, -0.05, 0.0],
+            [0.0; 3],
+            [0.4, 0.0, 0.0],
+            [0.0; 3],
+            [0.17, 0.0, 0.0],
+        ],
         sphere_radius: 0.05,
         points_per_link: 3,
-        boxes_center_halfextent: vec![[0.65, 0.0, 0.15, 0.2, 0.6, 0.15], [0.0, 0.55, 0.5, 0.1, 0.1, 0.5], [0.0, -0.55, 0.5, 0.1, 0.1, 0.5], [0.45, 0.0, 1.05, 0.25, 0.45, 0.03]],
+        boxes_center_halfextent: vec![
+            [0.65, 0.0, 0.15, 0.2, 0.6, 0.15],
+            [0.0, 0.55, 0.5, 0.1, 0.1, 0.5],
+            [0.0, -0.55, 0.5, 0.1, 0.1, 0.5],
+            [0.45, 0.0, 1.05, 0.25, 0.45, 0.03],
+        ],
         seed: 0,
         queries: vec![],
     };
@@ -145,7 +162,8 @@ fn chain_problem(dir: &std::path::Path) -> std::path::PathBuf {
     };
     while queries.len() < 6 {
         let (a, b) = (sample(&mut rng), sample(&mut rng));
-        if checker.is_valid(&a) && checker.is_valid(&b) && !virl_agents::planning::motion_valid(&checker, &a, &b, 0.05) {
+        if checker.is_valid(&a) && checker.is_valid(&b) && !virl_agents::planning::motion_valid(&checker, &a, &b, 0.05)
+        {
             queries.push(Query { start: a, goal: b });
         }
     }
@@ -188,7 +206,8 @@ fn chain_checker_matches_brute_force_clearance() {
     let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(9);
     let mut free = 0;
     for _ in 0..2000 {
-        let q: Vec<f64> = space.low.iter().zip(&space.high).map(|(l, h)| rand::RngExt::random_range(&mut rng, *l..=*h)).collect();
+        let q: Vec<f64> =
+            space.low.iter().zip(&space.high).map(|(l, h)| rand::RngExt::random_range(&mut rng, *l..=*h)).collect();
         let valid = checker.is_valid(&q);
         let clearance = checker.clearance(&q);
         assert_eq!(valid, clearance >= 0.0, "q {q:?}: valid {valid}, clearance {clearance}");

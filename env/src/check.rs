@@ -39,17 +39,29 @@ fn bits(v: &[f64]) -> Vec<u64> {
 /// Runs every check on `env` (it is reset several times). `steps` bounds the random-action run.
 pub fn check_env(env: &mut dyn Env, steps: usize) -> CheckReport {
     let mut checks = Vec::new();
-    let mut add = |name: &str, passed: bool, detail: String| checks.push(CheckResult { name: name.to_string(), passed, detail });
+    let mut add =
+        |name: &str, passed: bool, detail: String| checks.push(CheckResult { name: name.to_string(), passed, detail });
 
     // 1. Spaces: finite bounds, low ≤ high, names; the action box symmetric about 0.
-    for (label, space) in [("observation_space", env.observation_space().clone()), ("action_space", env.action_space().clone())] {
+    for (label, space) in
+        [("observation_space", env.observation_space().clone()), ("action_space", env.action_space().clone())]
+    {
         let finite = space.low.iter().chain(&space.high).all(|v| v.is_finite());
         let ordered = space.low.iter().zip(&space.high).all(|(l, h)| l <= h);
-        let degenerate: Vec<&String> = space.names.iter().zip(space.low.iter().zip(&space.high)).filter(|(_, (l, h))| l == h).map(|(n, _)| n).collect();
+        let degenerate: Vec<&String> = space
+            .names
+            .iter()
+            .zip(space.low.iter().zip(&space.high))
+            .filter(|(_, (l, h))| l == h)
+            .map(|(n, _)| n)
+            .collect();
         add(
             &format!("{label}_well_formed"),
             finite && ordered && degenerate.is_empty() && space.dim() > 0,
-            format!("dim {}, finite bounds {finite}, low ≤ high {ordered}, degenerate components {degenerate:?}", space.dim()),
+            format!(
+                "dim {}, finite bounds {finite}, low ≤ high {ordered}, degenerate components {degenerate:?}",
+                space.dim()
+            ),
         );
     }
     let act = env.action_space().clone();
@@ -77,13 +89,23 @@ pub fn check_env(env: &mut dyn Env, steps: usize) -> CheckReport {
     }
 
     // 4. Reset seed determinism: seed=123, None, seed=123, None, then seed=456 differs.
-    let run = |env: &mut dyn Env, seed: Option<u64>| env.reset(seed).map(|(o, i)| (bits(&o), i.episode_seed, i.state_hash));
-    let (o1, o2, o3, o4, o5) = (run(env, Some(123)), run(env, None), run(env, Some(123)), run(env, None), run(env, Some(456)));
+    let run =
+        |env: &mut dyn Env, seed: Option<u64>| env.reset(seed).map(|(o, i)| (bits(&o), i.episode_seed, i.state_hash));
+    let (o1, o2, o3, o4, o5) =
+        (run(env, Some(123)), run(env, None), run(env, Some(123)), run(env, None), run(env, Some(456)));
     match (o1, o2, o3, o4, o5) {
         (Ok(a), Ok(b), Ok(c), Ok(d), Ok(e)) => {
             add("reset_same_seed_same_obs", a == c, format!("hashes {:x} / {:x}", a.2, c.2));
-            add("reset_none_continues_stream", b == d && b != a, format!("episode seeds {} {} {} {}", a.1, b.1, c.1, d.1));
-            add("reset_other_seed_other_episode", e.1 != a.1 && e.2 != a.2, format!("state hashes {:x} vs {:x}", a.2, e.2));
+            add(
+                "reset_none_continues_stream",
+                b == d && b != a,
+                format!("episode seeds {} {} {} {}", a.1, b.1, c.1, d.1),
+            );
+            add(
+                "reset_other_seed_other_episode",
+                e.1 != a.1 && e.2 != a.2,
+                format!("state hashes {:x} vs {:x}", a.2, e.2),
+            );
         }
         other => add("reset_seed_determinism", false, format!("a reset failed: {other:?}")),
     }
@@ -162,7 +184,11 @@ pub fn check_env(env: &mut dyn Env, steps: usize) -> CheckReport {
             }
         }
     }
-    add("random_actions_accepted", problems.is_empty(), if problems.is_empty() { format!("{} steps", ended_at.map_or(steps, |e| e.0)) } else { problems.join("; ") });
+    add(
+        "random_actions_accepted",
+        problems.is_empty(),
+        if problems.is_empty() { format!("{} steps", ended_at.map_or(steps, |e| e.0)) } else { problems.join("; ") },
+    );
     if let Some(h) = env.horizon().filter(|&h| h <= steps) {
         let ok = matches!(ended_at, Some((n, true)) if n == h) || matches!(ended_at, Some((n, false)) if n <= h);
         add("truncated_exactly_at_horizon", ok, format!("horizon {h}, ended {ended_at:?} (steps, truncated)"));

@@ -19,8 +19,14 @@ pub struct TcpTarget {
 pub trait ArmController {
     /// Joint command for `target`, given the current command `q` (the controller may warm-start
     /// from it). `world_from_root` places the robot.
-    fn joint_command(&mut self, robot: &Robot, tcp_link: usize, world_from_root: &Isometry3<f64>, q: &[f64], target: &TcpTarget)
-    -> Vec<f64>;
+    fn joint_command(
+        &mut self,
+        robot: &Robot,
+        tcp_link: usize,
+        world_from_root: &Isometry3<f64>,
+        q: &[f64],
+        target: &TcpTarget,
+    ) -> Vec<f64>;
 
     /// A short name for logs.
     fn name(&self) -> &'static str;
@@ -43,7 +49,14 @@ impl Default for DlsIkController {
 }
 
 impl ArmController for DlsIkController {
-    fn joint_command(&mut self, robot: &Robot, tcp_link: usize, world_from_root: &Isometry3<f64>, q: &[f64], target: &TcpTarget) -> Vec<f64> {
+    fn joint_command(
+        &mut self,
+        robot: &Robot,
+        tcp_link: usize,
+        world_from_root: &Isometry3<f64>,
+        q: &[f64],
+        target: &TcpTarget,
+    ) -> Vec<f64> {
         let root_from_world = world_from_root.inverse();
         let orientation = match target.orientation {
             Orientation::Free => Orientation::Free,

@@ -25,7 +25,9 @@ use virl_scenes::{EffectorMode, SceneKind, SceneSpec};
 
 use crate::expert::{ExpertPhase, HumanExpert, Subject};
 use crate::human::{HumanBody, KEYPOINTS};
-use crate::perception::{Camera, Detection, Intrinsics, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, object_of_interest};
+use crate::perception::{
+    Camera, Detection, Intrinsics, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, object_of_interest,
+};
 use crate::{Env, TaskConfig, TaskEnv};
 
 /// The format name written in every file.
@@ -48,7 +50,9 @@ pub struct DetectionRecord {
 impl From<Detection> for DetectionRecord {
     fn from(d: Detection) -> Self {
         match d {
-            Detection::Seen { pixel, confidence } => DetectionRecord { uvz: Some([pixel.u, pixel.v, pixel.z]), confidence, missed: None },
+            Detection::Seen { pixel, confidence } => {
+                DetectionRecord { uvz: Some([pixel.u, pixel.v, pixel.z]), confidence, missed: None }
+            }
             Detection::Missed(m) => DetectionRecord { uvz: None, confidence: 0.0, missed: Some(m) },
         }
     }
@@ -203,7 +207,13 @@ fn arr(v: &Vector3<f64>) -> [f64; 3] {
 }
 
 /// Generates one demonstration: the expert does the task in hand mode while the camera watches.
-pub fn record_episode(spec: &SceneSpec, subject: &Subject, seed: u64, noise: &NoiseModel, horizon: usize) -> Result<Demonstration, DemoError> {
+pub fn record_episode(
+    spec: &SceneSpec,
+    subject: &Subject,
+    seed: u64,
+    noise: &NoiseModel,
+    horizon: usize,
+) -> Result<Demonstration, DemoError> {
     record_episode_with(spec, subject, seed, noise, horizon, |_| {})
 }
 
@@ -245,12 +255,21 @@ pub fn record_episode_with(
         body.reach(&tcp);
         let kp = body.keypoints();
         let occluders = body.occluders();
-        let detections: Vec<Detection> = kp
-            .0
-            .iter()
-            .enumerate()
-            .map(|(k, p)| camera.detect_with(Some(scene), &occluders, &body.own_links(k), &Vector3::from(*p), None, noise, &mut rng))
-            .collect();
+        let detections: Vec<Detection> =
+            kp.0.iter()
+                .enumerate()
+                .map(|(k, p)| {
+                    camera.detect_with(
+                        Some(scene),
+                        &occluders,
+                        &body.own_links(k),
+                        &Vector3::from(*p),
+                        None,
+                        noise,
+                        &mut rng,
+                    )
+                })
+                .collect();
         let kp3: Vec<Option<[f64; 3]>> = detections
             .iter()
             .map(|d| match d {
@@ -270,9 +289,21 @@ pub fn record_episode_with(
             };
             if let (Detection::Seen { confidence, .. }, Some(pos)) = (&d, position) {
                 let dealt = matches!(scene.region_of(i), virl_scenes::Region::Bin | virl_scenes::Region::GoodZone);
-                dets.push(ObjectDetection { object: i, position: Vector3::from(pos), confidence: *confidence, label: label as usize, dealt_with: dealt });
+                dets.push(ObjectDetection {
+                    object: i,
+                    position: Vector3::from(pos),
+                    confidence: *confidence,
+                    label: label as usize,
+                    dealt_with: dealt,
+                });
             }
-            objects.push(ObjectRecord { name: scene.objects()[i].name.clone(), true_position: Some(arr(&p)), detection: d.into(), position, label });
+            objects.push(ObjectRecord {
+                name: scene.objects()[i].name.clone(),
+                true_position: Some(arr(&p)),
+                detection: d.into(),
+                position,
+                label,
+            });
         }
         let perceived_state = perceived(&kp3, &dets);
         on_step(&StepView { index: steps.len(), env: &env, body: &body, camera: &camera });
@@ -284,7 +315,12 @@ pub fn record_episode_with(
             t: env.scene().expect("reset").time(),
             phase: Some(phase),
             keypoints_true: Some(kp.0),
-            keypoints_detected: detections.into_iter().map(DetectionRecord::from).collect::<Vec<_>>().try_into().expect("six keypoints"),
+            keypoints_detected: detections
+                .into_iter()
+                .map(DetectionRecord::from)
+                .collect::<Vec<_>>()
+                .try_into()
+                .expect("six keypoints"),
             keypoints_3d: kp3.try_into().expect("six keypoints"),
             objects,
             s: perceived_state,
@@ -331,7 +367,8 @@ pub fn record_episode_with(
 pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), DemoError> {
     let io = |e: std::io::Error| DemoError::Io { file: path.display().to_string(), message: e.to_string() };
     let tmp = path.with_extension("json.tmp");
-    let text = serde_json::to_vec(value).map_err(|e| DemoError::Io { file: path.display().to_string(), message: e.to_string() })?;
+    let text = serde_json::to_vec(value)
+        .map_err(|e| DemoError::Io { file: path.display().to_string(), message: e.to_string() })?;
     std::fs::write(&tmp, text).map_err(io)?;
     std::fs::rename(&tmp, path).map_err(io)
 }
@@ -339,14 +376,16 @@ pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), Demo
 /// Reads and validates one demonstration file.
 pub fn read_demo(path: &Path) -> Result<Demonstration, DemoError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| DemoError::Io { file: file.clone(), message: e.to_string() })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| DemoError::Io { file: file.clone(), message: e.to_string() })?;
     let de = &mut serde_json::Deserializer::from_str(&text);
     let demo: Demonstration = serde_path_to_error::deserialize(de).map_err(|e| DemoError::Schema {
         file: file.clone(),
         field: e.path().to_string(),
         message: e.inner().to_string(),
     })?;
-    let invalid = |field: &str, message: String| DemoError::Invalid { file: file.clone(), field: field.into(), message };
+    let invalid =
+        |field: &str, message: String| DemoError::Invalid { file: file.clone(), field: field.into(), message };
     if demo.format != FORMAT {
         return Err(invalid("format", format!("'{}' is not '{FORMAT}'", demo.format)));
     }
@@ -357,10 +396,10 @@ pub fn read_demo(path: &Path) -> Result<Demonstration, DemoError> {
         return Err(invalid("keypoint_names", format!("{:?} are not {KEYPOINTS:?}", demo.keypoint_names)));
     }
     for (k, s) in demo.steps.iter().enumerate() {
-        if let Some(star) = &s.s_star {
-            if star.len() != 12 {
-                return Err(invalid(&format!("steps[{k}].s_star"), format!("{} values, expected 12", star.len())));
-            }
+        if let Some(star) = &s.s_star
+            && star.len() != 12
+        {
+            return Err(invalid(&format!("steps[{k}].s_star"), format!("{} values, expected 12", star.len())));
         }
         let finite = s
             .s_star
@@ -376,7 +415,10 @@ pub fn read_demo(path: &Path) -> Result<Demonstration, DemoError> {
     }
     let h = steps_hash(&demo.steps);
     if h != demo.steps_hash {
-        return Err(invalid("steps_hash", format!("the steps hash to {h}, the file says {}: the file was edited or corrupted", demo.steps_hash)));
+        return Err(invalid(
+            "steps_hash",
+            format!("the steps hash to {h}, the file says {}: the file was edited or corrupted", demo.steps_hash),
+        ));
     }
     Ok(demo)
 }
@@ -453,7 +495,8 @@ pub fn write_demos(
     noise: &NoiseModel,
     mut progress: impl FnMut(usize),
 ) -> Result<DemoSummary, DemoError> {
-    std::fs::create_dir_all(out).map_err(|e| DemoError::Io { file: out.display().to_string(), message: e.to_string() })?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| DemoError::Io { file: out.display().to_string(), message: e.to_string() })?;
     let mut demos = Vec::new();
     let mut files = Vec::new();
     let horizon = match spec.kind {
@@ -483,12 +526,20 @@ pub fn write_demos(
 pub fn validate_dir(dir: &Path) -> Result<DemoSummary, DemoError> {
     let index_path = dir.join("index.json");
     let file = index_path.display().to_string();
-    let text = std::fs::read_to_string(&index_path).map_err(|e| DemoError::Io { file: file.clone(), message: e.to_string() })?;
+    let text = std::fs::read_to_string(&index_path)
+        .map_err(|e| DemoError::Io { file: file.clone(), message: e.to_string() })?;
     let de = &mut serde_json::Deserializer::from_str(&text);
-    let index: DemoIndex = serde_path_to_error::deserialize(de)
-        .map_err(|e| DemoError::Schema { file: file.clone(), field: e.path().to_string(), message: e.inner().to_string() })?;
+    let index: DemoIndex = serde_path_to_error::deserialize(de).map_err(|e| DemoError::Schema {
+        file: file.clone(),
+        field: e.path().to_string(),
+        message: e.inner().to_string(),
+    })?;
     if index.format != FORMAT || index.version != VERSION {
-        return Err(DemoError::Invalid { file, field: "format/version".into(), message: format!("{} v{}", index.format, index.version) });
+        return Err(DemoError::Invalid {
+            file,
+            field: "format/version".into(),
+            message: format!("{} v{}", index.format, index.version),
+        });
     }
     let mut demos = Vec::new();
     let mut files = Vec::new();
@@ -496,7 +547,11 @@ pub fn validate_dir(dir: &Path) -> Result<DemoSummary, DemoError> {
         let path = dir.join(name);
         let demo = read_demo(&path)?;
         if demo.task != index.task {
-            return Err(DemoError::Invalid { file: path.display().to_string(), field: "task".into(), message: format!("'{}' but the index says '{}'", demo.task, index.task) });
+            return Err(DemoError::Invalid {
+                file: path.display().to_string(),
+                field: "task".into(),
+                message: format!("'{}' but the index says '{}'", demo.task, index.task),
+            });
         }
         demos.push(demo);
         files.push(path);
@@ -592,10 +647,14 @@ fn perceived(kp3: &[Option<[f64; 3]>], dets: &[ObjectDetection]) -> PerceivedSta
 /// Converts a real recording through the same deprojection path into a demonstration.
 pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| DemoError::Io { file: file.clone(), message: e.to_string() })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| DemoError::Io { file: file.clone(), message: e.to_string() })?;
     let de = &mut serde_json::Deserializer::from_str(&text);
-    let rec: ImportedRecording = serde_path_to_error::deserialize(de)
-        .map_err(|e| DemoError::Schema { file: file.clone(), field: e.path().to_string(), message: e.inner().to_string() })?;
+    let rec: ImportedRecording = serde_path_to_error::deserialize(de).map_err(|e| DemoError::Schema {
+        file: file.clone(),
+        field: e.path().to_string(),
+        message: e.inner().to_string(),
+    })?;
     let invalid = |field: String, message: String| DemoError::Invalid { file: file.clone(), field, message };
     if rec.format != "virl-keypoints" || rec.version != 1 {
         return Err(invalid("format".into(), format!("'{}' v{} is not 'virl-keypoints' v1", rec.format, rec.version)));
@@ -621,7 +680,12 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
     let mut steps = Vec::with_capacity(rec.frames.len());
     for (fi, f) in rec.frames.iter().enumerate() {
         let check = |p: &ImportedPoint, what: String| -> Result<(), DemoError> {
-            if !(p.u.is_finite() && p.v.is_finite() && p.depth.is_finite() && p.depth > 0.0 && (0.0..=1.0).contains(&p.confidence)) {
+            if !(p.u.is_finite()
+                && p.v.is_finite()
+                && p.depth.is_finite()
+                && p.depth > 0.0
+                && (0.0..=1.0).contains(&p.confidence))
+            {
                 return Err(invalid(what, format!("{p:?}: needs finite u, v, depth > 0 and confidence in [0, 1]")));
             }
             Ok(())
@@ -634,7 +698,9 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
                     check(p, format!("frames[{fi}].keypoints[{j}]"))?;
                     let d = deproject_imported(&camera, p);
                     detected.push(match d {
-                        Some(_) => DetectionRecord { uvz: Some([p.u, p.v, p.depth]), confidence: p.confidence, missed: None },
+                        Some(_) => {
+                            DetectionRecord { uvz: Some([p.u, p.v, p.depth]), confidence: p.confidence, missed: None }
+                        }
                         None => DetectionRecord { uvz: None, confidence: p.confidence, missed: Some(Missed::Dropped) },
                     });
                     kp3.push(d);
@@ -651,12 +717,22 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
             check(&o.point, format!("frames[{fi}].objects[{oi}]"))?;
             let position = deproject_imported(&camera, &o.point);
             if let Some(p) = position {
-                dets.push(ObjectDetection { object: oi, position: Vector3::from(p), confidence: o.point.confidence, label: o.label as usize, dealt_with: o.dealt_with });
+                dets.push(ObjectDetection {
+                    object: oi,
+                    position: Vector3::from(p),
+                    confidence: o.point.confidence,
+                    label: o.label as usize,
+                    dealt_with: o.dealt_with,
+                });
             }
             objects.push(ObjectRecord {
                 name: o.name.clone(),
                 true_position: None,
-                detection: DetectionRecord { uvz: Some([o.point.u, o.point.v, o.point.depth]), confidence: o.point.confidence, missed: None },
+                detection: DetectionRecord {
+                    uvz: Some([o.point.u, o.point.v, o.point.depth]),
+                    confidence: o.point.confidence,
+                    missed: None,
+                },
                 position,
                 label: o.label,
             });
@@ -705,10 +781,16 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
 /// Imports a real recording into `out` as `episode_0000.json` with an index.
 pub fn import_to_dir(file: &Path, out: &Path) -> Result<DemoSummary, DemoError> {
     let demo = import_recording(file)?;
-    std::fs::create_dir_all(out).map_err(|e| DemoError::Io { file: out.display().to_string(), message: e.to_string() })?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| DemoError::Io { file: out.display().to_string(), message: e.to_string() })?;
     let path = out.join("episode_0000.json");
     write_json_atomic(&path, &demo)?;
-    let index = DemoIndex { format: FORMAT.into(), version: VERSION, task: demo.task.clone(), episodes: vec!["episode_0000.json".into()] };
+    let index = DemoIndex {
+        format: FORMAT.into(),
+        version: VERSION,
+        task: demo.task.clone(),
+        episodes: vec!["episode_0000.json".into()],
+    };
     write_json_atomic(&out.join("index.json"), &index)?;
     Ok(summarize(&[demo], vec![path]))
 }

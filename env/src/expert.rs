@@ -182,13 +182,14 @@ impl HumanExpert {
             self.plan_next(env, tcp, held, max_step);
         }
         // Moving onions: keep re-aiming the grasp at where the onion will be.
-        if let (Some(i), None, Some(r)) = (self.target, held, self.reach.as_mut()) {
-            if matches!(self.phase, ExpertPhase::Reach | ExpertPhase::Grasp) && scene.conveyor_speed() > 0.0 {
-                let left = (r.duration - r.t).max(0.0);
-                let o = scene.object_pose(i).translation.vector + Vector3::new(0.0, -scene.conveyor_speed() * left, 0.0);
-                let above = if self.phase == ExpertPhase::Reach { 0.08 } else { 0.0 };
-                r.to = o + Vector3::new(0.0, 0.0, above);
-            }
+        if let (Some(i), None, Some(r)) = (self.target, held, self.reach.as_mut())
+            && matches!(self.phase, ExpertPhase::Reach | ExpertPhase::Grasp)
+            && scene.conveyor_speed() > 0.0
+        {
+            let left = (r.duration - r.t).max(0.0);
+            let o = scene.object_pose(i).translation.vector + Vector3::new(0.0, -scene.conveyor_speed() * left, 0.0);
+            let above = if self.phase == ExpertPhase::Reach { 0.08 } else { 0.0 };
+            r.to = o + Vector3::new(0.0, 0.0, above);
         }
         let Some(r) = self.reach.as_mut() else { return ([0.0; 3], self.phase) };
         r.t = (r.t + DT).min(r.duration);
@@ -229,9 +230,13 @@ impl HumanExpert {
                         // Missed (the object moved): try again from above.
                         self.start(ExpertPhase::Reach, tcp, o + Vector3::new(0.0, 0.0, 0.08), max_step)
                     }
-                    (_, SceneKind::Onion) => self.start(ExpertPhase::Reach, tcp, o + Vector3::new(0.0, 0.0, 0.08), max_step),
+                    (_, SceneKind::Onion) => {
+                        self.start(ExpertPhase::Reach, tcp, o + Vector3::new(0.0, 0.0, 0.08), max_step)
+                    }
                     // Bottles: come in from the robot's side, at the bottle's height.
-                    (_, SceneKind::Pour) => self.start(ExpertPhase::Reach, tcp, o - Vector3::new(0.12, 0.0, 0.0), max_step),
+                    (_, SceneKind::Pour) => {
+                        self.start(ExpertPhase::Reach, tcp, o - Vector3::new(0.12, 0.0, 0.0), max_step)
+                    }
                 }
             }
             Some(h) => {
@@ -256,18 +261,26 @@ impl HumanExpert {
                             }
                             2 => {
                                 // A free spot in the tray: the quadrant farthest from the onions there.
-                                let spots = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)].map(|(dx, dy)| {
-                                    good.center() + Vector3::new(dx * 0.045, dy * 0.045, 0.0)
-                                });
+                                let spots = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)]
+                                    .map(|(dx, dy)| good.center() + Vector3::new(dx * 0.045, dy * 0.045, 0.0));
                                 let lying: Vec<Vector3<f64>> = (0..scene.objects().len())
                                     .filter(|&k| k != h && scene.region_of(k) == Region::GoodZone)
                                     .map(|k| scene.object_pose(k).translation.vector)
                                     .collect();
-                                let clearance = |p: &Vector3<f64>| lying.iter().map(|q| (q.xy() - p.xy()).norm()).fold(f64::INFINITY, f64::min);
-                                let c = *spots.iter().max_by(|a, b| clearance(a).total_cmp(&clearance(b))).expect("four spots");
+                                let clearance = |p: &Vector3<f64>| {
+                                    lying.iter().map(|q| (q.xy() - p.xy()).norm()).fold(f64::INFINITY, f64::min)
+                                };
+                                let c = *spots
+                                    .iter()
+                                    .max_by(|a, b| clearance(a).total_cmp(&clearance(b)))
+                                    .expect("four spots");
                                 let above = Vector3::new(c.x, c.y, good.min.z + 0.18);
                                 let into = Vector3::new(c.x, c.y, good.min.z + 0.07);
-                                let to = if previous == ExpertPhase::ToGoodZone || (tcp - above).norm() < 0.02 { into } else { above };
+                                let to = if previous == ExpertPhase::ToGoodZone || (tcp - above).norm() < 0.02 {
+                                    into
+                                } else {
+                                    above
+                                };
                                 self.start(ExpertPhase::ToGoodZone, tcp, to, max_step);
                             }
                             _ => self.start(ExpertPhase::ToInspection, tcp, inspection_point(kind), max_step),

@@ -57,7 +57,14 @@ impl HumanBody {
     pub fn new(subject: &Subject, kind: SceneKind) -> Result<HumanBody, virl_robots::Error> {
         let robot = human::human_arm(subject.height_m, subject.mass_kg)?;
         let l = |n: &str| robot.link_index(n);
-        let links = [l("human_base")?, l("r_shoulder_flex_link")?, l("r_elbow_link")?, l("r_wrist_link")?, l("fingertip")?, l("r_hand")?];
+        let links = [
+            l("human_base")?,
+            l("r_shoulder_flex_link")?,
+            l("r_elbow_link")?,
+            l("r_wrist_link")?,
+            l("fingertip")?,
+            l("r_hand")?,
+        ];
         let h = subject.height_m;
         let q: Vec<f64> = subject.posture_deg.iter().map(|d| d.to_radians()).collect();
         let options = IkOptions {
@@ -100,10 +107,10 @@ impl HumanBody {
         let rest = self.options.rest.clone().unwrap_or_else(natural_posture);
         let starts = [self.q.clone(), rest, vec![0.0; self.q.len()]];
         for (k, start) in starts.iter().enumerate() {
-            if let Ok(sol) = self.robot.solve_ik(&target, start, &self.options) {
-                if best.as_ref().is_none_or(|(e, _)| sol.position_error < *e - 1e-4) {
-                    best = Some((sol.position_error, sol.q));
-                }
+            if let Ok(sol) = self.robot.solve_ik(&target, start, &self.options)
+                && best.as_ref().is_none_or(|(e, _)| sol.position_error < *e - 1e-4)
+            {
+                best = Some((sol.position_error, sol.q));
             }
             if k == 0 && best.as_ref().is_some_and(|(e, _)| *e < 5e-3) {
                 break;
@@ -143,7 +150,11 @@ impl HumanBody {
         let mut out = Vec::new();
         for (l, link) in self.robot.links().iter().enumerate() {
             for c in &link.collisions {
-                out.push(virl_scenes::collision::Occluder { tag: l, geometry: c.geometry.clone(), pose: poses[l] * c.origin });
+                out.push(virl_scenes::collision::Occluder {
+                    tag: l,
+                    geometry: c.geometry.clone(),
+                    pose: poses[l] * c.origin,
+                });
             }
         }
         out

@@ -186,18 +186,18 @@ impl Camera {
         if !occluders.is_empty() {
             let origin = self.pose.translation.vector;
             let to_point = p_world - origin;
-            if let Some(t) = cast_ray_occluders(occluders, skip, &origin, &to_point, to_point.norm() + 1.0) {
-                if t < to_point.norm() - noise.occlusion_tolerance {
-                    return Detection::Missed(Missed::Occluded);
-                }
+            if let Some(t) = cast_ray_occluders(occluders, skip, &origin, &to_point, to_point.norm() + 1.0)
+                && t < to_point.norm() - noise.occlusion_tolerance
+            {
+                return Detection::Missed(Missed::Occluded);
             }
         }
-        if let Some(scene) = scene {
-            if let Some((z, hit)) = self.ray_depth(scene, px.u, px.v, px.z + 1.0) {
-                let own = own_object.is_some() && hit == own_object;
-                if z < px.z - noise.occlusion_tolerance && !own {
-                    return Detection::Missed(Missed::Occluded);
-                }
+        if let Some(scene) = scene
+            && let Some((z, hit)) = self.ray_depth(scene, px.u, px.v, px.z + 1.0)
+        {
+            let own = own_object.is_some() && hit == own_object;
+            if z < px.z - noise.occlusion_tolerance && !own {
+                return Detection::Missed(Missed::Occluded);
             }
         }
         if noise.miss_probability > 0.0 && rng.random::<f64>() < noise.miss_probability {
@@ -253,8 +253,10 @@ pub const NEAR_EE: f64 = 0.2;
 /// yet dealt with) → missing; an object within 20 cm of the end effector wins (the nearest, if
 /// several); else the lowest-y object.
 pub fn object_of_interest(detections: &[ObjectDetection], ee: &Vector3<f64>) -> ObjectOfInterest {
-    let mut candidates: Vec<&ObjectDetection> =
-        detections.iter().filter(|d| d.confidence >= MIN_CONFIDENCE && !d.dealt_with && d.position.iter().all(|v| v.is_finite())).collect();
+    let mut candidates: Vec<&ObjectDetection> = detections
+        .iter()
+        .filter(|d| d.confidence >= MIN_CONFIDENCE && !d.dealt_with && d.position.iter().all(|v| v.is_finite()))
+        .collect();
     if candidates.is_empty() {
         return ObjectOfInterest::Missing;
     }
@@ -273,7 +275,14 @@ impl Camera {
     /// A `width` × `height` depth image (m along the camera's z axis; 0 where nothing is hit
     /// within `max_range`), ray cast into the scene and the occluders, at a reduced resolution of
     /// the camera's intrinsics.
-    pub fn depth_image(&self, scene: &Scene, occluders: &[Occluder], width: u32, height: u32, max_range: f64) -> Vec<f32> {
+    pub fn depth_image(
+        &self,
+        scene: &Scene,
+        occluders: &[Occluder],
+        width: u32,
+        height: u32,
+        max_range: f64,
+    ) -> Vec<f32> {
         let k = &self.intrinsics;
         let (sx, sy) = (k.width as f64 / width as f64, k.height as f64 / height as f64);
         let origin = self.pose.translation.vector;

@@ -28,7 +28,8 @@ impl BoxSpace {
 
     /// Whether `x` has the right length, is finite and lies in the box.
     pub fn contains(&self, x: &[f64]) -> bool {
-        x.len() == self.dim() && x.iter().zip(self.low.iter().zip(&self.high)).all(|(v, (l, h))| v.is_finite() && *v >= *l && *v <= *h)
+        x.len() == self.dim()
+            && x.iter().zip(self.low.iter().zip(&self.high)).all(|(v, (l, h))| v.is_finite() && *v >= *l && *v <= *h)
     }
 
     /// A uniform sample (each component uniform in its bounds).

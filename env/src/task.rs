@@ -121,7 +121,11 @@ fn grasp_rotation(kind: SceneKind) -> UnitQuaternion<f64> {
         // Pointing down (tool z = −world z).
         SceneKind::Onion => UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
         // Side grasp: tool z = +x, fingers horizontal.
-        SceneKind::Pour => UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[-Vector3::z(), Vector3::y(), Vector3::x()])),
+        SceneKind::Pour => UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[
+            -Vector3::z(),
+            Vector3::y(),
+            Vector3::x(),
+        ])),
     }
 }
 
@@ -147,7 +151,13 @@ impl TaskEnv {
         let names: Vec<String> = ["ee_x", "ee_y", "ee_z", "obj_present", "obj_x", "obj_y", "obj_z"]
             .iter()
             .map(|s| s.to_string())
-            .chain(["label_unknown".to_string(), format!("label_{a}"), format!("label_{b}"), "held".into(), "fill".into()])
+            .chain([
+                "label_unknown".to_string(),
+                format!("label_{a}"),
+                format!("label_{b}"),
+                "held".into(),
+                "fill".into(),
+            ])
             .collect();
         let lo = vec![-2.0, -2.0, -0.5, 0.0, -2.0, -2.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0];
         let hi = vec![2.0, 2.0, 2.5, 1.0, 2.0, 2.0, 2.5, 1.0, 1.0, 1.0, 1.0, 1.0];
@@ -220,7 +230,9 @@ impl TaskEnv {
         if let Some((i, _)) = near {
             return Some(i);
         }
-        candidates.into_iter().min_by(|&a, &b| scene.object_pose(a).translation.y.total_cmp(&scene.object_pose(b).translation.y))
+        candidates
+            .into_iter()
+            .min_by(|&a, &b| scene.object_pose(a).translation.y.total_cmp(&scene.object_pose(b).translation.y))
     }
 
     /// The label the camera sees for object `i`: 0 unknown, 1 blemished / red, 2 unblemished / blue.
@@ -269,7 +281,11 @@ impl TaskEnv {
             obs[3] = 1.0;
             obs[4..7].copy_from_slice(&[p.x, p.y, p.z]);
             let label = self.visible_label(i);
-            obs[7..10].copy_from_slice(&[(label == 0) as u8 as f64, (label == 1) as u8 as f64, (label == 2) as u8 as f64]);
+            obs[7..10].copy_from_slice(&[
+                (label == 0) as u8 as f64,
+                (label == 1) as u8 as f64,
+                (label == 2) as u8 as f64,
+            ]);
             obs[11] = self.fill(scene, i);
         }
         obs[10] = scene.held().is_some() as u8 as f64;
@@ -313,12 +329,11 @@ impl TaskEnv {
         let tcp = scene.tcp_pose().translation.vector;
         match (scene.held(), self.routine) {
             (None, Routine::Free) => {
-                if let Some(i) = ooi {
-                    if (scene.object_pose(i).translation.vector - tcp).norm() <= grasp_radius {
-                        if let Some(g) = scene.grasp() {
-                            events.push(format!("grasp {}", scene.objects()[g].name));
-                        }
-                    }
+                if let Some(i) = ooi
+                    && (scene.object_pose(i).translation.vector - tcp).norm() <= grasp_radius
+                    && let Some(g) = scene.grasp()
+                {
+                    events.push(format!("grasp {}", scene.objects()[g].name));
                 }
             }
             (Some(h), Routine::Free) => {
@@ -330,7 +345,11 @@ impl TaskEnv {
                         let in_good = Self::footprint(&good, &tcp) && tcp.z <= good.min.z + 0.12;
                         if over_bin || in_good {
                             scene.release();
-                            events.push(format!("release {} over the {}", scene.objects()[h].name, if over_bin { "bin" } else { "good zone" }));
+                            events.push(format!(
+                                "release {} over the {}",
+                                scene.objects()[h].name,
+                                if over_bin { "bin" } else { "good zone" }
+                            ));
                         } else if !self.inspected[h] && (tcp - inspection_point(kind)).norm() <= 0.08 {
                             self.routine = Routine::Inspecting(0);
                             self.routine_object = Some(h);
@@ -353,7 +372,10 @@ impl TaskEnv {
                                 && [Region::BlueContainer, Region::BlackContainer].iter().any(|r| {
                                     let b = scene.region_box(*r).expect("container");
                                     let m = 0.03;
-                                    mouth.x >= b.min.x + m && mouth.x <= b.max.x - m && mouth.y >= b.min.y + m && mouth.y <= b.max.y - m
+                                    mouth.x >= b.min.x + m
+                                        && mouth.x <= b.max.x - m
+                                        && mouth.y >= b.min.y + m
+                                        && mouth.y <= b.max.y - m
                                         && mouth.z >= b.max.z
                                 });
                             let fill = if self.initial_particles[h] > 0 {
@@ -389,7 +411,8 @@ impl TaskEnv {
             Routine::Pouring(k) => {
                 let scene = self.scene.as_ref().expect("reset");
                 let o = self.routine_object.unwrap_or(0);
-                let empty = self.initial_particles[o] == 0 || (scene.particles_in_bottle(o) as f64) < 0.1 * self.initial_particles[o] as f64;
+                let empty = self.initial_particles[o] == 0
+                    || (scene.particles_in_bottle(o) as f64) < 0.1 * self.initial_particles[o] as f64;
                 if empty || k + 1 >= POUR_MAX_STEPS { Routine::Untilting(0) } else { Routine::Pouring(k + 1) }
             }
             Routine::Untilting(k) if k + 1 >= ROUTINE_STEPS => Routine::Free,
@@ -436,12 +459,21 @@ impl TaskEnv {
                             .count() as f64
                             / n
                     };
-                    let spilt = scene.particles().iter().zip(scene.particle_positions()).filter(|(p, x)| p.bottle == i && x.z < 0.3).count() as f64 / n;
+                    let spilt = scene
+                        .particles()
+                        .iter()
+                        .zip(scene.particle_positions())
+                        .filter(|(p, x)| p.bottle == i && x.z < 0.3)
+                        .count() as f64
+                        / n;
                     let now = (mine(right), mine(wrong) + spilt);
                     let before = self.poured[i];
                     r += (now.0 - before.0) - (now.1 - before.1);
                     self.poured[i] = now;
-                    if self.rewarded[i].is_none() && region == Region::Bin && scene.particles_in_bottle(i) as f64 <= 0.1 * n {
+                    if self.rewarded[i].is_none()
+                        && region == Region::Bin
+                        && scene.particles_in_bottle(i) as f64 <= 0.1 * n
+                    {
                         r += 1.0;
                         self.rewarded[i] = Some(Region::Bin);
                     }
@@ -455,10 +487,10 @@ impl TaskEnv {
     pub fn success(&self) -> bool {
         let Some(scene) = self.scene.as_ref() else { return false };
         (0..scene.objects().len()).all(|i| match scene.objects()[i].kind {
-            ObjectKind::Onion { blemished, .. } => scene.region_of(i) == if blemished { Region::Bin } else { Region::GoodZone },
-            ObjectKind::Bottle { .. } => {
-                scene.region_of(i) == Region::Bin && self.poured[i].0 >= 0.9
+            ObjectKind::Onion { blemished, .. } => {
+                scene.region_of(i) == if blemished { Region::Bin } else { Region::GoodZone }
             }
+            ObjectKind::Bottle { .. } => scene.region_of(i) == Region::Bin && self.poured[i].0 >= 0.9,
         })
     }
 
@@ -476,7 +508,9 @@ impl TaskEnv {
             sim_time: scene.time(),
             state_hash: scene.state_hash(),
             object_of_interest: self.object_of_interest().map(|i| scene.objects()[i].name.clone()),
-            regions: (0..scene.objects().len()).map(|i| (scene.objects()[i].name.clone(), scene.region_of(i).name().to_string())).collect::<BTreeMap<_, _>>(),
+            regions: (0..scene.objects().len())
+                .map(|i| (scene.objects()[i].name.clone(), scene.region_of(i).name().to_string()))
+                .collect::<BTreeMap<_, _>>(),
         }
     }
 }
@@ -532,7 +566,13 @@ impl Env for TaskEnv {
             scene.step()?;
         }
         let obs = self.observe();
-        Ok((obs, ResetInfo { episode_seed: self.episode_seed, state_hash: self.scene.as_ref().map_or(0, |s| s.state_hash()) }))
+        Ok((
+            obs,
+            ResetInfo {
+                episode_seed: self.episode_seed,
+                state_hash: self.scene.as_ref().map_or(0, |s| s.state_hash()),
+            },
+        ))
     }
 
     fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
@@ -555,7 +595,10 @@ impl Env for TaskEnv {
         if self.routine == Routine::Free {
             self.setpoint += Vector3::from_column_slice(&clipped_action);
             // The hand stays in the workspace.
-            self.setpoint = self.setpoint.zip_zip_map(&Vector3::new(-1.5, -1.5, 0.05), &Vector3::new(1.5, 1.5, 2.0), |v, l, h| v.clamp(l, h));
+            self.setpoint =
+                self.setpoint.zip_zip_map(&Vector3::new(-1.5, -1.5, 0.05), &Vector3::new(1.5, 1.5, 2.0), |v, l, h| {
+                    v.clamp(l, h)
+                });
         }
         let angle = self.routine_angle(1);
         let rot = self.tcp_rotation(angle);
@@ -589,8 +632,10 @@ impl Env for TaskEnv {
                     SceneKind::Onion => Orientation::Axis { local: Vector3::z(), world: -Vector3::z() },
                     SceneKind::Pour => Orientation::Full(grasp_rotation(self.kind)),
                 };
-                let target = TcpTarget { position: self.setpoint, orientation, last_joint_offset: self.tilt_sign * angle };
-                self.command = self.controller.joint_command(&robot, tcp_link, &world_from_root, &self.command, &target);
+                let target =
+                    TcpTarget { position: self.setpoint, orientation, last_joint_offset: self.tilt_sign * angle };
+                self.command =
+                    self.controller.joint_command(&robot, tcp_link, &world_from_root, &self.command, &target);
                 scene.set_arm_command(&self.command)?;
                 scene.run_for(substeps as f64 * scene.dt())
             }
@@ -628,9 +673,13 @@ impl Env for TaskEnv {
     }
 
     fn name(&self) -> String {
-        format!("{}-{}", self.kind.name(), match self.mode {
-            EffectorMode::Hand => "hand",
-            EffectorMode::Arm => "arm",
-        })
+        format!(
+            "{}-{}",
+            self.kind.name(),
+            match self.mode {
+                EffectorMode::Hand => "hand",
+                EffectorMode::Arm => "arm",
+            }
+        )
     }
 }

@@ -64,10 +64,14 @@ fn corrupted_files_are_rejected_naming_the_file_and_field() {
 
 #[test]
 fn imported_recordings_go_through_the_same_deprojection() {
-    use virl_env::demos::{ImportedFrame, ImportedObject, ImportedPoint, ImportedRecording, import_recording, import_to_dir};
+    use virl_env::demos::{
+        ImportedFrame, ImportedObject, ImportedPoint, ImportedRecording, import_recording, import_to_dir,
+    };
     let sp = spec(SceneKind::Onion, &["objects.count=2"]);
     let sim = record_episode(&sp, &subjects()[0], 8, &NoiseModel::default(), 900).unwrap();
-    let point = |d: &virl_env::demos::DetectionRecord| d.uvz.map(|[u, v, depth]| ImportedPoint { u, v, depth, confidence: d.confidence });
+    let point = |d: &virl_env::demos::DetectionRecord| {
+        d.uvz.map(|[u, v, depth]| ImportedPoint { u, v, depth, confidence: d.confidence })
+    };
     let frames = sim
         .steps
         .iter()
@@ -77,7 +81,14 @@ fn imported_recordings_go_through_the_same_deprojection() {
             objects: s
                 .objects
                 .iter()
-                .filter_map(|o| point(&o.detection).map(|p| ImportedObject { name: o.name.clone(), point: p, label: o.label, dealt_with: false }))
+                .filter_map(|o| {
+                    point(&o.detection).map(|p| ImportedObject {
+                        name: o.name.clone(),
+                        point: p,
+                        label: o.label,
+                        dealt_with: false,
+                    })
+                })
                 .collect(),
         })
         .collect();

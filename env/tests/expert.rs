@@ -57,7 +57,10 @@ fn expert_pours_on_every_seed() {
     for subject in 0..2 {
         let mut failures = Vec::new();
         for seed in 0..50u64 {
-            let sets = vec![format!("objects.count={}", 1 + seed % 3), format!("bottles.red_fraction={}", [0.0, 0.5, 1.0][(seed / 3 % 3) as usize])];
+            let sets = vec![
+                format!("objects.count={}", 1 + seed % 3),
+                format!("bottles.red_fraction={}", [0.0, 0.5, 1.0][(seed / 3 % 3) as usize]),
+            ];
             let (ok, _, what) = episode(SceneKind::Pour, &sets, seed, subject);
             if !ok {
                 failures.push(format!("seed {seed} {sets:?}: {what}"));
@@ -66,4 +69,3 @@ fn expert_pours_on_every_seed() {
         assert!(failures.is_empty(), "subject {subject}: {} of 50 failed:\n{}", failures.len(), failures.join("\n"));
     }
 }
-

@@ -25,11 +25,17 @@ fn places(kind: SceneKind) -> Vec<(String, Vector3<f64>)> {
         }
         SceneKind::Pour => {
             for i in 0..scene.objects().len() {
-                out.push((format!("bottle {i}"), scene.object_pose(i).translation.vector - Vector3::new(0.04, 0.0, 0.0)));
+                out.push((
+                    format!("bottle {i}"),
+                    scene.object_pose(i).translation.vector - Vector3::new(0.04, 0.0, 0.0),
+                ));
             }
             for r in [Region::BlueContainer, Region::BlackContainer] {
                 let b = *scene.region_box(r).unwrap();
-                out.push((format!("pouring over the {}", r.name()), Vector3::new(b.center().x, b.center().y + 0.085, b.max.z + 0.1)));
+                out.push((
+                    format!("pouring over the {}", r.name()),
+                    Vector3::new(b.center().x, b.center().y + 0.085, b.max.z + 0.1),
+                ));
             }
         }
     }
@@ -46,7 +52,15 @@ fn every_task_place_is_within_the_humans_reach() {
                 for _ in 0..20 {
                     err = body.reach(&p);
                 }
-                assert!(err < 0.01, "{kind}, {}: {what} at {p:?} missed by {:.3} m; q {:?} base {:?} hand {:?}", subject.name, err, body.q, body.world_from_base.translation.vector, body.keypoints().0);
+                assert!(
+                    err < 0.01,
+                    "{kind}, {}: {what} at {p:?} missed by {:.3} m; q {:?} base {:?} hand {:?}",
+                    subject.name,
+                    err,
+                    body.q,
+                    body.world_from_base.translation.vector,
+                    body.keypoints().0
+                );
                 body.robot.check_limits(&body.q).unwrap();
                 // The hand keypoints are near the grasp site, the shoulder where the body puts it.
                 let k = body.keypoints().0;

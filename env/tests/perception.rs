@@ -3,7 +3,9 @@
 use nalgebra::Vector3;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use virl_env::perception::{Camera, Detection, Intrinsics, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, object_of_interest};
+use virl_env::perception::{
+    Camera, Detection, Intrinsics, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, object_of_interest,
+};
 use virl_scenes::{EffectorMode, Scene, SceneKind, SceneSpec};
 
 fn camera() -> Camera {
@@ -52,7 +54,9 @@ fn detection_error_matches_the_configured_noise() {
     assert!((rms - want).abs() / want < 0.05, "RMS error {rms:.5} m, expected {want:.5} m");
     // Misses at the configured rate.
     let dropping = NoiseModel { miss_probability: 0.2, ..noise };
-    let missed = (0..10000).filter(|_| matches!(cam.detect(None, &p, None, &dropping, &mut rng), Detection::Missed(Missed::Dropped))).count();
+    let missed = (0..10000)
+        .filter(|_| matches!(cam.detect(None, &p, None, &dropping, &mut rng), Detection::Missed(Missed::Dropped)))
+        .count();
     assert!((missed as f64 / 10000.0 - 0.2).abs() < 0.015, "{missed} of 10000 dropped");
 }
 
@@ -70,7 +74,10 @@ fn ray_cast_depth_sees_the_scene_and_occlusion_is_real() {
     assert_eq!(hit, None, "the table is a fixture");
     let exact = NoiseModel::exact();
     let mut rng = StdRng::seed_from_u64(3);
-    assert!(matches!(cam.detect(Some(&scene), &(on_table + Vector3::new(0.0, 0.0, 0.01)), None, &exact, &mut rng), Detection::Seen { .. }));
+    assert!(matches!(
+        cam.detect(Some(&scene), &(on_table + Vector3::new(0.0, 0.0, 0.01)), None, &exact, &mut rng),
+        Detection::Seen { .. }
+    ));
     // A point under the table top is hidden by it.
     let under = on_table + (on_table - cam.pose.translation.vector).normalize() * 0.1;
     assert_eq!(cam.detect(Some(&scene), &under, None, &exact, &mut rng), Detection::Missed(Missed::Occluded));
@@ -82,7 +89,10 @@ fn ray_cast_depth_sees_the_scene_and_occlusion_is_real() {
     assert_eq!(cam.detect(Some(&scene), &behind_bottle, None, &exact, &mut rng), Detection::Missed(Missed::Occluded));
     // A world point out of the image is out of view.
     let far_side = cam.pose * nalgebra::Point3::new(50.0, 0.0, 1.0);
-    assert_eq!(cam.detect(Some(&scene), &far_side.coords, None, &exact, &mut rng), Detection::Missed(Missed::OutOfView));
+    assert_eq!(
+        cam.detect(Some(&scene), &far_side.coords, None, &exact, &mut rng),
+        Detection::Missed(Missed::OutOfView)
+    );
 }
 
 fn det(object: usize, x: f64, y: f64, confidence: f64, dealt_with: bool) -> ObjectDetection {
@@ -103,7 +113,10 @@ fn object_of_interest_rules() {
     // Rule: objects already dealt with are no candidates.
     assert_eq!(pick(&[det(0, 0.6, -0.5, 0.9, true), det(1, 0.6, 0.4, 0.9, false)]), Some(1));
     // Rule: none within 20 cm of the end effector → the lowest world y.
-    assert_eq!(pick(&[det(0, 0.6, 0.5, 0.9, false), det(1, 0.6, -0.4, 0.9, false), det(2, 0.6, 0.3, 0.9, false)]), Some(1));
+    assert_eq!(
+        pick(&[det(0, 0.6, 0.5, 0.9, false), det(1, 0.6, -0.4, 0.9, false), det(2, 0.6, 0.3, 0.9, false)]),
+        Some(1)
+    );
     // Rule: one within 20 cm wins over a lower-y one.
     assert_eq!(pick(&[det(0, 0.6, -0.6, 0.9, false), det(1, 0.6, 0.05, 0.9, false)]), Some(1));
     // Several within 20 cm: the nearest.
@@ -130,15 +143,24 @@ fn the_torso_hides_the_elbow() {
     let x = z.cross(&Vector3::z()).normalize();
     let y = z.cross(&x);
     let rot = nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]));
-    let cam = Camera { intrinsics: Intrinsics::l515(), pose: nalgebra::Isometry3::from_parts(nalgebra::Translation3::from(eye), rot) };
+    let cam = Camera {
+        intrinsics: Intrinsics::l515(),
+        pose: nalgebra::Isometry3::from_parts(nalgebra::Translation3::from(eye), rot),
+    };
     let exact = NoiseModel::exact();
     let mut rng = StdRng::seed_from_u64(4);
     let occ = body.occluders();
-    assert_eq!(cam.detect_with(None, &occ, &body.own_links(2), &elbow, None, &exact, &mut rng), Detection::Missed(Missed::Occluded));
+    assert_eq!(
+        cam.detect_with(None, &occ, &body.own_links(2), &elbow, None, &exact, &mut rng),
+        Detection::Missed(Missed::Occluded)
+    );
     // Without the body the elbow is in plain view; from the front it is seen with the body.
     assert!(matches!(cam.detect_with(None, &[], &[], &elbow, None, &exact, &mut rng), Detection::Seen { .. }));
     let front = camera();
-    assert!(matches!(front.detect_with(None, &occ, &body.own_links(2), &elbow, None, &exact, &mut rng), Detection::Seen { .. }));
+    assert!(matches!(
+        front.detect_with(None, &occ, &body.own_links(2), &elbow, None, &exact, &mut rng),
+        Detection::Seen { .. }
+    ));
     // The joint's own segments do not hide it, but the segments' shapes would if not skipped.
     assert_eq!(front.detect_with(None, &occ, &[], &elbow, None, &exact, &mut rng), Detection::Missed(Missed::Occluded));
 }

@@ -27,7 +27,11 @@ const HIP_HEIGHT: f64 = 0.530;
 const HAND_COM: f64 = 0.506;
 
 fn num(x: f64) -> String {
-    if x.abs() < 1e-12 { "0".to_string() } else { format!("{x:.6}").trim_end_matches('0').trim_end_matches('.').to_string() }
+    if x.abs() < 1e-12 {
+        "0".to_string()
+    } else {
+        format!("{x:.6}").trim_end_matches('0').trim_end_matches('.').to_string()
+    }
 }
 
 fn inertial(out: &mut String, mass: f64, com_z: f64, i_trans: f64, i_long: f64) {
@@ -50,7 +54,15 @@ fn shape(out: &mut String, xyz: [f64; 3], geometry: &str, material: &str) {
     );
 }
 
-fn joint(out: &mut String, name: &str, parent: &str, child: &str, xyz: [f64; 3], axis: Option<[f64; 3]>, limits_deg: Option<(f64, f64)>) {
+fn joint(
+    out: &mut String,
+    name: &str,
+    parent: &str,
+    child: &str,
+    xyz: [f64; 3],
+    axis: Option<[f64; 3]>,
+    limits_deg: Option<(f64, f64)>,
+) {
     let kind = if axis.is_some() { "revolute" } else { "fixed" };
     let _ = writeln!(
         out,
@@ -107,7 +119,12 @@ pub fn human_arm_urdf(height_m: f64, mass_kg: f64) -> Result<String> {
     inertial(&mut s, m - arm_mass, 0.55 * h, 0.1 * m * h * h / 12.0, 0.01 * m * h * h / 12.0);
     let leg_len = HIP_HEIGHT * h;
     for y in [-0.05 * h, 0.05 * h] {
-        shape(&mut s, [0.0, y, leg_len / 2.0], &format!("<box size=\"{} {} {}\"/>", num(0.07 * h), num(0.07 * h), num(leg_len)), "trousers");
+        shape(
+            &mut s,
+            [0.0, y, leg_len / 2.0],
+            &format!("<box size=\"{} {} {}\"/>", num(0.07 * h), num(0.07 * h), num(leg_len)),
+            "trousers",
+        );
     }
     let torso_bottom = HIP_HEIGHT * h;
     let torso_top = SHOULDER_HEIGHT * h + 0.02 * h;
@@ -117,7 +134,12 @@ pub fn human_arm_urdf(height_m: f64, mass_kg: f64) -> Result<String> {
         &format!("<box size=\"{} {} {}\"/>", num(0.12 * h), num(0.18 * h), num(torso_top - torso_bottom)),
         "shirt",
     );
-    shape(&mut s, [0.0, 0.0, 0.87 * h], &format!("<cylinder radius=\"{}\" length=\"{}\"/>", num(0.03 * h), num(0.04 * h)), "skin");
+    shape(
+        &mut s,
+        [0.0, 0.0, 0.87 * h],
+        &format!("<cylinder radius=\"{}\" length=\"{}\"/>", num(0.03 * h), num(0.04 * h)),
+        "skin",
+    );
     shape(&mut s, [0.01 * h, 0.0, 0.935 * h], &format!("<sphere radius=\"{}\"/>", num(0.06 * h)), "skin");
     let left_len = (UPPER_ARM + FOREARM) * h;
     shape(
@@ -129,11 +151,35 @@ pub fn human_arm_urdf(height_m: f64, mass_kg: f64) -> Result<String> {
     s.push_str("  </link>\n");
 
     let shoulder = [0.0, -SHOULDER_OFFSET * h, SHOULDER_HEIGHT * h];
-    joint(&mut s, "r_shoulder_flex", "human_base", "r_shoulder_flex_link", shoulder, Some([0.0, -1.0, 0.0]), Some((-60.0, 180.0)));
+    joint(
+        &mut s,
+        "r_shoulder_flex",
+        "human_base",
+        "r_shoulder_flex_link",
+        shoulder,
+        Some([0.0, -1.0, 0.0]),
+        Some((-60.0, 180.0)),
+    );
     frame_link(&mut s, "r_shoulder_flex_link");
-    joint(&mut s, "r_shoulder_abd", "r_shoulder_flex_link", "r_shoulder_abd_link", [0.0; 3], Some([-1.0, 0.0, 0.0]), Some((-30.0, 180.0)));
+    joint(
+        &mut s,
+        "r_shoulder_abd",
+        "r_shoulder_flex_link",
+        "r_shoulder_abd_link",
+        [0.0; 3],
+        Some([-1.0, 0.0, 0.0]),
+        Some((-30.0, 180.0)),
+    );
     frame_link(&mut s, "r_shoulder_abd_link");
-    joint(&mut s, "r_shoulder_rot", "r_shoulder_abd_link", "r_upper_arm", [0.0; 3], Some([0.0, 0.0, 1.0]), Some((-90.0, 70.0)));
+    joint(
+        &mut s,
+        "r_shoulder_rot",
+        "r_shoulder_abd_link",
+        "r_upper_arm",
+        [0.0; 3],
+        Some([0.0, 0.0, 1.0]),
+        Some((-90.0, 70.0)),
+    );
     // Segment inertials: Winter's mass fraction, COM fraction, radius of gyration fraction;
     // long-axis inertia as a cylinder of the segment's radius.
     let seg = |s: &mut String, mass_frac: f64, len: f64, com: f64, gyr: f64, r: f64| {
@@ -144,14 +190,30 @@ pub fn human_arm_urdf(height_m: f64, mass_kg: f64) -> Result<String> {
     seg(&mut s, 0.028, lu, 0.436, 0.322, 0.045);
     shape(&mut s, [0.0, 0.0, -lu / 2.0], &format!("<capsule radius=\"0.045\" length=\"{}\"/>", num(lu)), "shirt");
     s.push_str("  </link>\n");
-    joint(&mut s, "r_elbow_flex", "r_upper_arm", "r_elbow_link", [0.0, 0.0, -lu], Some([0.0, -1.0, 0.0]), Some((0.0, 150.0)));
+    joint(
+        &mut s,
+        "r_elbow_flex",
+        "r_upper_arm",
+        "r_elbow_link",
+        [0.0, 0.0, -lu],
+        Some([0.0, -1.0, 0.0]),
+        Some((0.0, 150.0)),
+    );
     frame_link(&mut s, "r_elbow_link");
     joint(&mut s, "r_forearm_pro", "r_elbow_link", "r_forearm", [0.0; 3], Some([0.0, 0.0, 1.0]), Some((-80.0, 80.0)));
     s.push_str("  <link name=\"r_forearm\">\n");
     seg(&mut s, 0.016, lf, 0.430, 0.303, 0.035);
     shape(&mut s, [0.0, 0.0, -lf / 2.0], &format!("<capsule radius=\"0.035\" length=\"{}\"/>", num(lf)), "skin");
     s.push_str("  </link>\n");
-    joint(&mut s, "r_wrist_flex", "r_forearm", "r_wrist_link", [0.0, 0.0, -lf], Some([1.0, 0.0, 0.0]), Some((-70.0, 80.0)));
+    joint(
+        &mut s,
+        "r_wrist_flex",
+        "r_forearm",
+        "r_wrist_link",
+        [0.0, 0.0, -lf],
+        Some([1.0, 0.0, 0.0]),
+        Some((-70.0, 80.0)),
+    );
     frame_link(&mut s, "r_wrist_link");
     joint(&mut s, "r_wrist_dev", "r_wrist_link", "r_hand", [0.0; 3], Some([0.0, -1.0, 0.0]), Some((-30.0, 20.0)));
     s.push_str("  <link name=\"r_hand\">\n");
@@ -171,7 +233,5 @@ pub fn human_arm_urdf(height_m: f64, mass_kg: f64) -> Result<String> {
 pub fn human_arm(height_m: f64, mass_kg: f64) -> Result<crate::Robot> {
     let text = human_arm_urdf(height_m, mass_kg)?;
     let source = format!("human_arm (H = {height_m} m, generated)");
-    crate::Robot::from_urdf_str(&text, &source, None)?
-        .with_base_link("human_base")?
-        .with_ee_link("grasp_site")
+    crate::Robot::from_urdf_str(&text, &source, None)?.with_base_link("human_base")?.with_ee_link("grasp_site")
 }

@@ -116,9 +116,18 @@ impl Robot {
                     let mut rows = Vec::new();
                     let mut errs = Vec::new();
                     for d in [u, v] {
-                        rows.push(DVector::from_iterator(n, (0..n).map(|k| d.dot(&jac.fixed_view::<3, 1>(3, k).into_owned()))));
+                        rows.push(DVector::from_iterator(
+                            n,
+                            (0..n).map(|k| d.dot(&jac.fixed_view::<3, 1>(3, k).into_owned())),
+                        ));
                         // e has magnitude sin(angle); scale to the angle so large errors are not under-weighted.
-                        let scale = if e.norm() > 1e-12 { angle / e.norm() } else if angle > 1.0 { 1.0 } else { 0.0 };
+                        let scale = if e.norm() > 1e-12 {
+                            angle / e.norm()
+                        } else if angle > 1.0 {
+                            1.0
+                        } else {
+                            0.0
+                        };
                         let mut ed = d.dot(&e) * scale;
                         if angle > 3.0 && ed.abs() < 1e-6 {
                             ed = 1.0; // antiparallel: any perpendicular rotation helps
@@ -129,9 +138,7 @@ impl Robot {
                 }
                 Orientation::Full(want) => {
                     let err = (want * pose.rotation.inverse()).scaled_axis();
-                    let rows = (0..3)
-                        .map(|r| DVector::from_iterator(n, (0..n).map(|k| jac[(3 + r, k)])))
-                        .collect();
+                    let rows = (0..3).map(|r| DVector::from_iterator(n, (0..n).map(|k| jac[(3 + r, k)]))).collect();
                     (rows, vec![err.x, err.y, err.z], err.norm())
                 }
             };

@@ -324,17 +324,8 @@ impl Robot {
                 dofs.push(j);
             }
         }
-        let mut robot = Robot {
-            name,
-            source: source.to_string(),
-            links,
-            joints,
-            order,
-            dofs,
-            root,
-            base: root,
-            ee: root,
-        };
+        let mut robot =
+            Robot { name, source: source.to_string(), links, joints, order, dofs, root, base: root, ee: root };
         robot.ee = robot.deepest_leaf();
         Ok(robot)
     }
@@ -433,10 +424,10 @@ impl Robot {
 
     /// Index of the link called `name`.
     pub fn link_index(&self, name: &str) -> Result<usize> {
-        self.links.iter().position(|l| l.name == name).ok_or_else(|| Error::UnknownLink {
-            robot: self.name.clone(),
-            link: name.to_string(),
-        })
+        self.links
+            .iter()
+            .position(|l| l.name == name)
+            .ok_or_else(|| Error::UnknownLink { robot: self.name.clone(), link: name.to_string() })
     }
 
     /// Lower and upper position limits of each actuated joint.
@@ -551,7 +542,9 @@ impl Robot {
         fn geometry(g: &Geometry) -> urdf_rs::Geometry {
             match g {
                 Geometry::Box { size } => urdf_rs::Geometry::Box { size: urdf_rs::Vec3(*size) },
-                Geometry::Cylinder { radius, length } => urdf_rs::Geometry::Cylinder { radius: *radius, length: *length },
+                Geometry::Cylinder { radius, length } => {
+                    urdf_rs::Geometry::Cylinder { radius: *radius, length: *length }
+                }
                 Geometry::Capsule { radius, length } => urdf_rs::Geometry::Capsule { radius: *radius, length: *length },
                 Geometry::Sphere { radius } => urdf_rs::Geometry::Sphere { radius: *radius },
                 Geometry::Mesh { filename, scale } => {
@@ -593,7 +586,11 @@ impl Robot {
                 collision: l
                     .collisions
                     .iter()
-                    .map(|s| urdf_rs::Collision { name: None, origin: pose(&s.origin), geometry: geometry(&s.geometry) })
+                    .map(|s| urdf_rs::Collision {
+                        name: None,
+                        origin: pose(&s.origin),
+                        geometry: geometry(&s.geometry),
+                    })
                     .collect(),
             })
             .collect();

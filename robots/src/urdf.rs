@@ -32,12 +32,7 @@ struct Ctx<'a> {
 impl Ctx<'_> {
     fn invalid(&self, node: Node, element: impl Into<String>, problem: impl Into<String>) -> Error {
         let pos = self.doc.text_pos_at(node.range().start);
-        Error::Invalid {
-            file: self.file.to_string(),
-            line: pos.row,
-            element: element.into(),
-            problem: problem.into(),
-        }
+        Error::Invalid { file: self.file.to_string(), line: pos.row, element: element.into(), problem: problem.into() }
     }
 }
 
@@ -45,12 +40,7 @@ impl Ctx<'_> {
 pub(crate) fn parse(text: &str, file: &str, base_dir: Option<&Path>) -> Result<Parsed> {
     let doc = Document::parse(text).map_err(|e| {
         let pos = e.pos();
-        Error::Xml {
-            file: file.to_string(),
-            line: pos.row,
-            column: pos.col,
-            message: e.to_string(),
-        }
+        Error::Xml { file: file.to_string(), line: pos.row, column: pos.col, message: e.to_string() }
     })?;
     let ctx = Ctx { file, doc: &doc, base_dir };
     let root = doc.root_element();
@@ -102,14 +92,14 @@ pub(crate) fn parse(text: &str, file: &str, base_dir: Option<&Path>) -> Result<P
 }
 
 fn required_attr<'a>(ctx: &Ctx, node: Node<'a, 'a>, element: &str, attr: &str) -> Result<&'a str> {
-    node.attribute(attr)
-        .ok_or_else(|| ctx.invalid(node, element.to_string(), format!("missing attribute '{attr}'")))
+    node.attribute(attr).ok_or_else(|| ctx.invalid(node, element.to_string(), format!("missing attribute '{attr}'")))
 }
 
 fn parse_f64(ctx: &Ctx, node: Node, element: &str, attr: &str, text: &str) -> Result<f64> {
-    let v: f64 = text.trim().parse().map_err(|_| {
-        ctx.invalid(node, element.to_string(), format!("{attr}=\"{text}\" is not a number"))
-    })?;
+    let v: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| ctx.invalid(node, element.to_string(), format!("{attr}=\"{text}\" is not a number")))?;
     if !v.is_finite() {
         return Err(ctx.invalid(node, element.to_string(), format!("{attr}=\"{text}\" is not finite")));
     }
@@ -129,9 +119,7 @@ fn vector_attr<const N: usize>(
     default: Option<[f64; N]>,
 ) -> Result<[f64; N]> {
     let Some(text) = node.attribute(attr) else {
-        return default.ok_or_else(|| {
-            ctx.invalid(node, element.to_string(), format!("missing attribute '{attr}'"))
-        });
+        return default.ok_or_else(|| ctx.invalid(node, element.to_string(), format!("missing attribute '{attr}'")));
     };
     let tokens: Vec<&str> = text.split_whitespace().collect();
     if tokens.len() != N {
@@ -203,14 +191,12 @@ fn read_geometry(ctx: &Ctx, shape: Node, element: &str) -> Result<Geometry> {
             }
             Geometry::Box { size }
         }
-        "cylinder" => Geometry::Cylinder {
-            radius: positive(ctx, s, &el, "radius")?,
-            length: positive(ctx, s, &el, "length")?,
-        },
-        "capsule" => Geometry::Capsule {
-            radius: positive(ctx, s, &el, "radius")?,
-            length: positive(ctx, s, &el, "length")?,
-        },
+        "cylinder" => {
+            Geometry::Cylinder { radius: positive(ctx, s, &el, "radius")?, length: positive(ctx, s, &el, "length")? }
+        }
+        "capsule" => {
+            Geometry::Capsule { radius: positive(ctx, s, &el, "radius")?, length: positive(ctx, s, &el, "length")? }
+        }
         "sphere" => Geometry::Sphere { radius: positive(ctx, s, &el, "radius")? },
         "mesh" => {
             let filename = required_attr(ctx, s, &el, "filename")?.to_string();
@@ -218,11 +204,7 @@ fn read_geometry(ctx: &Ctx, shape: Node, element: &str) -> Result<Geometry> {
             if let Some(dir) = ctx.base_dir {
                 let rel = filename.strip_prefix("file://").unwrap_or(&filename);
                 if !rel.starts_with("package://") && !dir.join(rel).is_file() {
-                    return Err(ctx.invalid(
-                        s,
-                        el,
-                        format!("mesh file '{}' does not exist", dir.join(rel).display()),
-                    ));
+                    return Err(ctx.invalid(s, el, format!("mesh file '{}' does not exist", dir.join(rel).display())));
                 }
             }
             Geometry::Mesh { filename, scale }

@@ -9,7 +9,14 @@ const TOL: f64 = 0.5e-3;
 
 fn assert_close(got: Vector3<f64>, want: [f64; 3], what: &str) {
     let err = (got - Vector3::from(want)).norm();
-    assert!(err <= TOL, "{what}: got ({:.4}, {:.4}, {:.4}), want {want:?}, error {:.2} mm", got.x, got.y, got.z, err * 1e3);
+    assert!(
+        err <= TOL,
+        "{what}: got ({:.4}, {:.4}, {:.4}), want {want:?}, error {:.2} mm",
+        got.x,
+        got.y,
+        got.z,
+        err * 1e3
+    );
 }
 
 fn link_pos(robot: &Robot, q: &[f64], link: &str) -> Vector3<f64> {
@@ -24,7 +31,11 @@ fn shipped_human_urdf_is_the_generated_one() {
     if std::env::var_os("VIRL_BLESS").is_some() {
         std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/urdf/human_arm.urdf"), &generated).unwrap();
     }
-    assert_eq!(Builtin::HumanArm.urdf_text(), generated, "run with VIRL_BLESS=1 to regenerate robots/urdf/human_arm.urdf");
+    assert_eq!(
+        Builtin::HumanArm.urdf_text(),
+        generated,
+        "run with VIRL_BLESS=1 to regenerate robots/urdf/human_arm.urdf"
+    );
 }
 
 #[test]

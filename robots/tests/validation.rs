@@ -73,21 +73,45 @@ fn duplicates_loops_and_roots() {
     expect_err(&GOOD.replace("<link name=\"l2\"/>", "<link name=\"l1\"/>"), &["duplicate link name"]);
     expect_err(&GOOD.replace("name=\"j2\"", "name=\"j1\""), &["duplicate joint name"]);
     // l2 -> base closes a loop (base gets a parent, no root left).
-    let looped = GOOD.replace("</robot>", "<joint name=\"j3\" type=\"fixed\"><parent link=\"l2\"/><child link=\"base\"/></joint></robot>");
+    let looped = GOOD.replace(
+        "</robot>",
+        "<joint name=\"j3\" type=\"fixed\"><parent link=\"l2\"/><child link=\"base\"/></joint></robot>",
+    );
     assert!(matches!(expect_err(&looped, &["loop"]), Error::Loop { .. }));
     let two_roots = GOOD.replace("<link name=\"l2\"/>", "<link name=\"l2\"/><link name=\"stray\"/>");
     assert!(matches!(expect_err(&two_roots, &["stray"]), Error::Roots { .. }));
-    expect_err(&GOOD.replace("<parent link=\"l1\"/><child link=\"l2\"/>", "<parent link=\"base\"/><child link=\"l1\"/>"), &["only one parent"]);
+    expect_err(
+        &GOOD.replace("<parent link=\"l1\"/><child link=\"l2\"/>", "<parent link=\"base\"/><child link=\"l1\"/>"),
+        &["only one parent"],
+    );
 }
 
 #[test]
 fn limits_and_axes() {
-    let err = expect_err(&GOOD.replace("lower=\"-1\" upper=\"1\"", "lower=\"1\" upper=\"-1\""), &["j1", "lower limit 1 > upper limit -1"]);
+    let err = expect_err(
+        &GOOD.replace("lower=\"-1\" upper=\"1\"", "lower=\"1\" upper=\"-1\""),
+        &["j1", "lower limit 1 > upper limit -1"],
+    );
     assert!(matches!(err, Error::LimitOrder { .. }));
     expect_err(&GOOD.replace("<axis xyz=\"0 0 1\"/>", "<axis xyz=\"0 0 0\"/>"), &["joint 'j1'", "zero length"]);
-    expect_err(&GOOD.replace("velocity=\"2\" effort=\"10\"/>\n  </joint>\n  <joint name=\"j2\"", "effort=\"10\"/>\n  </joint>\n  <joint name=\"j2\""), &["joint 'j1'", "velocity"]);
-    expect_err(&GOOD.replace("<limit lower=\"-2\" upper=\"2\" velocity=\"2\" effort=\"10\"/>", ""), &["joint 'j2'", "needs a <limit>"]);
-    expect_err(&GOOD.replace("type=\"revolute\">\n    <parent link=\"base\"/>", "type=\"floating\">\n    <parent link=\"base\"/>"), &["not supported"]);
+    expect_err(
+        &GOOD.replace(
+            "velocity=\"2\" effort=\"10\"/>\n  </joint>\n  <joint name=\"j2\"",
+            "effort=\"10\"/>\n  </joint>\n  <joint name=\"j2\"",
+        ),
+        &["joint 'j1'", "velocity"],
+    );
+    expect_err(
+        &GOOD.replace("<limit lower=\"-2\" upper=\"2\" velocity=\"2\" effort=\"10\"/>", ""),
+        &["joint 'j2'", "needs a <limit>"],
+    );
+    expect_err(
+        &GOOD.replace(
+            "type=\"revolute\">\n    <parent link=\"base\"/>",
+            "type=\"floating\">\n    <parent link=\"base\"/>",
+        ),
+        &["not supported"],
+    );
 }
 
 #[test]

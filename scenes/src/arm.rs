@@ -92,12 +92,7 @@ impl Arm {
             &mut world.multibody_joints,
             UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
         );
-        let bodies = handles
-            .links
-            .iter()
-            .zip(&link_sources)
-            .map(|(h, &link)| ArmBody { link, body: h.body })
-            .collect();
+        let bodies = handles.links.iter().zip(&link_sources).map(|(h, &link)| ArmBody { link, body: h.body }).collect();
         let mut dof_joints = Vec::with_capacity(robot.dof());
         for k in 0..robot.dof() {
             let j = robot.dof_joint(k);
@@ -111,10 +106,7 @@ impl Arm {
             })?;
             dof_joints.push(handle);
         }
-        let dof_links = dof_joints
-            .iter()
-            .map(|h| world.multibody_joints.get(*h).map_or(0, |(_, id)| id))
-            .collect();
+        let dof_links = dof_joints.iter().map(|h| world.multibody_joints.get(*h).map_or(0, |(_, id)| id)).collect();
         let mut arm = Arm {
             which,
             robot,
@@ -183,7 +175,12 @@ impl Arm {
             let effort = joint.limits.expect("limits").effort;
             let Some((mb, link_id)) = world.multibody_joints.get_mut(self.dof_joints[k]) else { continue };
             if let Some(link) = mb.link_mut(link_id) {
-                link.joint.data.set_motor_position(JointAxis::AngX, self.motor_target[k] as f32, self.stiffness, self.damping);
+                link.joint.data.set_motor_position(
+                    JointAxis::AngX,
+                    self.motor_target[k] as f32,
+                    self.stiffness,
+                    self.damping,
+                );
                 link.joint.data.set_motor_max_force(JointAxis::AngX, effort as f32);
             }
         }
@@ -193,7 +190,9 @@ impl Arm {
     fn per_joint(&self, world: &PhysicsWorld, read: impl Fn(&Multibody, &MultibodyLink) -> f64) -> Vec<f64> {
         self.dof_joints
             .iter()
-            .map(|h| world.multibody_joints.get(*h).and_then(|(mb, id)| mb.link(id).map(|l| read(mb, l))).unwrap_or(0.0))
+            .map(|h| {
+                world.multibody_joints.get(*h).and_then(|(mb, id)| mb.link(id).map(|l| read(mb, l))).unwrap_or(0.0)
+            })
             .collect()
     }
 

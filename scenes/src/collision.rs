@@ -43,11 +43,16 @@ pub(crate) fn shared_shape(g: &Geometry) -> Option<(SharedShape, Isometry3<f64>)
     // Rapier cylinders are along y; URDF's along z.
     let y_to_z = Isometry3::rotation(nalgebra::Vector3::x() * std::f64::consts::FRAC_PI_2);
     match *g {
-        Geometry::Box { size } => {
-            Some((SharedShape::cuboid(size[0] as f32 / 2.0, size[1] as f32 / 2.0, size[2] as f32 / 2.0), Isometry3::identity()))
+        Geometry::Box { size } => Some((
+            SharedShape::cuboid(size[0] as f32 / 2.0, size[1] as f32 / 2.0, size[2] as f32 / 2.0),
+            Isometry3::identity(),
+        )),
+        Geometry::Cylinder { radius, length } => {
+            Some((SharedShape::cylinder(length as f32 / 2.0, radius as f32), y_to_z))
         }
-        Geometry::Cylinder { radius, length } => Some((SharedShape::cylinder(length as f32 / 2.0, radius as f32), y_to_z)),
-        Geometry::Capsule { radius, length } => Some((SharedShape::capsule_z(length as f32 / 2.0, radius as f32), Isometry3::identity())),
+        Geometry::Capsule { radius, length } => {
+            Some((SharedShape::capsule_z(length as f32 / 2.0, radius as f32), Isometry3::identity()))
+        }
         Geometry::Sphere { radius } => Some((SharedShape::ball(radius as f32), Isometry3::identity())),
         Geometry::Mesh { .. } => None,
     }
@@ -63,9 +68,11 @@ impl ArmCollisionChecker {
         for f in scene.fixtures() {
             let shape = match f.shape {
                 FixtureShape::Box(h) => ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32),
-                FixtureShape::Cylinder { radius, half_height } => {
-                    ColliderBuilder::cylinder(half_height as f32, radius as f32).rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
-                }
+                FixtureShape::Cylinder { radius, half_height } => ColliderBuilder::cylinder(
+                    half_height as f32,
+                    radius as f32,
+                )
+                .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
             };
             let mut c = shape.build();
             c.set_position(to_pose(&f.pose) * *c.position());
@@ -112,7 +119,8 @@ impl ArmCollisionChecker {
                 if adjacent(a.group, b.group) {
                     continue;
                 }
-                let d = query::distance(&poses[i], a.shape.as_ref(), &poses[j], b.shape.as_ref()).map_or(0.0, |d| d.distance as f64);
+                let d = query::distance(&poses[i], a.shape.as_ref(), &poses[j], b.shape.as_ref())
+                    .map_or(0.0, |d| d.distance as f64);
                 if d >= margin {
                     me.self_pairs.push((i, j));
                 }
@@ -180,7 +188,8 @@ impl ArmCollisionChecker {
                 continue;
             }
             for (_, c) in self.world.colliders.iter() {
-                let d = query::distance(pose, s.shape.as_ref(), c.position(), c.shape()).map_or(0.0, |d| d.distance as f64);
+                let d =
+                    query::distance(pose, s.shape.as_ref(), c.position(), c.shape()).map_or(0.0, |d| d.distance as f64);
                 best = best.min(d);
             }
         }
@@ -206,7 +215,13 @@ pub struct Occluder {
 
 /// Distance along the unit ray from `origin` towards `dir` to the nearest occluder whose tag is
 /// not in `skip`, within `max` m.
-pub fn cast_ray_occluders(occluders: &[Occluder], skip: &[usize], origin: &nalgebra::Vector3<f64>, dir: &nalgebra::Vector3<f64>, max: f64) -> Option<f64> {
+pub fn cast_ray_occluders(
+    occluders: &[Occluder],
+    skip: &[usize],
+    origin: &nalgebra::Vector3<f64>,
+    dir: &nalgebra::Vector3<f64>,
+    max: f64,
+) -> Option<f64> {
     let n = dir.norm();
     if !(n > 0.0 && n.is_finite()) {
         return None;

@@ -123,7 +123,8 @@ impl PickPlace {
     }
 
     fn orientation(&self, kind: SceneKind) -> Orientation {
-        if kind == SceneKind::Pour && matches!(self.phase, Phase::ToBin | Phase::Release | Phase::Retreat | Phase::Done) {
+        if kind == SceneKind::Pour && matches!(self.phase, Phase::ToBin | Phase::Release | Phase::Retreat | Phase::Done)
+        {
             // Dropping into the bin beside the robot: any orientation will do.
             return Orientation::Free;
         }
@@ -226,29 +227,30 @@ impl PickPlace {
         let goal = self.goal(scene);
         // A goal that moves with the belt is tracked with a lag: widen the tolerance with its speed.
         let tol = 0.012 + 0.3 * scene.conveyor_speed();
-        let at_goal = (tcp - goal).norm() < tol && (self.setpoint - goal).norm() < 0.006 + 1.5 * scene.conveyor_speed() * CONTROL_PERIOD;
+        let at_goal = (tcp - goal).norm() < tol
+            && (self.setpoint - goal).norm() < 0.006 + 1.5 * scene.conveyor_speed() * CONTROL_PERIOD;
         let timeout = t > 6.0;
         match self.phase {
-            Phase::Approach | Phase::Descend | Phase::Lift | Phase::Carry | Phase::ToBin | Phase::Retreat => {
-                if at_goal || timeout {
-                    let next = match (self.phase, scene.kind) {
-                        (Phase::Approach, _) => Phase::Descend,
-                        (Phase::Descend, _) => Phase::Grasp,
-                        (Phase::Lift, SceneKind::Onion) => Phase::Carry,
-                        (Phase::Lift, SceneKind::Pour) => {
-                            self.pour_point = self.compute_pour_point(scene);
-                            Phase::Carry
-                        }
-                        (Phase::Carry, SceneKind::Onion) => Phase::Release,
-                        (Phase::Carry, SceneKind::Pour) => {
-                            self.tilt_joint_start = self.command[self.command.len() - 1];
-                            Phase::Tilt
-                        }
-                        (Phase::ToBin, _) => Phase::Release,
-                        _ => Phase::Done,
-                    };
-                    self.enter(next, scene);
-                }
+            Phase::Approach | Phase::Descend | Phase::Lift | Phase::Carry | Phase::ToBin | Phase::Retreat
+                if (at_goal || timeout) =>
+            {
+                let next = match (self.phase, scene.kind) {
+                    (Phase::Approach, _) => Phase::Descend,
+                    (Phase::Descend, _) => Phase::Grasp,
+                    (Phase::Lift, SceneKind::Onion) => Phase::Carry,
+                    (Phase::Lift, SceneKind::Pour) => {
+                        self.pour_point = self.compute_pour_point(scene);
+                        Phase::Carry
+                    }
+                    (Phase::Carry, SceneKind::Onion) => Phase::Release,
+                    (Phase::Carry, SceneKind::Pour) => {
+                        self.tilt_joint_start = self.command[self.command.len() - 1];
+                        Phase::Tilt
+                    }
+                    (Phase::ToBin, _) => Phase::Release,
+                    _ => Phase::Done,
+                };
+                self.enter(next, scene);
             }
             Phase::Grasp => {
                 self.grasped = scene.grasp().is_some();

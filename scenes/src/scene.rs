@@ -367,7 +367,15 @@ impl Scene {
     }
 
     /// An open-top box: floor and four walls. `center` is the floor's centre on its top surface.
-    fn add_open_box(&mut self, name: &str, center: [f64; 3], inner_half: [f64; 2], wall_height: f64, wall: f64, rgba: [f32; 4]) -> RegionBox {
+    fn add_open_box(
+        &mut self,
+        name: &str,
+        center: [f64; 3],
+        inner_half: [f64; 2],
+        wall_height: f64,
+        wall: f64,
+        rgba: [f32; 4],
+    ) -> RegionBox {
         let [cx, cy, z0] = center;
         let [hx, hy] = inner_half;
         let t = wall / 2.0;
@@ -386,14 +394,25 @@ impl Scene {
 
     fn build_onion(&mut self, rng: &mut StdRng) {
         let s = self.spec.clone();
-        let (speed, top, cx, cy) = (s.get("conveyor.speed"), s.get("conveyor.height"), s.get("conveyor.center_x"), s.get("conveyor.center_y"));
+        let (speed, top, cx, cy) =
+            (s.get("conveyor.speed"), s.get("conveyor.height"), s.get("conveyor.center_x"), s.get("conveyor.center_y"));
         let (width, length) = (s.get("conveyor.width"), s.get("conveyor.length"));
-        let belt = self.add_box("conveyor/belt", [cx, cy, top - BELT_THICKNESS / 2.0], [width / 2.0, length / 2.0, BELT_THICKNESS / 2.0], [0.15, 0.15, 0.15, 1.0]);
+        let belt = self.add_box(
+            "conveyor/belt",
+            [cx, cy, top - BELT_THICKNESS / 2.0],
+            [width / 2.0, length / 2.0, BELT_THICKNESS / 2.0],
+            [0.15, 0.15, 0.15, 1.0],
+        );
         self.world.colliders[belt].set_active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS);
         self.world.colliders[belt].set_friction(1.0);
         self.hooks = ConveyorHooks { belt: Some(belt), velocity: Vector::new(0.0, -speed as f32, 0.0) };
         let frame_h = (top - BELT_THICKNESS) / 2.0;
-        self.add_box("conveyor/frame", [cx, cy, frame_h], [width / 2.0 - 0.02, length / 2.0 - 0.05, frame_h], [0.45, 0.47, 0.5, 1.0]);
+        self.add_box(
+            "conveyor/frame",
+            [cx, cy, frame_h],
+            [width / 2.0 - 0.02, length / 2.0 - 0.05, frame_h],
+            [0.45, 0.47, 0.5, 1.0],
+        );
         self.regions.push(RegionBox {
             region: Region::Belt,
             min: Vector3::new(cx - width / 2.0, cy - length / 2.0, top - 0.01),
@@ -406,8 +425,20 @@ impl Scene {
         self.regions.push(bin);
         let good_y = (cy - length / 2.0 + 0.2).max(-0.45);
         let tray_floor = top - 0.04;
-        self.add_box("good_zone/stand", [0.255, good_y, (tray_floor - 0.02) / 2.0], [0.08, 0.08, (tray_floor - 0.02) / 2.0], [0.45, 0.47, 0.5, 1.0]);
-        let mut good = self.add_open_box("good_zone", [0.255, good_y, tray_floor], [0.09, 0.09], 0.05, 0.02, [0.2, 0.6, 0.25, 1.0]);
+        self.add_box(
+            "good_zone/stand",
+            [0.255, good_y, (tray_floor - 0.02) / 2.0],
+            [0.08, 0.08, (tray_floor - 0.02) / 2.0],
+            [0.45, 0.47, 0.5, 1.0],
+        );
+        let mut good = self.add_open_box(
+            "good_zone",
+            [0.255, good_y, tray_floor],
+            [0.09, 0.09],
+            0.05,
+            0.02,
+            [0.2, 0.6, 0.25, 1.0],
+        );
         good.region = Region::GoodZone;
         self.regions.push(good);
 
@@ -416,7 +447,8 @@ impl Scene {
         let n_blemished = (s.get("onions.blemished_fraction") * count as f64).round() as usize;
         let mut flags: Vec<bool> = (0..count).map(|i| i < n_blemished).collect();
         flags.shuffle(rng);
-        let (r, h, mass, friction) = (s.get("onions.radius"), s.get("onions.height"), s.get("onions.mass"), s.get("onions.friction"));
+        let (r, h, mass, friction) =
+            (s.get("onions.radius"), s.get("onions.height"), s.get("onions.mass"), s.get("onions.friction"));
         let border = (0.4 * r).min(0.45 * h);
         for (i, blemished) in flags.into_iter().enumerate() {
             let jitter = s.get("onions.jitter");
@@ -424,7 +456,10 @@ impl Scene {
             let y = s.get("onions.first_y") + i as f64 * s.get("onions.spacing");
             let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
             let dir_angle: f64 = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
-            let pose = Isometry3::from_parts(Translation3::new(x, y, top + h / 2.0 + 0.001), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw));
+            let pose = Isometry3::from_parts(
+                Translation3::new(x, y, top + h / 2.0 + 0.001),
+                UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+            );
             let body = self.world.bodies.insert(RigidBodyBuilder::dynamic().pose(to_pose(&pose)).can_sleep(false));
             // A round cylinder (Rapier's is along y; turn it to z): flat top and bottom, so it rides the belt.
             let c = ColliderBuilder::round_cylinder((h / 2.0 - border) as f32, (r - border) as f32, border as f32)
@@ -454,16 +489,29 @@ impl Scene {
         self.add_box("table/top", [table_c[0], table_c[1], top - 0.02], [table_half[0], table_half[1], 0.02], wood);
         for (k, (dx, dy)) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)].iter().enumerate() {
             let leg_h = (top - 0.04) / 2.0;
-            self.add_box(&format!("table/leg_{k}"), [table_c[0] + dx * (table_half[0] - 0.03), table_c[1] + dy * (table_half[1] - 0.03), leg_h], [0.02, 0.02, leg_h], wood);
+            self.add_box(
+                &format!("table/leg_{k}"),
+                [table_c[0] + dx * (table_half[0] - 0.03), table_c[1] + dy * (table_half[1] - 0.03), leg_h],
+                [0.02, 0.02, leg_h],
+                wood,
+            );
         }
         self.regions.push(RegionBox {
             region: Region::Table,
             min: Vector3::new(table_c[0] - table_half[0], table_c[1] - table_half[1], top - 0.01),
             max: Vector3::new(table_c[0] + table_half[0], table_c[1] + table_half[1], top + 0.4),
         });
-        let mut blue = self.add_open_box("blue_container", [0.4, 0.28, top + 0.01], [0.1, 0.1], 0.1, 0.01, [0.15, 0.3, 0.85, 1.0]);
+        let mut blue =
+            self.add_open_box("blue_container", [0.4, 0.28, top + 0.01], [0.1, 0.1], 0.1, 0.01, [0.15, 0.3, 0.85, 1.0]);
         blue.region = Region::BlueContainer;
-        let mut black = self.add_open_box("black_container", [0.4, -0.28, top + 0.01], [0.1, 0.1], 0.1, 0.01, [0.08, 0.08, 0.08, 1.0]);
+        let mut black = self.add_open_box(
+            "black_container",
+            [0.4, -0.28, top + 0.01],
+            [0.1, 0.1],
+            0.1,
+            0.01,
+            [0.08, 0.08, 0.08, 1.0],
+        );
         black.region = Region::BlackContainer;
         let mut bin = self.add_open_box("bin", [0.05, -0.5, 0.02], [0.13, 0.12], 0.78, 0.02, [0.35, 0.25, 0.15, 1.0]);
         bin.region = Region::Bin;
@@ -474,9 +522,11 @@ impl Scene {
 
         let count = s.get_usize("objects.count");
         let n_red = (s.get("bottles.red_fraction") * count as f64).round() as usize;
-        let mut colors: Vec<BottleColor> = (0..count).map(|i| if i < n_red { BottleColor::Red } else { BottleColor::Blue }).collect();
+        let mut colors: Vec<BottleColor> =
+            (0..count).map(|i| if i < n_red { BottleColor::Red } else { BottleColor::Blue }).collect();
         colors.shuffle(rng);
-        let (r, h, mass, friction) = (s.get("bottles.radius"), s.get("bottles.height"), s.get("bottles.mass"), s.get("bottles.friction"));
+        let (r, h, mass, friction) =
+            (s.get("bottles.radius"), s.get("bottles.height"), s.get("bottles.mass"), s.get("bottles.friction"));
         let wall = 0.006;
         let n_particles = s.get_usize("bottles.particles");
         let (pr, pm) = (s.get("bottles.particle_radius"), s.get("bottles.particle_mass"));
@@ -491,7 +541,13 @@ impl Scene {
                 body,
                 &mut self.world.bodies,
             );
-            self.objects.push(Object { name: format!("bottle_{i}"), kind: ObjectKind::Bottle { color }, half_extents: [r, r, h / 2.0], body, collider });
+            self.objects.push(Object {
+                name: format!("bottle_{i}"),
+                kind: ObjectKind::Bottle { color },
+                half_extents: [r, r, h / 2.0],
+                body,
+                collider,
+            });
             // Liquid: layers of particles on a small grid inside the bottle.
             let inner = r - wall - pr - 0.001;
             let per_layer: Vec<(f64, f64)> = if inner > 1.2 * pr {
@@ -506,8 +562,13 @@ impl Scene {
                 let jitter = rng.random_range(-0.1..0.1) * pr;
                 let z = -h / 2.0 + wall + pr + 0.001 + layer as f64 * 2.05 * pr;
                 let p = center + Vector3::new(dx + jitter, dy - jitter, z);
-                let pb = self.world.bodies.insert(RigidBodyBuilder::dynamic().translation(to_vector(&p)).ccd_enabled(true));
-                let pc = ColliderBuilder::ball(pr as f32).mass(pm as f32).friction(0.05).restitution(0.0).collision_groups(particle_groups());
+                let pb =
+                    self.world.bodies.insert(RigidBodyBuilder::dynamic().translation(to_vector(&p)).ccd_enabled(true));
+                let pc = ColliderBuilder::ball(pr as f32)
+                    .mass(pm as f32)
+                    .friction(0.05)
+                    .restitution(0.0)
+                    .collision_groups(particle_groups());
                 self.world.colliders.insert_with_parent(pc, pb, &mut self.world.bodies);
                 self.particles.push(Particle { body: pb, bottle: i });
             }
@@ -542,7 +603,9 @@ impl Scene {
             let names: Vec<String> = q
                 .bodies()
                 .iter()
-                .map(|h| self.objects.iter().find(|o| o.body == *h).map_or_else(|| format!("{h:?}"), |o| o.name.clone()))
+                .map(|h| {
+                    self.objects.iter().find(|o| o.body == *h).map_or_else(|| format!("{h:?}"), |o| o.name.clone())
+                })
                 .collect();
             return Err(Error::Diverged { time: self.time, bodies: names });
         }
@@ -706,7 +769,11 @@ impl Scene {
         let pose = self.object_pose(object);
         self.world.bodies[body].set_body_type(RigidBodyType::KinematicPositionBased, true);
         let collider = self.objects[object].collider;
-        self.world.colliders[collider].set_collision_groups(InteractionGroups::new(OBJECT_GROUP, Group::ALL.difference(ARM_GROUP), InteractionTestMode::And));
+        self.world.colliders[collider].set_collision_groups(InteractionGroups::new(
+            OBJECT_GROUP,
+            Group::ALL.difference(ARM_GROUP),
+            InteractionTestMode::And,
+        ));
         self.held = Some(Held { object, holder_from_object: tcp.inverse() * pose });
         Some(object)
     }
@@ -751,7 +818,8 @@ impl Scene {
         self.particles
             .iter()
             .filter(|p| {
-                let local = pose.inverse_transform_point(&Point3::from(to_vec3(self.world.bodies[p.body].translation())));
+                let local =
+                    pose.inverse_transform_point(&Point3::from(to_vec3(self.world.bodies[p.body].translation())));
                 local.z.abs() <= hz + 0.005 && (local.x * local.x + local.y * local.y).sqrt() <= r
             })
             .count()
@@ -828,7 +896,15 @@ impl Scene {
         };
         for (_, b) in self.world.bodies.iter() {
             let p = b.position();
-            for v in [p.translation.x, p.translation.y, p.translation.z, p.rotation.x, p.rotation.y, p.rotation.z, p.rotation.w] {
+            for v in [
+                p.translation.x,
+                p.translation.y,
+                p.translation.z,
+                p.rotation.x,
+                p.rotation.y,
+                p.rotation.z,
+                p.rotation.w,
+            ] {
                 eat(v.to_bits());
             }
             let (lv, av) = (b.linvel(), b.angvel());
@@ -864,7 +940,10 @@ fn bottle_collider(r: f64, h: f64, wall: f64, mass: f64) -> ColliderBuilder {
     let hz = h / 2.0;
     // Floor (Rapier cylinders are along y; turn to z).
     parts.push((
-        Pose::from_parts(Vector::new(0.0, 0.0, (-hz + wall / 2.0) as f32), Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2)),
+        Pose::from_parts(
+            Vector::new(0.0, 0.0, (-hz + wall / 2.0) as f32),
+            Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2),
+        ),
         SharedShape::cylinder((wall / 2.0) as f32, r as f32),
     ));
     let n = 12;
@@ -873,7 +952,10 @@ fn bottle_collider(r: f64, h: f64, wall: f64, mass: f64) -> ColliderBuilder {
         let a = k as f64 * 2.0 * std::f64::consts::PI / n as f64;
         let rc = r - wall / 2.0;
         parts.push((
-            Pose::from_parts(Vector::new((rc * a.cos()) as f32, (rc * a.sin()) as f32, 0.0), Rotation::from_rotation_z(a as f32)),
+            Pose::from_parts(
+                Vector::new((rc * a.cos()) as f32, (rc * a.sin()) as f32, 0.0),
+                Rotation::from_rotation_z(a as f32),
+            ),
             SharedShape::cuboid((wall / 2.0) as f32, (chord / 2.0) as f32, hz as f32),
         ));
     }

@@ -218,9 +218,10 @@ impl SceneSpec {
 
     /// Applies the keys of a TOML document on top of this spec.
     pub fn apply_toml(&mut self, text: &str, source: &str) -> Result<(), SpecError> {
-        let table: toml::Table = text
-            .parse()
-            .map_err(|e: toml::de::Error| SpecError::Toml { file: source.to_string(), message: e.message().to_string() })?;
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| SpecError::Toml {
+            file: source.to_string(),
+            message: e.message().to_string(),
+        })?;
         let mut flat = Vec::new();
         flatten("", &toml::Value::Table(table), &mut flat);
         for (key, value) in flat {
@@ -239,7 +240,8 @@ impl SceneSpec {
     /// Applies a TOML file on top of this spec.
     pub fn apply_file(&mut self, path: &std::path::Path) -> Result<(), SpecError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| SpecError::Io { file: file.clone(), message: e.to_string() })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| SpecError::Io { file: file.clone(), message: e.to_string() })?;
         self.apply_toml(&text, &file)
     }
 

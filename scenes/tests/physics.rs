@@ -3,9 +3,12 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use virl_scenes::demo::PickPlace;
 use rapier3d::prelude::PhysicsWorld;
-use virl_scenes::{Arm, EffectorMode, ObjectKind, Region, Scene, SceneKind, SceneSpec, home_configuration, robot_root_pose, scene_robot};
+use virl_scenes::demo::PickPlace;
+use virl_scenes::{
+    Arm, EffectorMode, ObjectKind, Region, Scene, SceneKind, SceneSpec, home_configuration, robot_root_pose,
+    scene_robot,
+};
 
 fn scene(kind: SceneKind, seed: u64, mode: EffectorMode, sets: &[&str]) -> Scene {
     let mut spec = SceneSpec::defaults(kind);
@@ -50,15 +53,23 @@ fn rapier_links_match_fk_after_motors_settle() {
         let mut rng = StdRng::seed_from_u64(7);
         let root = robot_root_pose(kind);
         for case in 0..20 {
-            let q: Vec<f64> = limits.iter().map(|l| l.lower + (l.upper - l.lower) * rng.random_range(0.05..0.95)).collect();
+            let q: Vec<f64> =
+                limits.iter().map(|l| l.lower + (l.upper - l.lower) * rng.random_range(0.05..0.95)).collect();
             // The motor targets move at the joints' velocity limits: wait for the slowest, plus 1.5 s.
             let start = arm.joint_positions(&world);
-            let travel = robot.actuated_joints().zip(q.iter().zip(&start)).map(|(j, (a, b))| (a - b).abs() / j.limits.unwrap().velocity).fold(0.0, f64::max);
+            let travel = robot
+                .actuated_joints()
+                .zip(q.iter().zip(&start))
+                .map(|(j, (a, b))| (a - b).abs() / j.limits.unwrap().velocity)
+                .fold(0.0, f64::max);
             arm.set_command(&q).unwrap();
             step_arm(&mut world, &mut arm, travel + 1.5);
             let measured = arm.joint_positions(&world);
             for (k, (m, c)) in measured.iter().zip(&q).enumerate() {
-                assert!((m - c).abs() < 0.5f64.to_radians(), "{kind} case {case}: joint {k} at {m:.4}, commanded {c:.4}");
+                assert!(
+                    (m - c).abs() < 0.5f64.to_radians(),
+                    "{kind} case {case}: joint {k} at {m:.4}, commanded {c:.4}"
+                );
             }
             // Our FK against Rapier's link bodies: at the measured joint angles (the two FK paths
             // agree), and at the commanded ones (the motors got there).
@@ -114,7 +125,8 @@ fn joint_step_settles_within_one_second() {
 #[test]
 fn belt_carries_onions_at_the_set_speed() {
     for speed in [0.05, 0.12] {
-        let mut s = scene(SceneKind::Onion, 3, EffectorMode::Hand, &[&format!("conveyor.speed={speed}"), "objects.count=3"]);
+        let mut s =
+            scene(SceneKind::Onion, 3, EffectorMode::Hand, &[&format!("conveyor.speed={speed}"), "objects.count=3"]);
         s.run_for(1.0).unwrap();
         let y0: Vec<f64> = (0..3).map(|i| s.object_pose(i).translation.y).collect();
         s.run_for(2.0).unwrap();
@@ -172,7 +184,11 @@ fn a_tilted_bottle_pours_into_the_container() {
     assert_eq!(s.particles_in_bottle(0), n, "all particles start in the bottle");
     let bottle = s.object_pose(0).translation.vector;
     // Side grasp: tool z along +x, fingers horizontal.
-    let side = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[-Vector3::z(), Vector3::y(), Vector3::x()]));
+    let side = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[
+        -Vector3::z(),
+        Vector3::y(),
+        Vector3::x(),
+    ]));
     move_hand(&mut s, Isometry3::from_parts(Translation3::from(bottle - Vector3::new(0.15, 0.0, 0.0)), side), 1.0);
     move_hand(&mut s, Isometry3::from_parts(Translation3::from(bottle), side), 0.5);
     assert_eq!(s.grasp(), Some(0));
@@ -232,7 +248,13 @@ fn scripted_onion_pick_and_place_sorts_the_onion() {
         assert!(script.grasped, "seed {seed}: the grasp failed; phases {:?}", script.events);
         let ObjectKind::Onion { blemished, .. } = s.objects()[o].kind else { panic!() };
         let want = if blemished { Region::Bin } else { Region::GoodZone };
-        assert_eq!(s.region_of(o), want, "seed {seed}: onion at {:?}; phases {:?}", s.object_pose(o).translation, script.events);
+        assert_eq!(
+            s.region_of(o),
+            want,
+            "seed {seed}: onion at {:?}; phases {:?}",
+            s.object_pose(o).translation,
+            script.events
+        );
     }
 }
 

@@ -18,14 +18,24 @@ fn run(kind: SceneKind, seed: u64, sets: &[String], seconds: f64) -> (bool, Stri
     script.run(&mut scene, seconds, |_, _| {}).unwrap();
     let o = script.object();
     let ok = match scene.objects()[o].kind {
-        ObjectKind::Onion { blemished, .. } => scene.region_of(o) == if blemished { Region::Bin } else { Region::GoodZone },
+        ObjectKind::Onion { blemished, .. } => {
+            scene.region_of(o) == if blemished { Region::Bin } else { Region::GoodZone }
+        }
         ObjectKind::Bottle { color } => {
             let want = if color == BottleColor::Blue { Region::BlueContainer } else { Region::BlackContainer };
             let n = scene.particles().iter().filter(|p| p.bottle == o).count();
             scene.region_of(o) == Region::Bin && scene.particles_in(want) as f64 >= 0.9 * n as f64
         }
     };
-    (ok, format!("seed {seed} {sets:?}: object {} in {:?}; phases {:?}", scene.objects()[o].name, scene.region_of(o), script.events))
+    (
+        ok,
+        format!(
+            "seed {seed} {sets:?}: object {} in {:?}; phases {:?}",
+            scene.objects()[o].name,
+            scene.region_of(o),
+            script.events
+        ),
+    )
 }
 
 #[test]
@@ -34,7 +44,10 @@ fn onion_sorting_succeeds_on_every_seed() {
     let mut total = 0;
     for seed in 0..8 {
         for speed in ["0.03", "0.08"] {
-            let sets = vec![format!("conveyor.speed={speed}"), format!("onions.blemished_fraction={}", if seed % 2 == 0 { "0.5" } else { "1" })];
+            let sets = vec![
+                format!("conveyor.speed={speed}"),
+                format!("onions.blemished_fraction={}", if seed % 2 == 0 { "0.5" } else { "1" }),
+            ];
             let (ok, what) = run(SceneKind::Onion, seed, &sets, 9.0);
             total += 1;
             if !ok {

@@ -119,8 +119,16 @@ impl ChainProblemSpec {
             offsets: self.offsets.iter().map(|o| Vector3::from(*o)).collect(),
             fracs: (1..=m).map(|k| k as f64 / m as f64).collect(),
             radius: self.sphere_radius,
-            box_lo: self.boxes_center_halfextent.iter().map(|b| Vector3::new(b[0] - b[3], b[1] - b[4], b[2] - b[5])).collect(),
-            box_hi: self.boxes_center_halfextent.iter().map(|b| Vector3::new(b[0] + b[3], b[1] + b[4], b[2] + b[5])).collect(),
+            box_lo: self
+                .boxes_center_halfextent
+                .iter()
+                .map(|b| Vector3::new(b[0] - b[3], b[1] - b[4], b[2] - b[5]))
+                .collect(),
+            box_hi: self
+                .boxes_center_halfextent
+                .iter()
+                .map(|b| Vector3::new(b[0] + b[3], b[1] + b[4], b[2] + b[5]))
+                .collect(),
             space,
         })
     }

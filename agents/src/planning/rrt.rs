@@ -7,7 +7,8 @@ use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
 use super::{
-    Counted, JointSpace, PlanError, PlanOutcome, PlanStats, PlannerConfig, StateValidity, StopReason, distance, motion_valid,
+    Counted, JointSpace, PlanError, PlanOutcome, PlanStats, PlannerConfig, StateValidity, StopReason, distance,
+    motion_valid,
 };
 
 struct Tree {
@@ -76,14 +77,17 @@ fn prepare<'a, C: StateValidity + ?Sized>(
     if !(0.0..=1.0).contains(&cfg.goal_bias) {
         return Err(PlanError::BadConfig(format!("goal bias {} must be in [0, 1]", cfg.goal_bias)));
     }
-    if let Some(r) = cfg.range {
-        if !(r.is_finite() && r > 0.0) {
-            return Err(PlanError::BadConfig(format!("range {r} must be > 0")));
-        }
+    if let Some(r) = cfg.range
+        && !(r.is_finite() && r > 0.0)
+    {
+        return Err(PlanError::BadConfig(format!("range {r} must be > 0")));
     }
     let finite = |q: &[f64]| q.len() == n && q.iter().all(|v| v.is_finite());
     if !finite(start) {
-        return Err(PlanError::InvalidStart { q: start.to_vec(), why: "not a finite configuration of the right length" });
+        return Err(PlanError::InvalidStart {
+            q: start.to_vec(),
+            why: "not a finite configuration of the right length",
+        });
     }
     if !finite(goal) {
         return Err(PlanError::InvalidGoal { q: goal.to_vec(), why: "not a finite configuration of the right length" });
@@ -132,7 +136,7 @@ impl<C: StateValidity + ?Sized> Setup<'_, C> {
     fn out_of_budget(&self, iterations: usize) -> Option<StopReason> {
         if iterations >= self.cfg.max_iterations {
             Some(StopReason::IterationLimit)
-        } else if iterations % 16 == 0 && self.start_time.elapsed() >= self.cfg.time_limit {
+        } else if iterations.is_multiple_of(16) && self.start_time.elapsed() >= self.cfg.time_limit {
             Some(StopReason::TimeLimit)
         } else {
             None

@@ -85,8 +85,7 @@ pub fn simplify(
         }
         let mut changed = false;
         for k in 1..p.len().saturating_sub(1) {
-            let cand: Vec<f64> =
-                (0..p[k].len()).map(|d| 0.5 * p[k][d] + 0.25 * (p[k - 1][d] + p[k + 1][d])).collect();
+            let cand: Vec<f64> = (0..p[k].len()).map(|d| 0.5 * p[k][d] + 0.25 * (p[k - 1][d] + p[k + 1][d])).collect();
             if checker.is_valid(&cand)
                 && motion_valid(checker, &p[k - 1], &cand, step)
                 && motion_valid(checker, &cand, &p[k + 1], step)
