@@ -373,17 +373,23 @@ pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), Demo
     std::fs::rename(&tmp, path).map_err(io)
 }
 
-/// Reads and validates one demonstration file.
-pub fn read_demo(path: &Path) -> Result<Demonstration, DemoError> {
+/// Reads a JSON file into `T`; a schema error names the file and the path of the field.
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, DemoError> {
     let file = path.display().to_string();
     let text =
         std::fs::read_to_string(path).map_err(|e| DemoError::Io { file: file.clone(), message: e.to_string() })?;
     let de = &mut serde_json::Deserializer::from_str(&text);
-    let demo: Demonstration = serde_path_to_error::deserialize(de).map_err(|e| DemoError::Schema {
-        file: file.clone(),
+    serde_path_to_error::deserialize(de).map_err(|e| DemoError::Schema {
+        file,
         field: e.path().to_string(),
         message: e.inner().to_string(),
-    })?;
+    })
+}
+
+/// Reads and validates one demonstration file.
+pub fn read_demo(path: &Path) -> Result<Demonstration, DemoError> {
+    let file = path.display().to_string();
+    let demo: Demonstration = read_json(path)?;
     let invalid =
         |field: &str, message: String| DemoError::Invalid { file: file.clone(), field: field.into(), message };
     if demo.format != FORMAT {
@@ -526,14 +532,7 @@ pub fn write_demos(
 pub fn validate_dir(dir: &Path) -> Result<DemoSummary, DemoError> {
     let index_path = dir.join("index.json");
     let file = index_path.display().to_string();
-    let text = std::fs::read_to_string(&index_path)
-        .map_err(|e| DemoError::Io { file: file.clone(), message: e.to_string() })?;
-    let de = &mut serde_json::Deserializer::from_str(&text);
-    let index: DemoIndex = serde_path_to_error::deserialize(de).map_err(|e| DemoError::Schema {
-        file: file.clone(),
-        field: e.path().to_string(),
-        message: e.inner().to_string(),
-    })?;
+    let index: DemoIndex = read_json(&index_path)?;
     if index.format != FORMAT || index.version != VERSION {
         return Err(DemoError::Invalid {
             file,
@@ -647,14 +646,7 @@ fn perceived(kp3: &[Option<[f64; 3]>], dets: &[ObjectDetection]) -> PerceivedSta
 /// Converts a real recording through the same deprojection path into a demonstration.
 pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
     let file = path.display().to_string();
-    let text =
-        std::fs::read_to_string(path).map_err(|e| DemoError::Io { file: file.clone(), message: e.to_string() })?;
-    let de = &mut serde_json::Deserializer::from_str(&text);
-    let rec: ImportedRecording = serde_path_to_error::deserialize(de).map_err(|e| DemoError::Schema {
-        file: file.clone(),
-        field: e.path().to_string(),
-        message: e.inner().to_string(),
-    })?;
+    let rec: ImportedRecording = read_json(path)?;
     let invalid = |field: String, message: String| DemoError::Invalid { file: file.clone(), field, message };
     if rec.format != "virl-keypoints" || rec.version != 1 {
         return Err(invalid("format".into(), format!("'{}' v{} is not 'virl-keypoints' v1", rec.format, rec.version)));

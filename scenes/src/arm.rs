@@ -123,6 +123,19 @@ impl Arm {
         Ok(arm)
     }
 
+    /// The arm of scene `kind` (its robot, root pose, home configuration and the spec's motor
+    /// gains), inserted into `world`: what [`crate::Scene::new`] builds in arm mode.
+    pub fn for_scene(kind: crate::SceneKind, spec: &crate::SceneSpec, world: &mut PhysicsWorld) -> Result<Arm> {
+        Arm::insert(
+            crate::scene_robot(kind),
+            crate::robot_root_pose(kind),
+            &crate::home_configuration(kind),
+            spec.get("arm.stiffness"),
+            spec.get("arm.damping"),
+            world,
+        )
+    }
+
     /// Number of actuated joints.
     pub fn dof(&self) -> usize {
         self.dof_joints.len()

@@ -310,15 +310,7 @@ impl Scene {
         let kind = spec.kind;
         match mode {
             EffectorMode::Arm => {
-                let arm = Arm::insert(
-                    scene_robot(kind),
-                    robot_root_pose(kind),
-                    &home_configuration(kind),
-                    spec.get("arm.stiffness"),
-                    spec.get("arm.damping"),
-                    &mut scene.world,
-                )?;
-                scene.arm = Some(arm);
+                scene.arm = Some(Arm::for_scene(kind, spec, &mut scene.world)?);
             }
             EffectorMode::Hand => {
                 // The hand starts where the arm's TCP would be at home, pointing down.

@@ -5,10 +5,7 @@ use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rapier3d::prelude::PhysicsWorld;
 use virl_scenes::demo::PickPlace;
-use virl_scenes::{
-    Arm, EffectorMode, ObjectKind, Region, Scene, SceneKind, SceneSpec, home_configuration, robot_root_pose,
-    scene_robot,
-};
+use virl_scenes::{Arm, EffectorMode, ObjectKind, Region, Scene, SceneKind, SceneSpec, robot_root_pose};
 
 fn scene(kind: SceneKind, seed: u64, mode: EffectorMode, sets: &[&str]) -> Scene {
     let mut spec = SceneSpec::defaults(kind);
@@ -24,15 +21,7 @@ fn bare_arm(kind: SceneKind) -> (PhysicsWorld, Arm) {
     let mut world = PhysicsWorld::new();
     world.gravity = rapier3d::math::Vector::new(0.0, 0.0, -9.81);
     world.integration_parameters.dt = spec.get("physics.dt") as f32;
-    let arm = Arm::insert(
-        scene_robot(kind),
-        robot_root_pose(kind),
-        &home_configuration(kind),
-        spec.get("arm.stiffness"),
-        spec.get("arm.damping"),
-        &mut world,
-    )
-    .unwrap();
+    let arm = Arm::for_scene(kind, &spec, &mut world).unwrap();
     (world, arm)
 }
 
