@@ -1,4 +1,5 @@
-//! `virl bench`: physics throughput of the scenes with the arm moving.
+//! Benchmarks behind `virl bench`: physics throughput of the scenes with the arm moving, env
+//! steps per second, demonstration recording, and the planners on a chain-of-spheres problem.
 //!
 //! Each scene runs the scripted pick-and-place (IK every 0.1 s, joint motors, contacts, liquid)
 //! in back-to-back episodes of fixed simulated length; building each episode's scene is included
@@ -7,10 +8,10 @@
 
 use std::time::Instant;
 
-use anyhow::Result;
+use crate::{Error, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
-use virl_scenes::demo::PickPlace;
+use virl_env::scripted::PickPlace;
 use virl_scenes::{EffectorMode, Scene, SceneKind, SceneSpec};
 
 /// One benchmark's result.
@@ -39,9 +40,8 @@ pub fn bench_scene(kind: SceneKind, total_sim_seconds: f64, progress: &ProgressB
         SceneKind::Onion => 6.0,
         SceneKind::Pour => 16.0,
     };
-    let dt = spec.get("physics.dt");
+    let dt = spec.physics().dt;
     let total_steps = (total_sim_seconds / dt).round() as u64;
-    let steps_per_tick = (virl_scenes::demo::CONTROL_PERIOD / dt).round().max(1.0) as u64;
     let episode_steps = (episode_seconds / dt).round() as u64;
     let mut steps = 0u64;
     let mut episodes = 0usize;
@@ -53,12 +53,7 @@ pub fn bench_scene(kind: SceneKind, total_sim_seconds: f64, progress: &ProgressB
         colliders = scene.world().colliders.len();
         let mut script = PickPlace::new(&scene)?;
         let n = episode_steps.min(total_steps - steps);
-        for i in 0..n {
-            if i % steps_per_tick == 0 {
-                script.tick(&mut scene)?;
-            }
-            scene.step()?;
-        }
+        script.run(&mut scene, n as f64 * dt, |_, _| Ok::<(), Error>(()))?;
         steps += n;
         episodes += 1;
         progress.inc(n);
@@ -123,7 +118,8 @@ pub fn bench_demos(kind: SceneKind, total_sim_seconds: f64, progress: &ProgressB
     let start = Instant::now();
     let (mut frames, mut episodes) = (0usize, 0usize);
     while (frames as f64) * 0.1 < total_sim_seconds {
-        let d = virl_env::demos::record_episode(&spec, &subject, episodes as u64, &noise, 900)?;
+        let d =
+            virl_env::demos::record_episode(&spec, &subject, episodes as u64, &noise, virl_env::demos::DEMO_HORIZON)?;
         frames += d.steps.len();
         episodes += 1;
         progress.set_position(((frames as f64 * 0.1) / total_sim_seconds * 100.0).min(100.0) as u64);
@@ -204,18 +200,17 @@ pub struct QueryResult {
 }
 
 /// `virl bench planners`: RRT-Connect and RRT over the problem's queries, with the fields the
-/// OMPL anchor prints.
+/// OMPL anchor prints (one JSON object).
 pub fn bench_planners(
     problem: &std::path::Path,
     queries: Option<usize>,
     time_limit: f64,
     resolution: f64,
     seed: u64,
-    json_mode: bool,
-) -> Result<()> {
+) -> Result<serde_json::Value> {
     use crate::planning::{self, PlanOutcome, PlannerConfig, StateValidity, chain::ChainProblemSpec};
     if !(time_limit.is_finite() && time_limit > 0.0) {
-        anyhow::bail!("--time-limit {time_limit}: must be > 0");
+        return Err(Error::invalid("--time-limit", format!("{time_limit}: must be > 0")));
     }
     let (spec, checker) = ChainProblemSpec::from_file(problem)?;
     let n = queries.unwrap_or(spec.queries.len()).min(spec.queries.len());
@@ -314,23 +309,5 @@ pub fn bench_planners(
         "machine": {"nproc": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
                     "loadavg_before": load_before, "loadavg_after": load_average()},
     });
-    if json_mode {
-        println!("{value}");
-    } else {
-        println!("{n} queries, resolution {resolution}, checker {per_check_us:.2} µs/call");
-        for name in ["RRTConnect", "RRT"] {
-            let p = &value["planners"][name];
-            let m = |k: &str| p[k]["median"].as_f64().unwrap_or(f64::NAN);
-            println!(
-                "{name:<11} solved {}/{}  plan {:.2} ms (median)  raw {:.2} rad  simplified {:.2} rad  checks {:.0}",
-                p["solved"],
-                p["queries"],
-                m("plan_s") * 1e3,
-                m("raw_path_len_rad"),
-                m("simplified_path_len_rad"),
-                m("checks_per_query")
-            );
-        }
-    }
-    Ok(())
+    Ok(value)
 }

@@ -6,7 +6,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::io::BufReader;
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use crate::{Error, Result};
 use serde::Serialize;
 
 /// What a recording holds.
@@ -24,14 +24,14 @@ pub struct RecordingSummary {
 
 /// Decodes a recording.
 pub fn inspect_rrd(path: &Path) -> Result<RecordingSummary> {
-    let file = std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+    let file = std::fs::File::open(path).map_err(|e| Error::file(path, format!("cannot open: {e}")))?;
     let size = file.metadata().map(|m| m.len()).unwrap_or(0);
     let decoder = re_log_encoding::DecoderApp::decode_lazy(BufReader::new(file));
     let mut summary = RecordingSummary::default();
     let mut iter = decoder;
     #[allow(clippy::while_let_on_iterator)] // the iterator is queried for its byte count below
     while let Some(msg) = iter.next() {
-        let msg = msg.with_context(|| format!("{}: not a complete Rerun recording", path.display()))?;
+        let msg = msg.map_err(|e| Error::file(path, format!("not a complete Rerun recording: {e}")))?;
         summary.messages += 1;
         match msg {
             re_log_types::LogMsg::SetStoreInfo(info) => {
@@ -39,7 +39,7 @@ pub fn inspect_rrd(path: &Path) -> Result<RecordingSummary> {
             }
             re_log_types::LogMsg::ArrowMsg(_, arrow) => {
                 let chunk = re_chunk::Chunk::from_arrow_msg(&arrow)
-                    .with_context(|| format!("{}: a chunk does not decode", path.display()))?;
+                    .map_err(|e| Error::file(path, format!("a chunk does not decode: {e}")))?;
                 *summary.entities.entry(chunk.entity_path().to_string()).or_default() += chunk.num_rows();
                 for t in chunk.timelines().keys() {
                     summary.timelines.insert(t.to_string());
@@ -49,18 +49,21 @@ pub fn inspect_rrd(path: &Path) -> Result<RecordingSummary> {
         }
     }
     if summary.messages == 0 {
-        bail!("{}: holds no Rerun messages (not an .rrd file, or empty)", path.display());
+        return Err(Error::file(path, "holds no Rerun messages (not an .rrd file, or empty)"));
     }
     // A complete file ends with its footer; the decoder stops short of the end otherwise.
     let processed = iter.num_bytes_processed();
     if processed < size {
-        bail!("{}: only {processed} of {size} bytes decode; the recording is cut short or corrupt", path.display());
+        return Err(Error::file(
+            path,
+            format!("only {processed} of {size} bytes decode; the recording is cut short or corrupt"),
+        ));
     }
     let manifests = iter
         .rrd_manifests()
-        .with_context(|| format!("{}: no RRD footer; the recording is incomplete", path.display()))?;
+        .map_err(|e| Error::file(path, format!("no RRD footer; the recording is incomplete: {e}")))?;
     if manifests.is_empty() {
-        bail!("{}: no RRD footer; the recording is incomplete (was the writer stopped?)", path.display());
+        return Err(Error::file(path, "no RRD footer; the recording is incomplete (was the writer stopped?)"));
     }
     Ok(summary)
 }

@@ -1,15 +1,18 @@
-//! virl's agents and tools: the `virl` command line, Rerun recordings, benchmarks.
+//! virl's agents and tools: planners, Rerun recordings, benchmarks; the `virl` command line is
+//! this package's binary.
 //!
 //! - [`record`]: a scene to an `.rrd` recording, entity paths mirroring the kinematic tree.
 //! - [`inspect`]: reads a recording back (entities, rows, timelines; truncated files are errors).
 //! - [`bench`]: physics throughput of the scenes with the arm moving; planner benchmarks.
 //! - [`planning`]: RRT and RRT-Connect in joint space, simplification, time parameterisation.
-//! - [`commands`]: the subcommands of `virl`, each a short function over the library crates.
+//! - [`Error`]: what failed and where (the `virl` binary, in `src/bin/virl/`, adds context).
 
 #![warn(missing_docs)]
 
 pub mod bench;
-pub mod commands;
+pub mod error;
 pub mod inspect;
 pub mod planning;
 pub mod record;
+
+pub use error::{Error, Result};

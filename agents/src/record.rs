@@ -12,7 +12,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use crate::{Error, Result};
 use nalgebra::Isometry3;
 use virl_robots::{Geometry, Robot, Shape};
 use virl_scenes::{BottleColor, FixtureShape, ObjectKind, Scene};
@@ -68,14 +68,14 @@ impl SceneRecorder {
     /// logs the scene's static parts.
     pub fn create(path: &Path, scene: &Scene) -> Result<SceneRecorder> {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).with_context(|| format!("cannot create the folder {}", dir.display()))?;
+            std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, format!("cannot create the folder: {e}")))?;
         }
         let tmp = path.with_extension("rrd.tmp");
         let rec = rerun::RecordingStreamBuilder::new("virl")
             .recording_id(format!("virl-{}-seed-{}", scene.kind, scene.seed))
             .enabled(true)
             .save(&tmp)
-            .with_context(|| format!("cannot write the recording {}", tmp.display()))?;
+            .map_err(|e| Error::file(&tmp, format!("cannot write the recording: {e}")))?;
         let mut me =
             SceneRecorder { rec, tmp, path: path.to_path_buf(), link_paths: Vec::new(), joint_names: Vec::new() };
         me.log_static(scene)?;
@@ -187,7 +187,7 @@ impl SceneRecorder {
         }
         let particles = scene.particle_positions();
         if !particles.is_empty() {
-            let pr = scene.spec.values().get("bottles.particle_radius").copied().unwrap_or(0.009) as f32;
+            let pr = scene.spec.pour().map_or(0.009, |p| p.particle_radius) as f32;
             let colors: Vec<rerun::Color> = scene
                 .particles()
                 .iter()
@@ -238,11 +238,11 @@ impl SceneRecorder {
 
     /// Closes the stream (writing the footer) and moves the file to its final name.
     pub fn finish(self) -> Result<PathBuf> {
-        self.rec.flush_blocking().context("flushing the recording")?;
+        self.rec.flush_blocking().map_err(|e| Error::file(&self.tmp, format!("flushing the recording: {e}")))?;
         self.rec.disconnect();
         drop(self.rec);
         std::fs::rename(&self.tmp, &self.path)
-            .with_context(|| format!("cannot move {} to {}", self.tmp.display(), self.path.display()))?;
+            .map_err(|e| Error::file(&self.path, format!("cannot move {} here: {e}", self.tmp.display())))?;
         Ok(self.path)
     }
 }
@@ -329,16 +329,18 @@ pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration) -> Result
                 rec.set_duration_secs("sim_time", scene.time());
                 result = rec
                     .log("world/camera/depth", &rerun::DepthImage::from_gray16(mm, [w, h]).with_meter(1000.0))
-                    .map_err(anyhow::Error::from);
+                    .map_err(Error::from);
             },
         )?;
         result?;
         if again.steps_hash != demo.steps_hash {
-            anyhow::bail!(
-                "re-running the demonstration did not reproduce it (steps hash {} vs {})",
-                again.steps_hash,
-                demo.steps_hash
-            );
+            return Err(Error::file(
+                path,
+                format!(
+                    "re-running the demonstration did not reproduce it (steps hash {} vs {})",
+                    again.steps_hash, demo.steps_hash
+                ),
+            ));
         }
     }
     let bones = [(0usize, 1usize), (1, 2), (2, 3), (3, 4), (3, 5)];

@@ -59,7 +59,7 @@ fn bad_input_is_an_error_not_a_panic() {
     fails(&["fk", "sawyer", "--joints", "0,0,0"], &["7 joints", "3 values"]);
     fails(&["fk", "sawyer", "--joints", "0,0,nan,0,0,0,0"], &["not finite"]);
     fails(&["fk", "r2d2", "--joints", "0"], &["unknown robot 'r2d2'"]);
-    fails(&["scene", "kitchen", "--seconds", "1"], &["unknown scene 'kitchen'"]);
+    fails(&["scene", "kitchen", "--seconds", "1"], &["'kitchen'", "possible values: onion, pour"]);
     fails(&["scene", "onion", "--seconds", "1", "--set", "conveyor.sped=0.1"], &["'conveyor.sped'"]);
     fails(&["scene", "onion", "--seconds", "1", "--set", "conveyor.speed=7"], &["'conveyor.speed'", "out of range"]);
     fails(&["scene", "onion", "--seconds", "-1"], &["--seconds"]);
@@ -131,7 +131,7 @@ fn check_env_reports_every_check() {
     {
         assert!(names.contains(&n), "{names:?}");
     }
-    fails(&["check-env", "onion", "--mode", "legs"], &["--mode 'legs'"]);
+    fails(&["check-env", "onion", "--mode", "legs"], &["'legs'", "--mode", "possible values: hand, arm"]);
 }
 
 #[test]

@@ -233,12 +233,12 @@ fn malformed_problem_files_are_named() {
 #[test]
 fn rrt_connect_plans_the_sawyer_around_the_onion_line() {
     use virl_scenes::collision::ArmCollisionChecker;
-    use virl_scenes::{EffectorMode, Scene, SceneKind, SceneSpec, home_configuration};
+    use virl_scenes::{EffectorMode, Scene, SceneKind, SceneSpec};
     for kind in SceneKind::ALL {
         let scene = Scene::new(&SceneSpec::defaults(kind), 0, EffectorMode::Hand).unwrap();
         let checker = ArmCollisionChecker::for_scene(&scene, 0.01);
         let space = virl_agents::planning::robot_joint_space(checker.robot()).unwrap();
-        let start = home_configuration(kind);
+        let start = SceneSpec::defaults(kind).arm().home_q();
         // Goal: the first joint swung round by 1.5 rad (to the bin side), the rest as at home.
         let mut goal = start.clone();
         goal[0] += 1.5;

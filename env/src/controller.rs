@@ -3,6 +3,8 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use virl_robots::{IkOptions, IkTarget, Orientation, Robot};
 
+use crate::EnvError;
+
 /// Where the tool centre point should go, in the world frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TcpTarget {
@@ -18,7 +20,8 @@ pub struct TcpTarget {
 /// Turns a TCP target into joint commands for a robot.
 pub trait ArmController {
     /// Joint command for `target`, given the current command `q` (the controller may warm-start
-    /// from it). `world_from_root` places the robot.
+    /// from it). `world_from_root` places the robot. An error (bad joint values, a failed solve)
+    /// ends the step with that error.
     fn joint_command(
         &mut self,
         robot: &Robot,
@@ -26,7 +29,11 @@ pub trait ArmController {
         world_from_root: &Isometry3<f64>,
         q: &[f64],
         target: &TcpTarget,
-    ) -> Vec<f64>;
+    ) -> Result<Vec<f64>, EnvError>;
+
+    /// Forgets what the controller carried from the last episode (warm starts, filters); called
+    /// by every environment reset. The controller itself stays in use.
+    fn reset(&mut self);
 
     /// A short name for logs.
     fn name(&self) -> &'static str;
@@ -56,7 +63,7 @@ impl ArmController for DlsIkController {
         world_from_root: &Isometry3<f64>,
         q: &[f64],
         target: &TcpTarget,
-    ) -> Vec<f64> {
+    ) -> Result<Vec<f64>, EnvError> {
         let root_from_world = world_from_root.inverse();
         let orientation = match target.orientation {
             Orientation::Free => Orientation::Free,
@@ -70,17 +77,19 @@ impl ArmController for DlsIkController {
             orientation,
         };
         let start = self.base.clone().filter(|b| b.len() == q.len()).unwrap_or_else(|| q.to_vec());
-        let mut sol = match robot.solve_ik(&ik_target, &start, &self.options) {
-            Ok(s) => s.q,
-            Err(_) => start,
-        };
+        // The solver returns its best effort when it does not converge; an error means bad input.
+        let mut sol = robot.solve_ik(&ik_target, &start, &self.options)?.q;
         self.base = Some(sol.clone());
         if target.last_joint_offset != 0.0 {
             let last = sol.len() - 1;
             let lim = robot.limits()[last];
             sol[last] = (sol[last] + target.last_joint_offset).clamp(lim.lower, lim.upper);
         }
-        sol
+        Ok(sol)
+    }
+
+    fn reset(&mut self) {
+        self.base = None;
     }
 
     fn name(&self) -> &'static str {

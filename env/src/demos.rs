@@ -25,10 +25,16 @@ use virl_scenes::{EffectorMode, SceneKind, SceneSpec};
 
 use crate::expert::{ExpertPhase, HumanExpert, Subject};
 use crate::human::{HumanBody, KEYPOINTS};
+use crate::label::{Label, LabelCode};
 use crate::perception::{
-    Camera, Detection, Intrinsics, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, object_of_interest,
+    Camera, Detection, Intrinsics, MIN_CONFIDENCE, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, Pixel,
+    Target, object_of_interest,
 };
-use crate::{Env, TaskConfig, TaskEnv};
+use crate::{Env, TaskConfig, TaskEnv, TaskRules};
+
+/// Episode length of a recorded demonstration, steps (90 s: long enough for the slowest subject
+/// to deal with every object; episodes end as soon as the task is done).
+pub const DEMO_HORIZON: usize = 900;
 
 /// The format name written in every file.
 pub const FORMAT: &str = "virl-demo";
@@ -54,6 +60,9 @@ impl From<Detection> for DetectionRecord {
                 DetectionRecord { uvz: Some([pixel.u, pixel.v, pixel.z]), confidence, missed: None }
             }
             Detection::Missed(m) => DetectionRecord { uvz: None, confidence: 0.0, missed: Some(m) },
+            Detection::Unsure { confidence } => {
+                DetectionRecord { uvz: None, confidence, missed: Some(Missed::LowConfidence) }
+            }
         }
     }
 }
@@ -71,7 +80,7 @@ pub struct ObjectRecord {
     /// Deprojected world position, m (null when missed).
     pub position: Option<[f64; 3]>,
     /// Label the camera sees: 0 unknown, 1 blemished / red, 2 unblemished / blue.
-    pub label: u8,
+    pub label: LabelCode,
 }
 
 /// One control step (100 ms).
@@ -109,8 +118,8 @@ pub struct PerceivedState {
     pub ee: Option<[f64; 3]>,
     /// Object-of-interest position, m.
     pub object: Option<[f64; 3]>,
-    /// Object-of-interest label.
-    pub label: u8,
+    /// Object-of-interest label (0 unknown, 1 blemished / red, 2 unblemished / blue).
+    pub label: LabelCode,
 }
 
 /// One episode.
@@ -151,6 +160,15 @@ pub struct Demonstration {
     pub steps: Vec<StepRecord>,
     /// FNV-1a hash of the steps' JSON, hex.
     pub steps_hash: String,
+}
+
+impl Demonstration {
+    /// The demonstration with its integrity hash recomputed (after its steps were built or
+    /// changed); a file holding it validates.
+    pub fn seal(mut self) -> Demonstration {
+        self.steps_hash = steps_hash(&self.steps);
+        self
+    }
 }
 
 /// Errors reading or writing demonstrations.
@@ -240,52 +258,63 @@ pub fn record_episode_with(
 ) -> Result<Demonstration, DemoError> {
     let kind = spec.kind;
     let config = TaskConfig { horizon, early_termination: true, ..TaskConfig::default() };
+    let near_ee = config.rules.near_ee_radius;
+    let dt = config.control_period;
     let mut env = TaskEnv::new(spec.clone(), EffectorMode::Hand, config)?;
     let (mut obs, info) = env.reset(Some(seed))?;
     let mut expert = HumanExpert::new(subject.clone());
-    let mut body = HumanBody::new(subject, kind).map_err(crate::EnvError::from)?;
+    let mut body = HumanBody::new(subject, spec).map_err(crate::EnvError::from)?;
     let scene = env.scene().expect("reset");
     let camera = Camera { intrinsics: Intrinsics::l515(), pose: scene.camera_pose() };
     let mut rng = StdRng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
     let mut steps: Vec<StepRecord> = Vec::new();
     let mut success = false;
+    // Each target's image position in the previous frame (for the motion blur).
+    let mut previous_kp: [Option<Pixel>; 6] = [None; 6];
+    let mut previous_obj: Vec<Option<Pixel>> = vec![None; env.scene().expect("reset").objects().len()];
     for _ in 0..horizon {
         let scene = env.scene().expect("reset");
         let tcp = scene.tcp_pose().translation.vector;
         body.reach(&tcp);
         let kp = body.keypoints();
         let occluders = body.occluders();
-        let detections: Vec<Detection> =
-            kp.0.iter()
-                .enumerate()
-                .map(|(k, p)| {
-                    camera.detect_with(
-                        Some(scene),
-                        &occluders,
-                        &body.own_links(k),
-                        &Vector3::from(*p),
-                        None,
-                        noise,
-                        &mut rng,
-                    )
-                })
-                .collect();
+        let mut detections: Vec<Detection> = Vec::with_capacity(6);
+        for (k, p) in kp.0.iter().enumerate() {
+            let p = Vector3::from(*p);
+            let skip = body.own_links(k);
+            let target = Target {
+                own_object: None,
+                skip: &skip,
+                radius: noise.confidence.keypoint_radius,
+                previous: previous_kp[k].map(|px| (px, dt)),
+            };
+            detections.push(camera.detect_with(Some(scene), &occluders, &target, &p, noise, &mut rng));
+            previous_kp[k] = camera.project(&p);
+        }
         let kp3: Vec<Option<[f64; 3]>> = detections
             .iter()
             .map(|d| match d {
                 Detection::Seen { pixel, .. } => Some(arr(&camera.deproject(pixel))),
-                Detection::Missed(_) => None,
+                Detection::Missed(_) | Detection::Unsure { .. } => None,
             })
             .collect();
         let mut objects = Vec::new();
         let mut dets = Vec::new();
-        for i in 0..scene.objects().len() {
+        for (i, previous) in previous_obj.iter_mut().enumerate() {
             let p = scene.object_pose(i).translation.vector;
-            let d = camera.detect_with(Some(scene), &occluders, &[], &p, Some(i), noise, &mut rng);
-            let label = env.visible_label(i) as u8;
+            let half = scene.objects()[i].half_extents;
+            let target = Target {
+                own_object: Some(i),
+                skip: &[],
+                radius: half[0].min(half[2]),
+                previous: previous.map(|px| (px, dt)),
+            };
+            let d = camera.detect_with(Some(scene), &occluders, &target, &p, noise, &mut rng);
+            *previous = camera.project(&p);
+            let label = env.visible_label(i);
             let position = match &d {
                 Detection::Seen { pixel, .. } => Some(arr(&camera.deproject(pixel))),
-                Detection::Missed(_) => None,
+                Detection::Missed(_) | Detection::Unsure { .. } => None,
             };
             if let (Detection::Seen { confidence, .. }, Some(pos)) = (&d, position) {
                 let dealt = matches!(scene.region_of(i), virl_scenes::Region::Bin | virl_scenes::Region::GoodZone);
@@ -293,7 +322,7 @@ pub fn record_episode_with(
                     object: i,
                     position: Vector3::from(pos),
                     confidence: *confidence,
-                    label: label as usize,
+                    label,
                     dealt_with: dealt,
                 });
             }
@@ -302,10 +331,10 @@ pub fn record_episode_with(
                 true_position: Some(arr(&p)),
                 detection: d.into(),
                 position,
-                label,
+                label: label.into(),
             });
         }
-        let perceived_state = perceived(&kp3, &dets);
+        let perceived_state = perceived(&kp3, &dets, near_ee);
         on_step(&StepView { index: steps.len(), env: &env, body: &body, camera: &camera });
         let (a_star, phase) = expert.act(&env);
         let s_star = obs.clone();
@@ -456,6 +485,9 @@ pub struct DemoSummary {
     pub keypoint_miss_rate: f64,
     /// Mean distance of deprojected detected keypoints from the truth, m.
     pub deprojection_error_m: f64,
+    /// Share of steps where objects were detected, but none with confidence ≥ 0.5, so the
+    /// object of interest is missing and its label unknown (the paper's rule), 0..1.
+    pub low_confidence_fraction: f64,
     /// The files, in order.
     pub files: Vec<PathBuf>,
 }
@@ -463,8 +495,13 @@ pub struct DemoSummary {
 /// Summarises demonstrations.
 pub fn summarize(demos: &[Demonstration], files: Vec<PathBuf>) -> DemoSummary {
     let (mut n, mut missed, mut err_sum, mut seen) = (0usize, 0usize, 0.0, 0usize);
+    let mut unsure_steps = 0usize;
     for d in demos {
         for s in &d.steps {
+            let unsure = s.objects.iter().any(|o| o.detection.missed == Some(Missed::LowConfidence));
+            if s.s.object.is_none() && unsure {
+                unsure_steps += 1;
+            }
             for (k, p) in s.keypoints_3d.iter().enumerate() {
                 n += 1;
                 match (p, &s.keypoints_true) {
@@ -487,6 +524,10 @@ pub fn summarize(demos: &[Demonstration], files: Vec<PathBuf>) -> DemoSummary {
         },
         keypoint_miss_rate: if n == 0 { 0.0 } else { missed as f64 / n as f64 },
         deprojection_error_m: if seen == 0 { 0.0 } else { err_sum / seen as f64 },
+        low_confidence_fraction: {
+            let steps: usize = demos.iter().map(|d| d.steps.len()).sum();
+            if steps == 0 { 0.0 } else { unsure_steps as f64 / steps as f64 }
+        },
         files,
     }
 }
@@ -505,12 +546,8 @@ pub fn write_demos(
         .map_err(|e| DemoError::Io { file: out.display().to_string(), message: e.to_string() })?;
     let mut demos = Vec::new();
     let mut files = Vec::new();
-    let horizon = match spec.kind {
-        SceneKind::Onion => 900,
-        SceneKind::Pour => 900,
-    };
     for e in 0..episodes {
-        let demo = record_episode(spec, subject, seed.wrapping_add(e as u64), noise, horizon)?;
+        let demo = record_episode(spec, subject, seed.wrapping_add(e as u64), noise, DEMO_HORIZON)?;
         let name = format!("episode_{e:04}.json");
         let path = out.join(&name);
         write_json_atomic(&path, &demo)?;
@@ -582,7 +619,7 @@ pub struct ImportedObject {
     #[serde(flatten)]
     pub point: ImportedPoint,
     /// Label: 0 unknown, 1 blemished / red, 2 unblemished / blue.
-    pub label: u8,
+    pub label: LabelCode,
     /// Whether it is already dealt with (placed), if the annotator knows.
     #[serde(default)]
     pub dealt_with: bool,
@@ -623,23 +660,23 @@ pub struct ImportedRecording {
 }
 
 fn deproject_imported(camera: &Camera, p: &ImportedPoint) -> Option<[f64; 3]> {
-    (p.confidence >= crate::perception::MIN_CONFIDENCE)
-        .then(|| arr(&camera.deproject(&crate::perception::Pixel { u: p.u, v: p.v, z: p.depth })))
+    (p.confidence >= MIN_CONFIDENCE).then(|| arr(&camera.deproject(&Pixel { u: p.u, v: p.v, z: p.depth })))
 }
 
 /// Perceived state and action from detections: the end effector is the mean of the index and
 /// thumb keypoints; the object of interest follows the paper's rules.
-fn perceived(kp3: &[Option<[f64; 3]>], dets: &[ObjectDetection]) -> PerceivedState {
+fn perceived(kp3: &[Option<[f64; 3]>], dets: &[ObjectDetection], near_ee_radius: f64) -> PerceivedState {
     let ee = match (kp3[4], kp3[5]) {
         (Some(i), Some(t)) => Some([(i[0] + t[0]) / 2.0, (i[1] + t[1]) / 2.0, (i[2] + t[2]) / 2.0]),
         _ => None,
     };
     // Without a hand, no object is near it: the lowest-y rule decides.
     let hand = ee.map_or(Vector3::repeat(f64::INFINITY), Vector3::from);
-    let (object, label) = match object_of_interest(dets, &hand) {
-        ObjectOfInterest::Object { position, label, .. } => (Some(arr(&position)), label as u8),
-        ObjectOfInterest::Missing => (None, 0),
+    let (object, label) = match object_of_interest(dets, &hand, near_ee_radius) {
+        ObjectOfInterest::Object { position, label, .. } => (Some(arr(&position)), label),
+        ObjectOfInterest::Missing => (None, Label::Unknown),
     };
+    let label = label.into();
     PerceivedState { ee, object, label }
 }
 
@@ -658,7 +695,10 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
     }
     let q = rec.camera_rotation_xyzw;
     let quat = nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]);
-    if !(quat.norm() > 1e-9) || rec.camera_translation.iter().chain(q.iter()).any(|v| !v.is_finite()) {
+    if quat.norm().is_nan()
+        || quat.norm() <= 1e-9
+        || rec.camera_translation.iter().chain(q.iter()).any(|v| !v.is_finite())
+    {
         return Err(invalid("camera_rotation_xyzw".into(), "not a finite, non-zero quaternion".into()));
     }
     let pose = nalgebra::Isometry3::from_parts(
@@ -693,7 +733,9 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
                         Some(_) => {
                             DetectionRecord { uvz: Some([p.u, p.v, p.depth]), confidence: p.confidence, missed: None }
                         }
-                        None => DetectionRecord { uvz: None, confidence: p.confidence, missed: Some(Missed::Dropped) },
+                        None => {
+                            DetectionRecord { uvz: None, confidence: p.confidence, missed: Some(Missed::LowConfidence) }
+                        }
                     });
                     kp3.push(d);
                 }
@@ -713,17 +755,21 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
                     object: oi,
                     position: Vector3::from(p),
                     confidence: o.point.confidence,
-                    label: o.label as usize,
+                    label: Label::from_code(kind, o.label),
                     dealt_with: o.dealt_with,
                 });
             }
             objects.push(ObjectRecord {
                 name: o.name.clone(),
                 true_position: None,
-                detection: DetectionRecord {
-                    uvz: Some([o.point.u, o.point.v, o.point.depth]),
-                    confidence: o.point.confidence,
-                    missed: None,
+                detection: if position.is_some() {
+                    DetectionRecord {
+                        uvz: Some([o.point.u, o.point.v, o.point.depth]),
+                        confidence: o.point.confidence,
+                        missed: None,
+                    }
+                } else {
+                    DetectionRecord { uvz: None, confidence: o.point.confidence, missed: Some(Missed::LowConfidence) }
                 },
                 position,
                 label: o.label,
@@ -736,7 +782,7 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
             keypoints_detected: detected.try_into().expect("six keypoints"),
             keypoints_3d: kp3.clone().try_into().expect("six keypoints"),
             objects,
-            s: perceived(&kp3, &dets),
+            s: perceived(&kp3, &dets, TaskRules::default().near_ee_radius),
             a: None,
             s_star: None,
             a_star: None,

@@ -16,9 +16,10 @@
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use virl_scenes::{BottleColor, ObjectKind, Region, SceneKind};
+use virl_scenes::{Region, SceneKind};
 
-use crate::task::{Routine, TaskEnv, inspection_point};
+use crate::label::Label;
+use crate::task::{Routine, TaskEnv};
 
 /// A demonstrator's parameters.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -118,14 +119,21 @@ pub struct HumanExpert {
     reach: Option<Reach>,
     hesitate_left: f64,
     target: Option<usize>,
+    /// The environment's control period, s (set from it at every action).
+    dt: f64,
 }
-
-const DT: f64 = 0.1;
 
 impl HumanExpert {
     /// An expert with a subject's parameters.
     pub fn new(subject: Subject) -> HumanExpert {
-        HumanExpert { subject, phase: ExpertPhase::Idle, reach: None, hesitate_left: 0.0, target: None }
+        HumanExpert {
+            subject,
+            phase: ExpertPhase::Idle,
+            reach: None,
+            hesitate_left: 0.0,
+            target: None,
+            dt: crate::task::CONTROL_PERIOD,
+        }
     }
 
     /// The current phase.
@@ -138,8 +146,8 @@ impl HumanExpert {
         let human = self.subject.reach_time_s * (d / 0.5).sqrt().max(0.5);
         // The minimum-jerk peak speed is 1.875·D/T per axis; keep it inside the action bound.
         let axis = (to - from).amax();
-        let bound = 1.875 * axis / (0.95 * max_step / DT);
-        human.max(bound).max(DT)
+        let bound = 1.875 * axis / (0.95 * max_step / self.dt);
+        human.max(bound).max(self.dt)
     }
 
     fn start(&mut self, phase: ExpertPhase, from: Vector3<f64>, to: Vector3<f64>, max_step: f64) {
@@ -151,6 +159,7 @@ impl HumanExpert {
     pub fn act(&mut self, env: &TaskEnv) -> ([f64; 3], ExpertPhase) {
         let scene = env.scene().expect("reset before acting");
         let max_step = env.config().max_step;
+        self.dt = env.config().control_period;
         let tcp = scene.tcp_pose().translation.vector;
         // The task's own routines (inspection, pouring) move the hand: wait, then plan afresh.
         match env.routine() {
@@ -168,15 +177,15 @@ impl HumanExpert {
         let held = scene.held();
         // Decide what to do when no reach is running, or the running one is obsolete (the grasp
         // closed, or the object was released).
-        let obsolete = match (self.phase, held) {
-            (ExpertPhase::Reach | ExpertPhase::Grasp, Some(_)) => true,
-            (ExpertPhase::ToBin | ExpertPhase::ToGoodZone | ExpertPhase::ToInspection, None) => true,
-            _ => false,
-        };
+        let obsolete = matches!(
+            (self.phase, held),
+            (ExpertPhase::Reach | ExpertPhase::Grasp, Some(_))
+                | (ExpertPhase::ToBin | ExpertPhase::ToGoodZone | ExpertPhase::ToInspection, None)
+        );
         let finished = obsolete || self.reach.is_none_or(|r| r.done());
         if finished {
             if self.hesitate_left > 0.0 {
-                self.hesitate_left -= DT;
+                self.hesitate_left -= self.dt;
                 return ([0.0; 3], ExpertPhase::Hesitate);
             }
             self.plan_next(env, tcp, held, max_step);
@@ -192,7 +201,7 @@ impl HumanExpert {
             r.to = o + Vector3::new(0.0, 0.0, above);
         }
         let Some(r) = self.reach.as_mut() else { return ([0.0; 3], self.phase) };
-        r.t = (r.t + DT).min(r.duration);
+        r.t = (r.t + self.dt).min(r.duration);
         let next = r.position(r.t);
         let a = next - tcp;
         let clip = |v: f64| v.clamp(-max_step, max_step);
@@ -241,10 +250,11 @@ impl HumanExpert {
             }
             Some(h) => {
                 let label = env.visible_label(h);
-                let lift_z = match kind {
-                    SceneKind::Onion => scene.spec.get("conveyor.height") + 0.2,
-                    SceneKind::Pour => scene.spec.get("table.height") + 0.45,
-                };
+                let lift_z = scene.spec.work_height()
+                    + match kind {
+                        SceneKind::Onion => 0.2,
+                        SceneKind::Pour => 0.45,
+                    };
                 if matches!(previous, ExpertPhase::Grasp | ExpertPhase::Reach) {
                     self.start(ExpertPhase::Lift, tcp, Vector3::new(tcp.x, tcp.y, lift_z), max_step);
                     return;
@@ -254,12 +264,12 @@ impl HumanExpert {
                         let bin = *scene.region_box(Region::Bin).expect("bin");
                         let good = *scene.region_box(Region::GoodZone).expect("good zone");
                         match label {
-                            1 => {
+                            Label::Blemished => {
                                 let c = bin.center();
                                 let above = Vector3::new(c.x, c.y, bin.max.z + 0.2);
                                 self.start(ExpertPhase::ToBin, tcp, above, max_step);
                             }
-                            2 => {
+                            Label::Unblemished => {
                                 // A free spot in the tray: the quadrant farthest from the onions there.
                                 let spots = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)]
                                     .map(|(dx, dy)| good.center() + Vector3::new(dx * 0.045, dy * 0.045, 0.0));
@@ -283,16 +293,16 @@ impl HumanExpert {
                                 };
                                 self.start(ExpertPhase::ToGoodZone, tcp, to, max_step);
                             }
-                            _ => self.start(ExpertPhase::ToInspection, tcp, inspection_point(kind), max_step),
+                            _ => {
+                                let eyes = env.inspection_point().expect("the onion line has an inspection point");
+                                self.start(ExpertPhase::ToInspection, tcp, eyes, max_step)
+                            }
                         }
                     }
                     SceneKind::Pour => {
                         let fill = env.fill_of(h);
-                        if fill > 0.1 {
-                            let region = match scene.objects()[h].kind {
-                                ObjectKind::Bottle { color: BottleColor::Red } => Region::BlackContainer,
-                                _ => Region::BlueContainer,
-                            };
+                        if fill > env.config().rules.empty_fill {
+                            let region = Label::of(&scene.objects()[h].kind).destination().unwrap_or(Region::Bin);
                             let b = *scene.region_box(region).expect("container");
                             let c = b.center();
                             // The tilt swings the mouth 9 cm towards −y: hold the bottle 9 cm to +y.

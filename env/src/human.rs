@@ -11,9 +11,10 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use virl_robots::{IkOptions, IkTarget, Orientation, Robot, human};
-use virl_scenes::SceneKind;
+use virl_scenes::SceneSpec;
 
 use crate::expert::Subject;
+use crate::perception::Occluder;
 
 /// The keypoints, in the order files and detectors use.
 pub const KEYPOINTS: [&str; 6] = ["hip", "shoulder", "elbow", "wrist", "index", "thumb"];
@@ -22,17 +23,9 @@ pub const KEYPOINTS: [&str; 6] = ["hip", "shoulder", "elbow", "wrist", "index", 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Keypoints(pub [[f64; 3]; 6]);
 
-/// Where the demonstrator stands in each scene (floor point between the feet, facing +x).
-pub fn station(kind: SceneKind) -> Isometry3<f64> {
-    match kind {
-        SceneKind::Onion => Isometry3::translation(0.2, 0.1, 0.0),
-        SceneKind::Pour => Isometry3::translation(0.12, 0.12, 0.0),
-    }
-}
-
-/// A relaxed posture: shoulder flexed 25° and abducted 10°, elbow bent 70°, the rest neutral.
-pub fn natural_posture() -> Vec<f64> {
-    [25.0f64, 10.0, 0.0, 70.0, 0.0, 0.0, 0.0].iter().map(|d| d.to_radians()).collect()
+/// Where the demonstrator stands (the spec's `station.*`: floor point between the feet, facing +x).
+pub fn station(spec: &SceneSpec) -> Isometry3<f64> {
+    Isometry3::translation(spec.station().x, spec.station().y, 0.0)
 }
 
 /// The demonstrator's arm.
@@ -53,8 +46,8 @@ pub struct HumanBody {
 }
 
 impl HumanBody {
-    /// The body of `subject` at the station of `kind`, in the natural posture.
-    pub fn new(subject: &Subject, kind: SceneKind) -> Result<HumanBody, virl_robots::Error> {
+    /// The body of `subject` at the scene's station, in the subject's preferred posture.
+    pub fn new(subject: &Subject, spec: &SceneSpec) -> Result<HumanBody, virl_robots::Error> {
         let robot = human::human_arm(subject.height_m, subject.mass_kg)?;
         let l = |n: &str| robot.link_index(n);
         let links = [
@@ -76,16 +69,16 @@ impl HumanBody {
         };
         Ok(HumanBody {
             robot,
-            world_from_base: station(kind),
+            world_from_base: station(spec),
             q,
             options,
             links,
             // Thumb tip: forward of the palm (thumb forward at the zero pose), half a hand down.
-            thumb_in_hand: Point3::new(0.02 * h, 0.0, -0.05 * h),
+            thumb_in_hand: Point3::new(human::THUMB_FORWARD * h, 0.0, -human::THUMB_DOWN * h),
             // Right hip joint: half the hip width to the right, at hip height.
-            hip_in_base: Point3::new(0.0, -0.0955 * h, 0.53 * h),
-            station_y: station(kind).translation.y,
-            shoulder_offset: 0.1295 * h,
+            hip_in_base: Point3::new(0.0, -human::HIP_HALF_WIDTH * h, human::HIP_HEIGHT * h),
+            station_y: spec.station().y,
+            shoulder_offset: human::SHOULDER_OFFSET * h,
         })
     }
 
@@ -104,7 +97,7 @@ impl HumanBody {
         // Warm start first (continuity); if that is stuck in a poor posture, restart from the
         // relaxed posture and from the arm hanging, and keep the best.
         let mut best: Option<(f64, Vec<f64>)> = None;
-        let rest = self.options.rest.clone().unwrap_or_else(natural_posture);
+        let rest = self.options.rest.clone().unwrap_or_else(|| vec![0.0; self.q.len()]);
         let starts = [self.q.clone(), rest, vec![0.0; self.q.len()]];
         for (k, start) in starts.iter().enumerate() {
             if let Ok(sol) = self.robot.solve_ik(&target, start, &self.options)
@@ -145,16 +138,12 @@ impl HumanBody {
 
     /// The body's collision shapes (torso, legs, head, arms) as camera occluders, tagged with
     /// their link index.
-    pub fn occluders(&self) -> Vec<virl_scenes::collision::Occluder> {
+    pub fn occluders(&self) -> Vec<Occluder> {
         let poses = self.link_poses();
         let mut out = Vec::new();
         for (l, link) in self.robot.links().iter().enumerate() {
             for c in &link.collisions {
-                out.push(virl_scenes::collision::Occluder {
-                    tag: l,
-                    geometry: c.geometry.clone(),
-                    pose: poses[l] * c.origin,
-                });
+                out.push(Occluder { tag: l, geometry: c.geometry.clone(), pose: poses[l] * c.origin });
             }
         }
         out

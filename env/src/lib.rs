@@ -6,15 +6,23 @@
 //!   separate; stepping after either needs a reset. Bad actions (NaN, ±∞, wrong length) are
 //!   errors that leave the state untouched.
 //! - [`task::TaskEnv`]: onion sorting and bottle pouring with the paper's MDP, in hand mode (a free
-//!   kinematic hand) or arm mode (the cobot, through an [`controller::ArmController`]).
+//!   kinematic hand) or arm mode (the cobot, through an [`controller::ArmController`]); its
+//!   [`Observation`] owns the vector's layout, [`Label`] the object labels, [`TaskRules`] every
+//!   rule's number, and [`reward`] the ground-truth reward, success and termination as pure
+//!   functions.
 //! - [`expert::HumanExpert`]: the simulated human demonstrator (minimum-jerk reaches, two
 //!   subjects), doing the tasks the paper's way in hand mode.
 //! - [`perception`]: pinhole camera, projection, ray-cast depth, detector noise, deprojection,
 //!   and the object-of-interest rules.
+//! - [`human`]: the demonstrator's body (the human-arm model, its IK with a posture preference,
+//!   keypoints).
+//! - [`demos`]: demonstration files (what the camera saw of the expert, with ground truth),
+//!   validation, and import of real keypoint recordings.
+//! - [`scripted::PickPlace`]: a scripted pick-and-place for the arm (the `virl scene` demo).
 //! - [`check::check_env`]: the checks of Gymnasium's `env_checker`, plus bad-action handling.
 //!
-//! Not yet here: the human's arm IK and keypoints, perception in the loop, demonstration files
-//! (the observation is currently the ground-truth state).
+//! Limitations: the environments' observation is the ground-truth state; perception produces the
+//! paper's perceived state in the demonstration files, for the learners.
 
 #![warn(missing_docs)]
 
@@ -23,7 +31,12 @@ pub mod controller;
 pub mod demos;
 pub mod expert;
 pub mod human;
+pub mod label;
+pub mod observation;
 pub mod perception;
+pub mod reward;
+pub mod rules;
+pub mod scripted;
 pub mod spaces;
 pub mod task;
 
@@ -33,8 +46,11 @@ use serde::Serialize;
 
 pub use check::{CheckReport, CheckResult, check_env};
 pub use controller::{ArmController, DlsIkController, TcpTarget};
+pub use label::{Label, LabelCode};
+pub use observation::Observation;
+pub use rules::TaskRules;
 pub use spaces::BoxSpace;
-pub use task::{Routine, TaskConfig, TaskEnv};
+pub use task::{CONTROL_PERIOD, DEFAULT_HORIZON, Routine, TaskConfig, TaskEnv};
 
 /// Errors of an environment call.
 #[derive(Debug, thiserror::Error)]

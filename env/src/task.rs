@@ -1,8 +1,8 @@
 //! The two tasks with the paper's MDP, over a [`Scene`], in hand or arm mode.
 //!
-//! **State** (observation vector, names in [`TaskEnv::observation_space`]): end-effector (TCP)
-//! xyz; whether an object of interest exists (`obj_present`, 0/1) and its xyz (zeros when it does
-//! not: missing is explicit, never a sentinel); its label one-hot (onion: unknown / blemished /
+//! **State**: an [`Observation`] (its vector layout and names are the observation type's):
+//! end-effector (TCP) xyz; whether an object of interest exists and its xyz (zeros when it does
+//! not: missing is explicit, never a sentinel); its [`Label`] one-hot (onion: unknown / blemished /
 //! unblemished; bottle: unknown / red / blue); and two Markov extras, `held` (0/1) and `fill` (the
 //! held or next bottle's liquid fraction; 0 for onions).
 //!
@@ -10,15 +10,16 @@
 //! `[-max_step, max_step]` (default 0.1 m: up to 1 m/s per axis, a brisk human reach). Larger values are clipped (`info.action_clipped`);
 //! NaN, ±∞ or a wrong length is an error and leaves the state untouched.
 //!
-//! **Rules** (the action is only a displacement, so these are triggered by the state):
+//! **Rules** (the action is only a displacement, so these are triggered by the state; every
+//! number is a field of [`TaskRules`], default in brackets):
 //! - *grasp*: not holding, and the object of interest within `grasp_radius` (4 cm) of the TCP;
 //! - *onion release*: holding, TCP above the bin (inside its footprint, below its rim + 0.3 m), or
 //!   in the good tray (inside its footprint, below its floor + 0.12 m);
 //! - *inspect*: holding an onion, TCP within 8 cm of the inspection point in front of the worker's
-//!   eyes: the onion is turned half a revolution about the vertical over 1 s (actions ignored);
+//!   eyes (the spec's `inspection.*`): the onion is turned half a revolution about the vertical over 1 s (actions ignored);
 //!   afterwards its true label is known;
-//! - *tilt*: holding a bottle that still holds liquid, TCP inside a container's footprint and above
-//!   its rim: the bottle tilts 2 rad about the tool axis over 1 s, stays tilted until it is empty (or
+//! - *tilt*: holding a bottle that still holds more than 10 % of its liquid, the hand still, and the
+//!   mouth (once tilted) inside a container's footprint (3 cm from its walls) and above its rim: the bottle tilts 2 rad about the tool axis over 1 s, stays tilted until it is empty (or
 //!   3 s), and tilts back over 1 s (actions ignored meanwhile);
 //! - *bottle release*: holding, TCP above the bin.
 //!
@@ -29,9 +30,10 @@
 //!
 //! **Episodes** have a fixed horizon (default 300 steps, 30 s) and end by truncation, so
 //! termination leaks no reward to IRL; `early_termination` ends them (terminated) once every
-//! object is dealt with. **Ground-truth reward** (evaluation only): onions +1 in the right
-//! place, −1 in a wrong one or on the floor; liquid +1 per bottle-full poured into the right
-//! container, −1 into the wrong one or spilt; +1 per emptied bottle in the bin.
+//! object is dealt with. **Ground-truth reward** (evaluation only; pure functions in
+//! [`crate::reward`]): onions +1 in the right place, −1 in a wrong one or on the floor; liquid +1
+//! per bottle-full poured into the right container, −1 into the wrong one or spilt; +1 per emptied
+//! bottle in the bin.
 
 use std::collections::BTreeMap;
 
@@ -40,30 +42,45 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use virl_robots::Orientation;
-use virl_scenes::{BottleColor, EffectorMode, ObjectKind, Region, Scene, SceneKind, SceneSpec};
+use virl_scenes::{EffectorMode, ObjectKind, Region, Scene, SceneKind, SceneSpec};
 
 use crate::controller::{ArmController, DlsIkController, TcpTarget};
+use crate::label::Label;
+use crate::observation::Observation;
+use crate::reward::{Liquid, ObjectState, Progress, TaskSnapshot};
+use crate::rules::TaskRules;
 use crate::spaces::BoxSpace;
 use crate::{Env, EnvError, ResetInfo, Step, StepInfo};
+
+/// The control period of every task (one env step, 10 Hz), s.
+pub const CONTROL_PERIOD: f64 = 0.1;
+/// The default episode length of the environments, steps (30 s).
+pub const DEFAULT_HORIZON: usize = 300;
 
 /// Settings of a task environment.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TaskConfig {
-    /// Control period (one env step), s.
+    /// Control period (one env step), s (default [`CONTROL_PERIOD`]).
     pub control_period: f64,
-    /// Largest TCP displacement per step and axis, m.
+    /// Largest TCP displacement per step and axis, m (0.1).
     pub max_step: f64,
-    /// Episode length in steps.
+    /// Episode length in steps ([`DEFAULT_HORIZON`]).
     pub horizon: usize,
-    /// End the episode (terminated) once every object is dealt with.
+    /// End the episode (terminated) once every object is dealt with (false).
     pub early_termination: bool,
-    /// Distance at which the gripper closes on the object of interest, m.
-    pub grasp_radius: f64,
+    /// The rules' radii, heights, times and thresholds.
+    pub rules: TaskRules,
 }
 
 impl Default for TaskConfig {
     fn default() -> Self {
-        TaskConfig { control_period: 0.1, max_step: 0.1, horizon: 300, early_termination: false, grasp_radius: 0.04 }
+        TaskConfig {
+            control_period: CONTROL_PERIOD,
+            max_step: 0.1,
+            horizon: DEFAULT_HORIZON,
+            early_termination: false,
+            rules: TaskRules::default(),
+        }
     }
 }
 
@@ -83,10 +100,6 @@ pub enum Routine {
     Untilting(usize),
 }
 
-const ROUTINE_STEPS: usize = 10;
-const POUR_MAX_STEPS: usize = 30;
-const TILT: f64 = 2.0;
-
 /// A task environment: onion sorting or bottle pouring, in hand or arm mode.
 pub struct TaskEnv {
     kind: SceneKind,
@@ -98,14 +111,14 @@ pub struct TaskEnv {
     rng: StdRng,
     scene: Option<Scene>,
     controller: Box<dyn ArmController + Send>,
+    rules: TaskRules,
     command: Vec<f64>,
     /// The TCP set-point (hand mode: the hand pose; arm mode: the IK target).
     setpoint: Vector3<f64>,
     routine: Routine,
     routine_object: Option<usize>,
     inspected: Vec<bool>,
-    rewarded: Vec<Option<Region>>,
-    poured: Vec<(f64, f64)>,
+    progress: Progress,
     initial_particles: Vec<usize>,
     steps: usize,
     done: bool,
@@ -129,44 +142,25 @@ fn grasp_rotation(kind: SceneKind) -> UnitQuaternion<f64> {
     }
 }
 
-/// The inspection point in front of the worker's eyes, world, m.
-pub fn inspection_point(kind: SceneKind) -> Vector3<f64> {
-    match kind {
-        SceneKind::Onion => Vector3::new(0.45, -0.1, 1.25),
-        SceneKind::Pour => Vector3::new(0.45, 0.0, 1.2),
-    }
-}
-
 impl TaskEnv {
     /// A task environment over a validated scene spec.
     pub fn new(spec: SceneSpec, mode: EffectorMode, config: TaskConfig) -> Result<TaskEnv, EnvError> {
-        if !(config.control_period > 0.0 && config.max_step > 0.0 && config.horizon > 0 && config.grasp_radius > 0.0) {
-            return Err(EnvError::BadConfig(format!("{config:?}")));
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !(positive(config.control_period) && positive(config.max_step) && config.horizon > 0) {
+            return Err(EnvError::BadConfig(format!(
+                "control_period {} s, max_step {} m and horizon {} must be finite and > 0",
+                config.control_period, config.max_step, config.horizon
+            )));
         }
+        config.rules.validate().map_err(EnvError::BadConfig)?;
         let kind = spec.kind;
-        let (a, b) = match kind {
-            SceneKind::Onion => ("blemished", "unblemished"),
-            SceneKind::Pour => ("red", "blue"),
-        };
-        let names: Vec<String> = ["ee_x", "ee_y", "ee_z", "obj_present", "obj_x", "obj_y", "obj_z"]
-            .iter()
-            .map(|s| s.to_string())
-            .chain([
-                "label_unknown".to_string(),
-                format!("label_{a}"),
-                format!("label_{b}"),
-                "held".into(),
-                "fill".into(),
-            ])
-            .collect();
-        let lo = vec![-2.0, -2.0, -0.5, 0.0, -2.0, -2.0, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0];
-        let hi = vec![2.0, 2.0, 2.5, 1.0, 2.0, 2.0, 2.5, 1.0, 1.0, 1.0, 1.0, 1.0];
         let m = config.max_step;
         Ok(TaskEnv {
             kind,
             mode,
             spec,
-            obs_space: BoxSpace::new(lo, hi, names),
+            obs_space: Observation::space(kind),
+            rules: config.rules.clone(),
             act_space: BoxSpace::new(vec![-m; 3], vec![m; 3], vec!["dx".into(), "dy".into(), "dz".into()]),
             config,
             rng: StdRng::seed_from_u64(0),
@@ -177,8 +171,7 @@ impl TaskEnv {
             routine: Routine::Free,
             routine_object: None,
             inspected: Vec::new(),
-            rewarded: Vec::new(),
-            poured: Vec::new(),
+            progress: Progress::default(),
             initial_particles: Vec::new(),
             steps: 0,
             done: false,
@@ -188,7 +181,8 @@ impl TaskEnv {
         })
     }
 
-    /// Replaces the arm controller (arm mode).
+    /// Replaces the arm controller (arm mode). It stays in use across resets ([`ArmController::reset`]
+    /// is called at each).
     pub fn with_controller(mut self, controller: Box<dyn ArmController + Send>) -> TaskEnv {
         self.controller = controller;
         self
@@ -209,9 +203,19 @@ impl TaskEnv {
         self.routine
     }
 
+    /// The arm controller in use.
+    pub fn controller(&self) -> &(dyn ArmController + Send) {
+        self.controller.as_ref()
+    }
+
+    /// The inspection point in front of the worker's eyes (onion line), world, m.
+    pub fn inspection_point(&self) -> Option<Vector3<f64>> {
+        self.spec.onion().map(|o| o.inspection)
+    }
+
     /// Whether the object has been dealt with (in its final place).
     fn dealt_with(&self, scene: &Scene, i: usize) -> bool {
-        matches!(scene.region_of(i), Region::Bin | Region::GoodZone) || self.rewarded[i].is_some()
+        matches!(scene.region_of(i), Region::Bin | Region::GoodZone) || self.progress.scored[i].is_some()
     }
 
     /// Index of the object of interest.
@@ -225,7 +229,7 @@ impl TaskEnv {
         let near = candidates
             .iter()
             .map(|&i| (i, (scene.object_pose(i).translation.vector - tcp).norm()))
-            .filter(|(_, d)| *d <= 0.2)
+            .filter(|(_, d)| *d <= self.rules.near_ee_radius)
             .min_by(|a, b| a.1.total_cmp(&b.1));
         if let Some((i, _)) = near {
             return Some(i);
@@ -235,25 +239,26 @@ impl TaskEnv {
             .min_by(|&a, &b| scene.object_pose(a).translation.y.total_cmp(&scene.object_pose(b).translation.y))
     }
 
-    /// The label the camera sees for object `i`: 0 unknown, 1 blemished / red, 2 unblemished / blue.
-    pub fn visible_label(&self, i: usize) -> usize {
-        let Some(scene) = self.scene.as_ref() else { return 0 };
-        match scene.objects()[i].kind {
-            ObjectKind::Bottle { color: BottleColor::Red } => 1,
-            ObjectKind::Bottle { color: BottleColor::Blue } => 2,
+    /// The label the camera sees for object `i`: a bottle's colour; an onion's blemish while its
+    /// patch faces the camera or once the onion was inspected; otherwise unknown.
+    pub fn visible_label(&self, i: usize) -> Label {
+        let Some(scene) = self.scene.as_ref() else { return Label::Unknown };
+        let kind = scene.objects()[i].kind;
+        match kind {
+            ObjectKind::Bottle { .. } => Label::of(&kind),
             ObjectKind::Onion { blemished, blemish_dir } => {
                 if self.inspected[i] {
-                    return if blemished { 1 } else { 2 };
+                    return Label::of(&kind);
                 }
                 if blemished {
                     let pose = scene.object_pose(i);
                     let normal = pose.rotation * Vector3::from(blemish_dir);
                     let to_camera = (scene.camera_pose().translation.vector - pose.translation.vector).normalize();
-                    if normal.dot(&to_camera) > 0.5 {
-                        return 1;
+                    if normal.dot(&to_camera) > self.rules.blemish_view_cos {
+                        return Label::Blemished;
                     }
                 }
-                0
+                Label::Unknown
             }
         }
     }
@@ -272,23 +277,21 @@ impl TaskEnv {
         }
     }
 
+    /// The current observation (ground truth), once reset.
+    pub fn observation(&self) -> Option<Observation> {
+        let scene = self.scene.as_ref()?;
+        let ooi = self.object_of_interest();
+        Some(Observation {
+            ee: scene.tcp_pose().translation.vector,
+            object: ooi.map(|i| scene.object_pose(i).translation.vector),
+            label: ooi.map_or(Label::Unknown, |i| self.visible_label(i)),
+            held: scene.held().is_some(),
+            fill: ooi.map_or(0.0, |i| self.fill(scene, i)),
+        })
+    }
+
     fn observe(&self) -> Vec<f64> {
-        let scene = self.scene.as_ref().expect("reset");
-        let tcp = scene.tcp_pose().translation.vector;
-        let mut obs = vec![tcp.x, tcp.y, tcp.z, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0];
-        if let Some(i) = self.object_of_interest() {
-            let p = scene.object_pose(i).translation.vector;
-            obs[3] = 1.0;
-            obs[4..7].copy_from_slice(&[p.x, p.y, p.z]);
-            let label = self.visible_label(i);
-            obs[7..10].copy_from_slice(&[
-                (label == 0) as u8 as f64,
-                (label == 1) as u8 as f64,
-                (label == 2) as u8 as f64,
-            ]);
-            obs[11] = self.fill(scene, i);
-        }
-        obs[10] = scene.held().is_some() as u8 as f64;
+        let obs = self.observation().map(|o| o.to_vec()).unwrap_or_else(|| vec![0.0; Observation::DIM]);
         // Keep inside the declared space even if something flew away.
         self.obs_space.clip(&obs)
     }
@@ -305,13 +308,14 @@ impl TaskEnv {
 
     /// The routine's angle after `ahead` more steps of it, rad.
     fn routine_angle(&self, ahead: usize) -> f64 {
-        let frac = |k: usize| ((k + ahead) as f64 / ROUTINE_STEPS as f64).min(1.0);
+        let frac = |k: usize| ((k + ahead) as f64 / self.rules.routine_steps as f64).min(1.0);
+        let tilt = self.rules.tilt_angle;
         match (self.kind, self.routine) {
             (_, Routine::Free) => 0.0,
             (SceneKind::Onion, Routine::Inspecting(k)) => std::f64::consts::PI * frac(k),
-            (SceneKind::Pour, Routine::Tilting(k)) => TILT * frac(k),
-            (SceneKind::Pour, Routine::Pouring(_)) => TILT,
-            (SceneKind::Pour, Routine::Untilting(k)) => TILT * (1.0 - frac(k)),
+            (SceneKind::Pour, Routine::Tilting(k)) => tilt * frac(k),
+            (SceneKind::Pour, Routine::Pouring(_)) => tilt,
+            (SceneKind::Pour, Routine::Untilting(k)) => tilt * (1.0 - frac(k)),
             _ => 0.0,
         }
     }
@@ -323,26 +327,27 @@ impl TaskEnv {
     /// Applies the grasp / release / inspect / tilt rules after a step.
     fn apply_rules(&mut self, events: &mut Vec<String>) {
         let kind = self.kind;
-        let grasp_radius = self.config.grasp_radius;
+        let rules = self.rules.clone();
+        let inspection = self.inspection_point();
         let ooi = self.object_of_interest();
         let scene = self.scene.as_mut().expect("reset");
         let tcp = scene.tcp_pose().translation.vector;
         match (scene.held(), self.routine) {
             (None, Routine::Free) => {
                 if let Some(i) = ooi
-                    && (scene.object_pose(i).translation.vector - tcp).norm() <= grasp_radius
+                    && (scene.object_pose(i).translation.vector - tcp).norm() <= rules.grasp_radius
                     && let Some(g) = scene.grasp()
                 {
                     events.push(format!("grasp {}", scene.objects()[g].name));
                 }
             }
             (Some(h), Routine::Free) => {
-                let bin = *scene.region_box(Region::Bin).expect("bin");
-                let over_bin = Self::footprint(&bin, &tcp) && tcp.z <= bin.max.z + 0.3;
+                let bin = *scene.region_box(Region::Bin).expect("both scenes have a bin");
+                let over_bin = Self::footprint(&bin, &tcp) && tcp.z <= bin.max.z + rules.bin_release_height;
                 match kind {
                     SceneKind::Onion => {
-                        let good = *scene.region_box(Region::GoodZone).expect("good zone");
-                        let in_good = Self::footprint(&good, &tcp) && tcp.z <= good.min.z + 0.12;
+                        let good = *scene.region_box(Region::GoodZone).expect("the onion line has a good tray");
+                        let in_good = Self::footprint(&good, &tcp) && tcp.z <= good.min.z + rules.tray_release_height;
                         if over_bin || in_good {
                             scene.release();
                             events.push(format!(
@@ -350,7 +355,9 @@ impl TaskEnv {
                                 scene.objects()[h].name,
                                 if over_bin { "bin" } else { "good zone" }
                             ));
-                        } else if !self.inspected[h] && (tcp - inspection_point(kind)).norm() <= 0.08 {
+                        } else if !self.inspected[h]
+                            && inspection.is_some_and(|p| (tcp - p).norm() <= rules.inspect_radius)
+                        {
                             self.routine = Routine::Inspecting(0);
                             self.routine_object = Some(h);
                             events.push(format!("inspect {}", scene.objects()[h].name));
@@ -365,13 +372,13 @@ impl TaskEnv {
                             // about world x through the TCP.
                             let pose = scene.object_pose(h);
                             let mouth = pose * nalgebra::Point3::new(0.0, 0.0, scene.objects()[h].half_extents[2]);
-                            let tilt = UnitQuaternion::from_euler_angles(TILT, 0.0, 0.0);
+                            let tilt = UnitQuaternion::from_euler_angles(rules.tilt_angle, 0.0, 0.0);
                             let mouth = tcp + tilt * (mouth.coords - tcp);
-                            let still = self.last_action_norm < 0.01;
+                            let still = self.last_action_norm < rules.still_step;
                             let over_container = still
                                 && [Region::BlueContainer, Region::BlackContainer].iter().any(|r| {
-                                    let b = scene.region_box(*r).expect("container");
-                                    let m = 0.03;
+                                    let b = scene.region_box(*r).expect("the pour scene has both containers");
+                                    let m = rules.container_margin;
                                     mouth.x >= b.min.x + m
                                         && mouth.x <= b.max.x - m
                                         && mouth.y >= b.min.y + m
@@ -383,7 +390,7 @@ impl TaskEnv {
                             } else {
                                 0.0
                             };
-                            if over_container && fill > 0.1 {
+                            if over_container && fill > rules.empty_fill {
                                 self.routine = Routine::Tilting(0);
                                 self.routine_object = Some(h);
                                 events.push(format!("tilt {}", scene.objects()[h].name));
@@ -397,109 +404,92 @@ impl TaskEnv {
     }
 
     fn advance_routine(&mut self) {
+        let (steps, pour_max, empty_fill) =
+            (self.rules.routine_steps, self.rules.pour_max_steps, self.rules.empty_fill);
         let next = match self.routine {
             Routine::Free => Routine::Free,
-            Routine::Inspecting(k) if k + 1 >= ROUTINE_STEPS => {
+            Routine::Inspecting(k) if k + 1 >= steps => {
                 if let Some(o) = self.routine_object {
                     self.inspected[o] = true;
                 }
                 Routine::Free
             }
             Routine::Inspecting(k) => Routine::Inspecting(k + 1),
-            Routine::Tilting(k) if k + 1 >= ROUTINE_STEPS => Routine::Pouring(0),
+            Routine::Tilting(k) if k + 1 >= steps => Routine::Pouring(0),
             Routine::Tilting(k) => Routine::Tilting(k + 1),
             Routine::Pouring(k) => {
                 let scene = self.scene.as_ref().expect("reset");
                 let o = self.routine_object.unwrap_or(0);
                 let empty = self.initial_particles[o] == 0
-                    || (scene.particles_in_bottle(o) as f64) < 0.1 * self.initial_particles[o] as f64;
-                if empty || k + 1 >= POUR_MAX_STEPS { Routine::Untilting(0) } else { Routine::Pouring(k + 1) }
+                    || (scene.particles_in_bottle(o) as f64) < empty_fill * self.initial_particles[o] as f64;
+                if empty || k + 1 >= pour_max { Routine::Untilting(0) } else { Routine::Pouring(k + 1) }
             }
-            Routine::Untilting(k) if k + 1 >= ROUTINE_STEPS => Routine::Free,
+            Routine::Untilting(k) if k + 1 >= steps => Routine::Free,
             Routine::Untilting(k) => Routine::Untilting(k + 1),
         };
         self.routine = next;
     }
 
-    /// Ground-truth reward for what changed this step (evaluation only).
-    fn task_reward(&mut self) -> f64 {
-        let scene = self.scene.as_ref().expect("reset");
-        let mut r = 0.0;
-        for i in 0..scene.objects().len() {
-            let region = scene.region_of(i);
-            match scene.objects()[i].kind {
-                ObjectKind::Onion { blemished, .. } => {
-                    if self.rewarded[i].is_some() {
-                        continue;
+    /// The ground truth the reward is computed from ([`crate::reward`]), once reset.
+    pub fn task_snapshot(&self) -> Option<TaskSnapshot> {
+        let scene = self.scene.as_ref()?;
+        let positions = scene.particle_positions();
+        let objects = (0..scene.objects().len())
+            .map(|i| {
+                let kind = scene.objects()[i].kind;
+                let liquid = match kind {
+                    ObjectKind::Bottle { color } => {
+                        let count = |region: Region| {
+                            let b = scene.region_box(region).expect("the pour scene has both containers");
+                            scene
+                                .particles()
+                                .iter()
+                                .zip(&positions)
+                                .filter(|(p, x)| p.bottle == i && b.contains(x))
+                                .count()
+                        };
+                        Liquid {
+                            initial: self.initial_particles[i],
+                            in_bottle: scene.particles_in_bottle(i),
+                            in_right: count(color.container()),
+                            in_wrong: count(color.wrong_container()),
+                            spilt: scene
+                                .particles()
+                                .iter()
+                                .zip(&positions)
+                                .filter(|(p, x)| p.bottle == i && x.z < self.rules.spill_height)
+                                .count(),
+                        }
                     }
-                    let right = if blemished { Region::Bin } else { Region::GoodZone };
-                    let settled = scene.object_velocity(i).norm() < 0.05;
-                    let on_floor = scene.object_pose(i).translation.z < 0.2;
-                    if (region == right) && settled {
-                        r += 1.0;
-                        self.rewarded[i] = Some(region);
-                    } else if (matches!(region, Region::Bin | Region::GoodZone) && settled) || on_floor {
-                        r -= 1.0;
-                        self.rewarded[i] = Some(region);
-                    }
+                    ObjectKind::Onion { .. } => Liquid::default(),
+                };
+                ObjectState {
+                    label: Label::of(&kind),
+                    region: scene.region_of(i),
+                    height: scene.object_pose(i).translation.z,
+                    speed: scene.object_velocity(i).norm(),
+                    liquid,
                 }
-                ObjectKind::Bottle { color } => {
-                    let n = self.initial_particles[i].max(1) as f64;
-                    let (right, wrong) = match color {
-                        BottleColor::Blue => (Region::BlueContainer, Region::BlackContainer),
-                        BottleColor::Red => (Region::BlackContainer, Region::BlueContainer),
-                    };
-                    let mine = |region: Region| {
-                        let b = scene.region_box(region).expect("container");
-                        scene
-                            .particles()
-                            .iter()
-                            .zip(scene.particle_positions())
-                            .filter(|(p, x)| p.bottle == i && b.contains(x))
-                            .count() as f64
-                            / n
-                    };
-                    let spilt = scene
-                        .particles()
-                        .iter()
-                        .zip(scene.particle_positions())
-                        .filter(|(p, x)| p.bottle == i && x.z < 0.3)
-                        .count() as f64
-                        / n;
-                    let now = (mine(right), mine(wrong) + spilt);
-                    let before = self.poured[i];
-                    r += (now.0 - before.0) - (now.1 - before.1);
-                    self.poured[i] = now;
-                    if self.rewarded[i].is_none()
-                        && region == Region::Bin
-                        && scene.particles_in_bottle(i) as f64 <= 0.1 * n
-                    {
-                        r += 1.0;
-                        self.rewarded[i] = Some(Region::Bin);
-                    }
-                }
-            }
-        }
-        r
+            })
+            .collect();
+        Some(TaskSnapshot { objects })
+    }
+
+    /// What has been scored so far in the episode.
+    pub fn progress(&self) -> &Progress {
+        &self.progress
     }
 
     /// Whether every object is in its right place (onions) or poured and binned (bottles).
     pub fn success(&self) -> bool {
-        let Some(scene) = self.scene.as_ref() else { return false };
-        (0..scene.objects().len()).all(|i| match scene.objects()[i].kind {
-            ObjectKind::Onion { blemished, .. } => {
-                scene.region_of(i) == if blemished { Region::Bin } else { Region::GoodZone }
-            }
-            ObjectKind::Bottle { .. } => scene.region_of(i) == Region::Bin && self.poured[i].0 >= 0.9,
-        })
+        self.task_snapshot().is_some_and(|now| crate::reward::success(&self.progress, &now))
     }
 
     fn info(&self, events: Vec<String>, clipped: bool) -> StepInfo {
         let scene = self.scene.as_ref().expect("reset");
-        let sorted = (0..scene.objects().len()).filter(|&i| self.rewarded[i].is_some()).count();
         StepInfo {
             success: self.success(),
-            dealt_with: sorted,
+            dealt_with: self.progress.dealt_with(),
             objects: scene.objects().len(),
             action_clipped: clipped,
             routine: self.routine,
@@ -533,15 +523,14 @@ impl Env for TaskEnv {
         let n = scene.objects().len();
         self.initial_particles = (0..n).map(|i| scene.particles().iter().filter(|p| p.bottle == i).count()).collect();
         self.inspected = vec![false; n];
-        self.rewarded = vec![None; n];
-        self.poured = vec![(0.0, 0.0); n];
+        self.progress = Progress::new(n);
         self.command = scene.arm_joints().unwrap_or_default();
         self.setpoint = scene.tcp_pose().translation.vector;
         self.routine = Routine::Free;
         self.routine_object = None;
         self.steps = 0;
         self.done = false;
-        self.controller = Box::new(DlsIkController::default());
+        self.controller.reset();
         self.last_action_norm = 0.0;
         // Arm mode: turn the last joint the way that turns the tool like the hand's tilt (about +x).
         self.tilt_sign = 1.0;
@@ -595,10 +584,8 @@ impl Env for TaskEnv {
         if self.routine == Routine::Free {
             self.setpoint += Vector3::from_column_slice(&clipped_action);
             // The hand stays in the workspace.
-            self.setpoint =
-                self.setpoint.zip_zip_map(&Vector3::new(-1.5, -1.5, 0.05), &Vector3::new(1.5, 1.5, 2.0), |v, l, h| {
-                    v.clamp(l, h)
-                });
+            let (lo, hi) = (Vector3::from(self.rules.workspace_min), Vector3::from(self.rules.workspace_max));
+            self.setpoint = self.setpoint.zip_zip_map(&lo, &hi, |v, l, h| v.clamp(l, h));
         }
         let angle = self.routine_angle(1);
         let rot = self.tcp_rotation(angle);
@@ -635,7 +622,7 @@ impl Env for TaskEnv {
                 let target =
                     TcpTarget { position: self.setpoint, orientation, last_joint_offset: self.tilt_sign * angle };
                 self.command =
-                    self.controller.joint_command(&robot, tcp_link, &world_from_root, &self.command, &target);
+                    self.controller.joint_command(&robot, tcp_link, &world_from_root, &self.command, &target)?;
                 scene.set_arm_command(&self.command)?;
                 scene.run_for(substeps as f64 * scene.dt())
             }
@@ -649,13 +636,11 @@ impl Env for TaskEnv {
         if failure.is_none() {
             self.apply_rules(&mut events);
         }
-        let reward = self.task_reward();
+        let now = self.task_snapshot().expect("reset");
+        let (reward, progress) = crate::reward::step_reward(&self.rules, &self.progress, &now);
+        self.progress = progress;
         self.steps += 1;
-        let all_dealt = {
-            let scene = self.scene.as_ref().expect("reset");
-            (0..scene.objects().len()).all(|i| self.rewarded[i].is_some())
-        };
-        let terminated = failure.is_some() || (self.config.early_termination && all_dealt);
+        let terminated = crate::reward::terminated(self.config.early_termination, failure.is_some(), &self.progress);
         let truncated = !terminated && self.steps >= self.config.horizon;
         self.done = terminated || truncated;
         let obs = self.observe();

@@ -1,6 +1,6 @@
 //! The task environments pass the env checker in both modes, and the rules do what they say.
 
-use virl_env::{Env, TaskConfig, TaskEnv, check_env};
+use virl_env::{Env, Label, Observation, TaskConfig, TaskEnv, check_env};
 use virl_scenes::{EffectorMode, SceneKind, SceneSpec};
 
 fn env(kind: SceneKind, mode: EffectorMode, horizon: usize) -> TaskEnv {
@@ -16,7 +16,30 @@ fn check_env_passes_for_both_tasks_in_both_modes() {
             let report = check_env(&mut e, 45);
             let failed: Vec<_> = report.checks.iter().filter(|c| !c.passed).collect();
             assert!(report.passed, "{}: failed checks {failed:#?}", report.env);
-            assert!(report.checks.len() >= 14, "{} checks", report.checks.len());
+            let names: Vec<&str> = report.checks.iter().map(|c| c.name.as_str()).collect();
+            assert_eq!(
+                names,
+                [
+                    "observation_space_well_formed",
+                    "action_space_well_formed",
+                    "action_space_symmetric",
+                    "step_before_reset_is_error",
+                    "reset_obs_in_space",
+                    "reset_same_seed_same_obs",
+                    "reset_none_continues_stream",
+                    "reset_other_seed_other_episode",
+                    "step_deterministic",
+                    "not_truncated_after_one_step",
+                    "nan_inf_actions_rejected",
+                    "wrong_length_actions_rejected",
+                    "bad_actions_leave_state_untouched",
+                    "random_actions_accepted",
+                    "truncated_exactly_at_horizon",
+                    "episode_end_needs_reset",
+                ],
+                "every check ran on {}",
+                report.env
+            );
         }
     }
 }
@@ -43,15 +66,16 @@ fn hand_mode_grasp_inspect_and_sort_an_onion() {
     spec.apply_override("onions.blemished_fraction=0").unwrap();
     let mut e = TaskEnv::new(spec, EffectorMode::Hand, TaskConfig::default()).unwrap();
     let (obs, _) = e.reset(Some(3)).unwrap();
-    assert_eq!(obs[3], 1.0, "an object of interest exists");
-    assert_eq!(obs[7], 1.0, "an unblemished onion's label is unknown before inspection");
-    let onion = [obs[4], obs[5], obs[6]];
+    let obs = Observation::from_slice(SceneKind::Onion, &obs).unwrap();
+    let onion = obs.object.expect("an object of interest exists");
+    assert_eq!(obs.label, Label::Unknown, "an unblemished onion's label is unknown before inspection");
+    let onion = [onion.x, onion.y, onion.z];
     go_to(&mut e, [onion[0], onion[1], onion[2] + 0.1], 40);
     let steps = go_to(&mut e, onion, 20);
     assert!(steps.iter().any(|s| s.info.events.iter().any(|ev| ev.starts_with("grasp"))), "no grasp event");
     assert!(e.scene().unwrap().held().is_some());
     // To the inspection point: the onion is turned, then its label is known.
-    let p = virl_env::task::inspection_point(SceneKind::Onion);
+    let p = e.inspection_point().unwrap();
     go_to(&mut e, [onion[0], onion[1], onion[2] + 0.2], 10);
     go_to(&mut e, [p.x, p.y, p.z], 40);
     let mut last = None;
@@ -59,7 +83,8 @@ fn hand_mode_grasp_inspect_and_sort_an_onion() {
         last = Some(e.step(&[0.0, 0.0, 0.0]).unwrap());
     }
     let last = last.unwrap();
-    assert_eq!(last.obs[9], 1.0, "after inspection the onion is known unblemished: {:?}", last.obs);
+    let seen = Observation::from_slice(SceneKind::Onion, &last.obs).unwrap();
+    assert_eq!(seen.label, Label::Unblemished, "after inspection the onion is known unblemished: {seen:?}");
     // Into the good zone: released, rewarded +1.
     let good = *e.scene().unwrap().region_box(virl_scenes::Region::GoodZone).unwrap();
     let c = good.center();

@@ -1,5 +1,6 @@
 //! The simulated human expert succeeds on every seeded episode, for each subject, with the scene
-//! parameters varied.
+//! parameters varied. The default tier runs 7 seeds per task and subject that cover every
+//! varied value; the slow tier (`--include-ignored`, run by CI) the 50-seed sweeps.
 
 use virl_env::expert::{HumanExpert, subjects};
 use virl_env::{Env, TaskConfig, TaskEnv};
@@ -11,12 +12,13 @@ fn episode(kind: SceneKind, sets: &[String], seed: u64, subject: usize) -> (bool
     for s in sets {
         spec.apply_override(s).unwrap();
     }
-    let config = TaskConfig { horizon: 900, early_termination: true, ..TaskConfig::default() };
+    let horizon = virl_env::demos::DEMO_HORIZON;
+    let config = TaskConfig { horizon, early_termination: true, ..TaskConfig::default() };
     let mut env = TaskEnv::new(spec, EffectorMode::Hand, config).unwrap();
     let mut expert = HumanExpert::new(subjects()[subject].clone());
     env.reset(Some(seed)).unwrap();
     let mut phases = Vec::new();
-    for k in 0..900 {
+    for k in 0..horizon {
         let (a, phase) = expert.act(&env);
         if phases.last() != Some(&phase) {
             phases.push(phase);
@@ -28,35 +30,35 @@ fn episode(kind: SceneKind, sets: &[String], seed: u64, subject: usize) -> (bool
             return (s.info.success, k + 1, format!("regions {regions:?}; phases {phases:?}"));
         }
     }
-    (false, 900, format!("did not finish; phases {phases:?}"))
+    (false, horizon, format!("did not finish; phases {phases:?}"))
 }
 
-#[test]
-fn expert_sorts_onions_on_every_seed() {
+/// Seeds 0, 4, …, 24: each object count, speed (or colour mix) and blemish ratio at least once.
+const QUICK: [u64; 7] = [0, 4, 8, 12, 16, 20, 24];
+
+fn sort_onions(seeds: &[u64]) {
     for subject in 0..2 {
         let mut failures = Vec::new();
-        let mut steps = Vec::new();
-        for seed in 0..50u64 {
+        for &seed in seeds {
             let sets = vec![
                 format!("objects.count={}", 2 + seed % 3),
                 format!("conveyor.speed={}", [0.02, 0.04, 0.06][(seed / 3 % 3) as usize]),
                 format!("onions.blemished_fraction={}", [0.0, 0.5, 1.0][(seed / 9 % 3) as usize]),
             ];
-            let (ok, n, what) = episode(SceneKind::Onion, &sets, seed, subject);
-            steps.push(n);
+            let (ok, _, what) = episode(SceneKind::Onion, &sets, seed, subject);
             if !ok {
                 failures.push(format!("seed {seed} {sets:?}: {what}"));
             }
         }
-        assert!(failures.is_empty(), "subject {subject}: {} of 50 failed:\n{}", failures.len(), failures.join("\n"));
+        let n = seeds.len();
+        assert!(failures.is_empty(), "subject {subject}: {} of {n} failed:\n{}", failures.len(), failures.join("\n"));
     }
 }
 
-#[test]
-fn expert_pours_on_every_seed() {
+fn pour(seeds: &[u64]) {
     for subject in 0..2 {
         let mut failures = Vec::new();
-        for seed in 0..50u64 {
+        for &seed in seeds {
             let sets = vec![
                 format!("objects.count={}", 1 + seed % 3),
                 format!("bottles.red_fraction={}", [0.0, 0.5, 1.0][(seed / 3 % 3) as usize]),
@@ -66,6 +68,29 @@ fn expert_pours_on_every_seed() {
                 failures.push(format!("seed {seed} {sets:?}: {what}"));
             }
         }
-        assert!(failures.is_empty(), "subject {subject}: {} of 50 failed:\n{}", failures.len(), failures.join("\n"));
+        let n = seeds.len();
+        assert!(failures.is_empty(), "subject {subject}: {} of {n} failed:\n{}", failures.len(), failures.join("\n"));
     }
+}
+
+#[test]
+fn expert_sorts_onions_on_varied_seeds() {
+    sort_onions(&QUICK);
+}
+
+#[test]
+fn expert_pours_on_varied_seeds() {
+    pour(&QUICK);
+}
+
+#[test]
+#[ignore = "slow tier (50 seeds per subject): cargo test -- --include-ignored"]
+fn expert_sorts_onions_on_every_seed() {
+    sort_onions(&(0..50).collect::<Vec<_>>());
+}
+
+#[test]
+#[ignore = "slow tier (50 seeds per subject): cargo test -- --include-ignored"]
+fn expert_pours_on_every_seed() {
+    pour(&(0..50).collect::<Vec<_>>());
 }

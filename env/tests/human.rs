@@ -3,7 +3,6 @@
 use nalgebra::Vector3;
 use virl_env::expert::subjects;
 use virl_env::human::{HumanBody, KEYPOINTS};
-use virl_env::task::inspection_point;
 use virl_scenes::{EffectorMode, Region, Scene, SceneKind, SceneSpec};
 
 fn places(kind: SceneKind) -> Vec<(String, Vector3<f64>)> {
@@ -13,7 +12,7 @@ fn places(kind: SceneKind) -> Vec<(String, Vector3<f64>)> {
     out.push(("above the bin".into(), Vector3::new(bin.center().x, bin.center().y, bin.max.z + 0.2)));
     match kind {
         SceneKind::Onion => {
-            let top = scene.spec.get("conveyor.height") + 0.033;
+            let top = scene.spec.work_height() + 0.033;
             for y in [0.45, 0.2, 0.0, -0.3] {
                 for x in [0.53, 0.57] {
                     out.push((format!("onion on the belt at ({x}, {y})"), Vector3::new(x, y, top)));
@@ -21,7 +20,7 @@ fn places(kind: SceneKind) -> Vec<(String, Vector3<f64>)> {
             }
             let good = *scene.region_box(Region::GoodZone).unwrap();
             out.push(("into the good tray".into(), Vector3::new(good.center().x, good.center().y, good.min.z + 0.07)));
-            out.push(("inspection point".into(), inspection_point(kind)));
+            out.push(("inspection point".into(), scene.spec.onion().unwrap().inspection));
         }
         SceneKind::Pour => {
             for i in 0..scene.objects().len() {
@@ -46,7 +45,7 @@ fn places(kind: SceneKind) -> Vec<(String, Vector3<f64>)> {
 fn every_task_place_is_within_the_humans_reach() {
     for kind in SceneKind::ALL {
         for subject in subjects() {
-            let mut body = HumanBody::new(&subject, kind).unwrap();
+            let mut body = HumanBody::new(&subject, &SceneSpec::defaults(kind)).unwrap();
             for (what, p) in places(kind) {
                 let mut err = f64::INFINITY;
                 for _ in 0..20 {
@@ -71,5 +70,6 @@ fn every_task_place_is_within_the_humans_reach() {
             }
         }
     }
-    assert_eq!(KEYPOINTS.len(), 6);
+    // Files and detectors name the keypoints in this order.
+    assert_eq!(KEYPOINTS, ["hip", "shoulder", "elbow", "wrist", "index", "thumb"]);
 }

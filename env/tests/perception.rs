@@ -4,8 +4,9 @@ use nalgebra::Vector3;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use virl_env::perception::{
-    Camera, Detection, Intrinsics, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, object_of_interest,
+    Camera, Detection, Intrinsics, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, Target, object_of_interest,
 };
+use virl_env::{Label, TaskRules};
 use virl_scenes::{EffectorMode, Scene, SceneKind, SceneSpec};
 
 fn camera() -> Camera {
@@ -36,7 +37,7 @@ fn deprojection_inverts_projection_exactly() {
 #[test]
 fn detection_error_matches_the_configured_noise() {
     let cam = camera();
-    let noise = NoiseModel { pixel_sigma: 3.0, depth_sigma: 0.01, miss_probability: 0.0, occlusion_tolerance: 0.03 };
+    let noise = NoiseModel { pixel_sigma: 3.0, depth_sigma: 0.01, ..NoiseModel::exact() };
     let mut rng = StdRng::seed_from_u64(2);
     let p = Vector3::new(0.3, -0.1, 1.2);
     let z = cam.project(&p).unwrap().z;
@@ -65,7 +66,7 @@ fn ray_cast_depth_sees_the_scene_and_occlusion_is_real() {
     let mut scene = Scene::new(&SceneSpec::defaults(SceneKind::Pour), 0, EffectorMode::Hand).unwrap();
     scene.run_for(0.2).unwrap();
     let cam = Camera { intrinsics: Intrinsics::l515(), pose: scene.camera_pose() };
-    let table_top = scene.spec.get("table.height");
+    let table_top = scene.spec.work_height();
     // A point on the table top in clear view: the ray depth equals its depth.
     let on_table = Vector3::new(0.3, -0.05, table_top);
     let px = cam.project(&on_table).unwrap();
@@ -96,13 +97,13 @@ fn ray_cast_depth_sees_the_scene_and_occlusion_is_real() {
 }
 
 fn det(object: usize, x: f64, y: f64, confidence: f64, dealt_with: bool) -> ObjectDetection {
-    ObjectDetection { object, position: Vector3::new(x, y, 0.9), confidence, label: 1, dealt_with }
+    ObjectDetection { object, position: Vector3::new(x, y, 0.9), confidence, label: Label::Blemished, dealt_with }
 }
 
 #[test]
 fn object_of_interest_rules() {
     let ee = Vector3::new(0.6, 0.0, 1.0);
-    let pick = |dets: &[ObjectDetection]| match object_of_interest(dets, &ee) {
+    let pick = |dets: &[ObjectDetection]| match object_of_interest(dets, &ee, TaskRules::default().near_ee_radius) {
         ObjectOfInterest::Object { object, .. } => Some(object),
         ObjectOfInterest::Missing => None,
     };
@@ -131,7 +132,7 @@ fn the_torso_hides_the_elbow() {
     use virl_env::expert::subjects;
     use virl_env::human::HumanBody;
     let subject = &subjects()[0];
-    let mut body = HumanBody::new(subject, SceneKind::Onion).unwrap();
+    let mut body = HumanBody::new(subject, &SceneSpec::defaults(SceneKind::Onion)).unwrap();
     body.q = vec![0.0; 7]; // arm hanging beside the torso
     let k = body.keypoints().0;
     let elbow = Vector3::from(k[2]);
@@ -150,19 +151,21 @@ fn the_torso_hides_the_elbow() {
     let exact = NoiseModel::exact();
     let mut rng = StdRng::seed_from_u64(4);
     let occ = body.occluders();
+    let own = body.own_links(2);
+    let target = |skip| Target { own_object: None, skip, radius: 0.03, previous: None };
     assert_eq!(
-        cam.detect_with(None, &occ, &body.own_links(2), &elbow, None, &exact, &mut rng),
+        cam.detect_with(None, &occ, &target(&own), &elbow, &exact, &mut rng),
         Detection::Missed(Missed::Occluded)
     );
     // Without the body the elbow is in plain view; from the front it is seen with the body.
-    assert!(matches!(cam.detect_with(None, &[], &[], &elbow, None, &exact, &mut rng), Detection::Seen { .. }));
+    assert!(matches!(cam.detect_with(None, &[], &target(&[]), &elbow, &exact, &mut rng), Detection::Seen { .. }));
     let front = camera();
-    assert!(matches!(
-        front.detect_with(None, &occ, &body.own_links(2), &elbow, None, &exact, &mut rng),
-        Detection::Seen { .. }
-    ));
+    assert!(matches!(front.detect_with(None, &occ, &target(&own), &elbow, &exact, &mut rng), Detection::Seen { .. }));
     // The joint's own segments do not hide it, but the segments' shapes would if not skipped.
-    assert_eq!(front.detect_with(None, &occ, &[], &elbow, None, &exact, &mut rng), Detection::Missed(Missed::Occluded));
+    assert_eq!(
+        front.detect_with(None, &occ, &target(&[]), &elbow, &exact, &mut rng),
+        Detection::Missed(Missed::Occluded)
+    );
 }
 
 #[test]
@@ -183,4 +186,48 @@ fn depth_image_is_the_ray_cast_depth() {
     let (u, v) = ((c as f64 + 0.5) * k.width as f64 / w as f64, (r as f64 + 0.5) * k.height as f64 / h as f64);
     let (z, _) = cam.ray_depth(&scene, u, v, 6.0).unwrap();
     assert!((img[(r * w + c) as usize] as f64 - z).abs() < 1e-5);
+}
+
+#[test]
+fn confidence_falls_with_occlusion_border_blur_and_size() {
+    let m = virl_env::perception::ConfidenceModel::default();
+    let clear = m.score(1.0, 0.0, 0.0, 30.0);
+    assert!(clear > 0.85 && clear <= m.max, "{clear}");
+    assert!(m.score(0.6, 0.0, 0.0, 30.0) < clear, "partial occlusion");
+    assert!(m.score(1.0, 1.0, 0.0, 30.0) < clear, "at the image corner");
+    assert!(m.score(1.0, 0.0, 2000.0, 30.0) < clear, "motion blur");
+    assert!(m.score(1.0, 0.0, 0.0, 3.0) < clear, "a small target");
+    // Together they bring it below the paper's 0.5.
+    assert!(m.score(0.6, 0.5, 1000.0, 10.0) < 0.5);
+}
+
+#[test]
+fn the_half_confidence_rule_fires_on_simulated_data() {
+    use virl_env::demos::{record_episode, summarize};
+    use virl_env::expert::subjects;
+    use virl_env::perception::ConfidenceModel;
+    let mut spec = SceneSpec::defaults(SceneKind::Onion);
+    spec.apply_override("objects.count=2").unwrap();
+    let demos: Vec<_> =
+        (0..3).map(|seed| record_episode(&spec, &subjects()[0], seed, &NoiseModel::default(), 900).unwrap()).collect();
+    let summary = summarize(&demos, Vec::new());
+    assert!(summary.low_confidence_fraction > 0.0, "{summary:?}");
+    // Where it fired, the object of interest is missing and its label unknown.
+    let unsure: Vec<_> = demos
+        .iter()
+        .flat_map(|d| &d.steps)
+        .filter(|s| s.objects.iter().any(|o| o.detection.missed == Some(Missed::LowConfidence)) && s.s.object.is_none())
+        .collect();
+    assert!(!unsure.is_empty());
+    assert!(unsure.iter().all(|s| Label::from_code(SceneKind::Onion, s.s.label) == Label::Unknown));
+    // A low-confidence detection keeps its confidence in the file, below 0.5.
+    for s in &unsure {
+        for o in s.objects.iter().filter(|o| o.detection.missed == Some(Missed::LowConfidence)) {
+            assert!(o.detection.confidence < 0.5 && o.detection.uvz.is_none(), "{:?}", o.detection);
+        }
+    }
+    // A detector that is always sure never fires it.
+    let sure = NoiseModel { confidence: ConfidenceModel::certain(), ..NoiseModel::default() };
+    let demos: Vec<_> = (0..3).map(|seed| record_episode(&spec, &subjects()[0], seed, &sure, 900).unwrap()).collect();
+    assert_eq!(summarize(&demos, Vec::new()).low_confidence_fraction, 0.0);
 }

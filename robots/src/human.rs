@@ -16,13 +16,24 @@ pub const DEFAULT_HEIGHT_M: f64 = 1.75;
 /// Default body mass, kg.
 pub const DEFAULT_MASS_KG: f64 = 75.0;
 
-/// Fractions of H (Winter): upper arm, forearm, hand lengths; shoulder height; half shoulder width.
-const UPPER_ARM: f64 = 0.186;
-const FOREARM: f64 = 0.146;
-const HAND: f64 = 0.108;
-const SHOULDER_HEIGHT: f64 = 0.818;
-const SHOULDER_OFFSET: f64 = 0.1295;
-const HIP_HEIGHT: f64 = 0.530;
+/// Upper-arm length, fraction of H (Winter).
+pub const UPPER_ARM: f64 = 0.186;
+/// Forearm length, fraction of H.
+pub const FOREARM: f64 = 0.146;
+/// Hand length, fraction of H.
+pub const HAND: f64 = 0.108;
+/// Shoulder (acromion) height, fraction of H.
+pub const SHOULDER_HEIGHT: f64 = 0.818;
+/// Half the shoulder width (body centre line to the shoulder joint), fraction of H.
+pub const SHOULDER_OFFSET: f64 = 0.1295;
+/// Hip (greater trochanter) height, fraction of H.
+pub const HIP_HEIGHT: f64 = 0.530;
+/// Half the hip width (body centre line to the hip joint), fraction of H.
+pub const HIP_HALF_WIDTH: f64 = 0.0955;
+/// Thumb tip ahead of the hand frame (thumb forward at the zero pose), fraction of H.
+pub const THUMB_FORWARD: f64 = 0.02;
+/// Thumb tip below the hand frame, fraction of H.
+pub const THUMB_DOWN: f64 = 0.05;
 /// Hand COM from the wrist, fraction of hand length: the grasp site (palm-centre proxy).
 const HAND_COM: f64 = 0.506;
 

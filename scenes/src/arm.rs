@@ -126,14 +126,10 @@ impl Arm {
     /// The arm of scene `kind` (its robot, root pose, home configuration and the spec's motor
     /// gains), inserted into `world`: what [`crate::Scene::new`] builds in arm mode.
     pub fn for_scene(kind: crate::SceneKind, spec: &crate::SceneSpec, world: &mut PhysicsWorld) -> Result<Arm> {
-        Arm::insert(
-            crate::scene_robot(kind),
-            crate::robot_root_pose(kind),
-            &crate::home_configuration(kind),
-            spec.get("arm.stiffness"),
-            spec.get("arm.damping"),
-            world,
-        )
+        let which = crate::scene_robot(kind);
+        let home = home_joints(&Robot::builtin(which), spec)?;
+        let params = spec.arm();
+        Arm::insert(which, crate::robot_root_pose(spec), &home, params.stiffness, params.damping, world)
     }
 
     /// Number of actuated joints.
@@ -241,4 +237,27 @@ impl Arm {
             }
         }
     }
+}
+
+/// The spec's home configuration for `robot`: one `arm.home.<joint>` key per actuated joint, in
+/// the robot's joint order, each within the joint's limits (an error names the key).
+pub fn home_joints(robot: &Robot, spec: &crate::SceneSpec) -> Result<Vec<f64>> {
+    let home = spec.arm().home;
+    let names: Vec<&str> = robot.actuated_joints().map(|j| j.name.as_str()).collect();
+    let given: Vec<&str> = home.iter().map(|(n, _)| n.as_str()).collect();
+    if names != given {
+        return Err(Error::Layout(format!(
+            "arm.home: keys {given:?} do not name the joints of '{}' in order ({names:?})",
+            robot.name()
+        )));
+    }
+    for ((name, v), lim) in home.iter().zip(robot.limits()) {
+        if *v < lim.lower || *v > lim.upper {
+            return Err(Error::Layout(format!(
+                "arm.home.{name} = {v} is outside the joint's limits [{}, {}]",
+                lim.lower, lim.upper
+            )));
+        }
+    }
+    Ok(home.iter().map(|(_, v)| *v).collect())
 }

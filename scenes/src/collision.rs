@@ -63,7 +63,7 @@ impl ArmCollisionChecker {
     /// clearance `margin` (m).
     pub fn for_scene(scene: &Scene, margin: f64) -> ArmCollisionChecker {
         let robot = Robot::builtin(scene_robot(scene.kind));
-        let world_from_root = robot_root_pose(scene.kind);
+        let world_from_root = robot_root_pose(&scene.spec);
         let mut world = PhysicsWorld::new();
         for f in scene.fixtures() {
             let shape = match f.shape {
@@ -202,22 +202,11 @@ impl ArmCollisionChecker {
     }
 }
 
-/// A shape outside the physics that still blocks the camera (e.g. the demonstrator's body).
-#[derive(Clone, Debug)]
-pub struct Occluder {
-    /// A tag the caller uses to skip some occluders (e.g. the link a keypoint lies in).
-    pub tag: usize,
-    /// The shape.
-    pub geometry: Geometry,
-    /// Its world pose.
-    pub pose: Isometry3<f64>,
-}
-
-/// Distance along the unit ray from `origin` towards `dir` to the nearest occluder whose tag is
-/// not in `skip`, within `max` m.
-pub fn cast_ray_occluders(
-    occluders: &[Occluder],
-    skip: &[usize],
+/// Distance along the ray from `origin` towards `dir` (any length; normalised here) to a URDF
+/// geometry placed at `pose`, within `max` m; `None` if it misses or the direction is zero.
+pub fn cast_ray_geometry(
+    geometry: &Geometry,
+    pose: &Isometry3<f64>,
     origin: &nalgebra::Vector3<f64>,
     dir: &nalgebra::Vector3<f64>,
     max: f64,
@@ -227,12 +216,6 @@ pub fn cast_ray_occluders(
         return None;
     }
     let ray = Ray::new(crate::convert::to_vector(origin), crate::convert::to_vector(&(dir / n)));
-    occluders
-        .iter()
-        .filter(|o| !skip.contains(&o.tag))
-        .filter_map(|o| {
-            let (shape, fix) = shared_shape(&o.geometry)?;
-            shape.cast_ray(&to_pose(&(o.pose * fix)), &ray, max as f32, true).map(|t| t as f64)
-        })
-        .min_by(f64::total_cmp)
+    let (shape, fix) = shared_shape(geometry)?;
+    shape.cast_ray(&to_pose(&(pose * fix)), &ray, max as f32, true).map(|t| t as f64)
 }

@@ -8,8 +8,6 @@
 //! - [`Arm`]: the robot inserted with `rapier3d-urdf`, its joints commanded as position targets.
 //! - [`collision::ArmCollisionChecker`]: arm configurations against the scene's fixtures and
 //!   the arm's own links, through Rapier's query pipeline (for the planners).
-//! - [`demo`]: a scripted pick-and-place (joint targets from our own IK), the smoke demo of
-//!   `virl scene`.
 //!
 //! Limitations: grasping is an attach assist (see [`Scene::grasp`]); liquid is a set of small
 //! balls; the arm's links do not collide with each other in the physics.
@@ -19,16 +17,19 @@
 pub mod arm;
 pub mod collision;
 pub mod convert;
-pub mod demo;
 pub mod scene;
 pub mod spec;
 
 pub use arm::Arm;
+pub use arm::home_joints;
 pub use scene::{
     BottleColor, EffectorMode, Fixture, FixtureShape, Object, ObjectKind, Region, RegionBox, Scene, Snapshot,
-    home_configuration, robot_root_pose, scene_robot,
+    robot_root_pose, scene_robot,
 };
-pub use spec::{Param, SceneKind, SceneSpec, SpecError};
+pub use spec::{
+    ArmParams, CameraParams, ConveyorParams, OnionParams, OpenBox, Param, PhysicsParams, PourParams, SceneKind,
+    SceneSpec, SpecError,
+};
 
 /// Errors of the scenes crate.
 #[derive(Debug, thiserror::Error)]

@@ -10,7 +10,7 @@ use virl_robots::Builtin;
 
 use crate::arm::{ARM_GROUP, Arm, FIXTURE_GROUP, OBJECT_GROUP, PARTICLE_GROUP};
 use crate::convert::{to_iso, to_pose, to_vec3, to_vector};
-use crate::spec::{SceneKind, SceneSpec};
+use crate::spec::{OnionParams, PourParams, SceneKind, SceneSpec};
 use crate::{Error, Result};
 
 /// Who moves the end effector.
@@ -69,6 +69,24 @@ pub enum BottleColor {
     Red,
     /// Pours into the blue container.
     Blue,
+}
+
+impl BottleColor {
+    /// The container its liquid belongs in: blue → the blue container, red → the black one.
+    pub fn container(self) -> Region {
+        match self {
+            BottleColor::Blue => Region::BlueContainer,
+            BottleColor::Red => Region::BlackContainer,
+        }
+    }
+
+    /// The other container (pouring there is wrong).
+    pub fn wrong_container(self) -> Region {
+        match self {
+            BottleColor::Blue => Region::BlackContainer,
+            BottleColor::Red => Region::BlueContainer,
+        }
+    }
 }
 
 /// What an object is.
@@ -245,12 +263,9 @@ pub struct Scene {
     steps: u64,
 }
 
-/// Where the robot's root stands in each scene.
-pub fn robot_root_pose(kind: SceneKind) -> Isometry3<f64> {
-    match kind {
-        SceneKind::Onion => Isometry3::translation(0.0, 0.0, 0.92),
-        SceneKind::Pour => Isometry3::translation(0.0, 0.0, 0.80),
-    }
+/// Where the robot's root stands: `world_from_root` from the spec's `arm.base_*` (facing +x).
+pub fn robot_root_pose(spec: &SceneSpec) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::from(spec.arm().base), UnitQuaternion::identity())
 }
 
 /// The robot of each scene.
@@ -261,16 +276,6 @@ pub fn scene_robot(kind: SceneKind) -> Builtin {
     }
 }
 
-/// The arm's start configuration in each scene (elbow up, gripper above the work area).
-pub fn home_configuration(kind: SceneKind) -> Vec<f64> {
-    match kind {
-        // Sawyer: gripper pointing down at (0.45, 0.05, 1.2), 20 cm above the belt.
-        SceneKind::Onion => vec![-0.076, -1.498, -0.214, 2.01, 0.018, 1.061, 0.0],
-        // iisy: gripper pointing down at (0.35, 0, 1.08), 18 cm above the table.
-        SceneKind::Pour => vec![0.0, -1.39, 1.221, 0.0, 1.739, 0.0],
-    }
-}
-
 const BELT_THICKNESS: f64 = 0.05;
 
 impl Scene {
@@ -278,8 +283,9 @@ impl Scene {
     pub fn new(spec: &SceneSpec, seed: u64, mode: EffectorMode) -> Result<Scene> {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -9.81);
-        world.integration_parameters.dt = spec.get("physics.dt") as f32;
-        world.integration_parameters.num_solver_iterations = spec.get_usize("physics.solver_iterations");
+        let physics = spec.physics();
+        world.integration_parameters.dt = physics.dt as f32;
+        world.integration_parameters.num_solver_iterations = physics.solver_iterations;
         let mut scene = Scene {
             kind: spec.kind,
             spec: spec.clone(),
@@ -301,12 +307,16 @@ impl Scene {
             steps: 0,
         };
         scene.add_floor();
-        scene.check_layout()?;
         let mut rng = StdRng::seed_from_u64(seed);
-        match spec.kind {
-            SceneKind::Onion => scene.build_onion(&mut rng),
-            SceneKind::Pour => scene.build_pour(&mut rng),
+        if let Some(onion) = spec.onion() {
+            check_onion_layout(&onion, spec.object_count())?;
+            scene.build_onion(&onion, &mut rng);
         }
+        if let Some(pour) = spec.pour() {
+            scene.build_pour(&pour, &mut rng);
+        }
+        let camera = spec.camera();
+        scene.camera = look_at(camera.eye, camera.target);
         let kind = spec.kind;
         match mode {
             EffectorMode::Arm => {
@@ -315,32 +325,14 @@ impl Scene {
             EffectorMode::Hand => {
                 // The hand starts where the arm's TCP would be at home, pointing down.
                 let robot = virl_robots::Robot::builtin(scene_robot(kind));
-                let tcp = robot.link_index(scene_robot(kind).tcp_link()).expect("tcp link");
-                let fk = robot.link_poses(&home_configuration(kind))?;
-                scene.hand_pose = robot_root_pose(kind) * fk[tcp];
+                let tcp = robot.link_index(scene_robot(kind).tcp_link())?;
+                let fk = robot.link_poses(&crate::arm::home_joints(&robot, spec)?)?;
+                scene.hand_pose = robot_root_pose(spec) * fk[tcp];
                 scene.hand_target = scene.hand_pose;
             }
         }
         scene.prev_tcp = scene.tcp_pose();
         Ok(scene)
-    }
-
-    /// Checks relations between keys that ranges alone cannot.
-    fn check_layout(&self) -> Result<()> {
-        if self.kind == SceneKind::Onion {
-            let s = &self.spec;
-            let last = s.get("onions.first_y") + (s.get_usize("objects.count") as f64 - 1.0) * s.get("onions.spacing");
-            let upstream = s.get("conveyor.center_y") + s.get("conveyor.length") / 2.0;
-            let downstream = s.get("conveyor.center_y") - s.get("conveyor.length") / 2.0;
-            let first = s.get("onions.first_y");
-            if last > upstream - s.get("onions.radius") || first < downstream + s.get("onions.radius") {
-                return Err(Error::Layout(format!(
-                    "onions span y = {first:.3} .. {last:.3} (onions.first_y + (objects.count - 1) * onions.spacing), \
-                     which does not fit on the belt, y = {downstream:.3} .. {upstream:.3} (conveyor.center_y ± conveyor.length / 2)"
-                )));
-            }
-        }
-        Ok(())
     }
 
     fn add_floor(&mut self) {
@@ -384,11 +376,19 @@ impl Scene {
         }
     }
 
-    fn build_onion(&mut self, rng: &mut StdRng) {
-        let s = self.spec.clone();
-        let (speed, top, cx, cy) =
-            (s.get("conveyor.speed"), s.get("conveyor.height"), s.get("conveyor.center_x"), s.get("conveyor.center_y"));
-        let (width, length) = (s.get("conveyor.width"), s.get("conveyor.length"));
+    fn add_bin(&mut self) {
+        let b = self.spec.bin();
+        let c = b.floor_center;
+        let mut bin =
+            self.add_open_box("bin", [c.x, c.y, c.z], b.inner_half, b.wall_height, 0.02, [0.35, 0.25, 0.15, 1.0]);
+        bin.region = Region::Bin;
+        self.regions.push(bin);
+    }
+
+    fn build_onion(&mut self, s: &OnionParams, rng: &mut StdRng) {
+        let c = s.conveyor;
+        let (speed, top, cx, cy) = (c.speed, c.height, c.center_x, c.center_y);
+        let (width, length) = (c.width, c.length);
         let belt = self.add_box(
             "conveyor/belt",
             [cx, cy, top - BELT_THICKNESS / 2.0],
@@ -412,21 +412,20 @@ impl Scene {
         });
         // Downstream (−y), within reach of the robot and of the worker's right hand: a bin on the
         // floor, and the good tray on a stand beside the belt's downstream corner.
-        let mut bin = self.add_open_box("bin", [-0.01, -0.52, 0.02], [0.13, 0.13], 0.78, 0.02, [0.35, 0.25, 0.15, 1.0]);
-        bin.region = Region::Bin;
-        self.regions.push(bin);
-        let good_y = (cy - length / 2.0 + 0.2).max(-0.45);
-        let tray_floor = top - 0.04;
+        self.add_bin();
+        let [good_x, good_y] = s.tray_center;
+        let tray_floor = top - s.tray_below_belt;
+        let stand_half = s.tray_half_width - 0.01;
         self.add_box(
             "good_zone/stand",
-            [0.255, good_y, (tray_floor - 0.02) / 2.0],
-            [0.08, 0.08, (tray_floor - 0.02) / 2.0],
+            [good_x, good_y, (tray_floor - 0.02) / 2.0],
+            [stand_half, stand_half, (tray_floor - 0.02) / 2.0],
             [0.45, 0.47, 0.5, 1.0],
         );
         let mut good = self.add_open_box(
             "good_zone",
-            [0.255, good_y, tray_floor],
-            [0.09, 0.09],
+            [good_x, good_y, tray_floor],
+            [s.tray_half_width, s.tray_half_width],
             0.05,
             0.02,
             [0.2, 0.6, 0.25, 1.0],
@@ -435,17 +434,16 @@ impl Scene {
         self.regions.push(good);
 
         // Onions, from the most downstream one upstream (the belt runs towards -y).
-        let count = s.get_usize("objects.count");
-        let n_blemished = (s.get("onions.blemished_fraction") * count as f64).round() as usize;
+        let count = self.spec.object_count();
+        let n_blemished = (s.blemished_fraction * count as f64).round() as usize;
         let mut flags: Vec<bool> = (0..count).map(|i| i < n_blemished).collect();
         flags.shuffle(rng);
-        let (r, h, mass, friction) =
-            (s.get("onions.radius"), s.get("onions.height"), s.get("onions.mass"), s.get("onions.friction"));
+        let (r, h, mass, friction) = (s.radius, s.height, s.mass, s.friction);
         let border = (0.4 * r).min(0.45 * h);
         for (i, blemished) in flags.into_iter().enumerate() {
-            let jitter = s.get("onions.jitter");
+            let jitter = s.jitter;
             let x = cx + if jitter > 0.0 { rng.random_range(-jitter..=jitter) } else { 0.0 };
-            let y = s.get("onions.first_y") + i as f64 * s.get("onions.spacing");
+            let y = s.first_y + i as f64 * s.spacing;
             let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
             let dir_angle: f64 = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
             let pose = Isometry3::from_parts(
@@ -468,15 +466,12 @@ impl Scene {
                 collider,
             });
         }
-        // The camera stands across the belt, facing the worker's station (camera z forward, y down).
-        self.camera = look_at(Vector3::new(1.4, 0.05, 1.6), Vector3::new(0.25, 0.0, 1.2));
     }
 
-    fn build_pour(&mut self, rng: &mut StdRng) {
-        let s = self.spec.clone();
-        let top = s.get("table.height");
-        let table_c = [0.5, 0.0];
-        let table_half = [0.25, 0.5];
+    fn build_pour(&mut self, s: &PourParams, rng: &mut StdRng) {
+        let top = s.table_height;
+        let table_c = s.table_center;
+        let table_half = s.table_half;
         let wood = [0.55, 0.42, 0.3, 1.0];
         self.add_box("table/top", [table_c[0], table_c[1], top - 0.02], [table_half[0], table_half[1], 0.02], wood);
         for (k, (dx, dy)) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)].iter().enumerate() {
@@ -493,38 +488,44 @@ impl Scene {
             min: Vector3::new(table_c[0] - table_half[0], table_c[1] - table_half[1], top - 0.01),
             max: Vector3::new(table_c[0] + table_half[0], table_c[1] + table_half[1], top + 0.4),
         });
-        let mut blue =
-            self.add_open_box("blue_container", [0.4, 0.28, top + 0.01], [0.1, 0.1], 0.1, 0.01, [0.15, 0.3, 0.85, 1.0]);
+        let (half, wall_h) = (s.container_half_width, s.container_wall_height);
+        let [bx, by] = s.blue_container;
+        let mut blue = self.add_open_box(
+            "blue_container",
+            [bx, by, top + 0.01],
+            [half, half],
+            wall_h,
+            0.01,
+            [0.15, 0.3, 0.85, 1.0],
+        );
         blue.region = Region::BlueContainer;
+        let [kx, ky] = s.black_container;
         let mut black = self.add_open_box(
             "black_container",
-            [0.4, -0.28, top + 0.01],
-            [0.1, 0.1],
-            0.1,
+            [kx, ky, top + 0.01],
+            [half, half],
+            wall_h,
             0.01,
             [0.08, 0.08, 0.08, 1.0],
         );
         black.region = Region::BlackContainer;
-        let mut bin = self.add_open_box("bin", [0.05, -0.5, 0.02], [0.13, 0.12], 0.78, 0.02, [0.35, 0.25, 0.15, 1.0]);
-        bin.region = Region::Bin;
         // Containers before the table, so a particle inside a container counts as in the container.
         self.regions.insert(0, black);
         self.regions.insert(0, blue);
-        self.regions.push(bin);
+        self.add_bin();
 
-        let count = s.get_usize("objects.count");
-        let n_red = (s.get("bottles.red_fraction") * count as f64).round() as usize;
+        let count = self.spec.object_count();
+        let n_red = (s.red_fraction * count as f64).round() as usize;
         let mut colors: Vec<BottleColor> =
             (0..count).map(|i| if i < n_red { BottleColor::Red } else { BottleColor::Blue }).collect();
         colors.shuffle(rng);
-        let (r, h, mass, friction) =
-            (s.get("bottles.radius"), s.get("bottles.height"), s.get("bottles.mass"), s.get("bottles.friction"));
+        let (r, h, mass, friction) = (s.bottle_radius, s.bottle_height, s.bottle_mass, s.bottle_friction);
         let wall = 0.006;
-        let n_particles = s.get_usize("bottles.particles");
-        let (pr, pm) = (s.get("bottles.particle_radius"), s.get("bottles.particle_mass"));
+        let n_particles = s.particles;
+        let (pr, pm) = (s.particle_radius, s.particle_mass);
         for (i, color) in colors.into_iter().enumerate() {
-            let y = (i as f64 - (count as f64 - 1.0) / 2.0) * 0.13;
-            let center = Vector3::new(0.57, y, top + h / 2.0 + 0.001);
+            let y = (i as f64 - (count as f64 - 1.0) / 2.0) * s.bottle_spacing;
+            let center = Vector3::new(s.bottles_x, y, top + h / 2.0 + 0.001);
             let body = self.world.bodies.insert(
                 RigidBodyBuilder::dynamic().translation(to_vector(&center)).ccd_enabled(true).angular_damping(0.5),
             );
@@ -565,7 +566,6 @@ impl Scene {
                 self.particles.push(Particle { body: pb, bottle: i });
             }
         }
-        self.camera = look_at(Vector3::new(1.4, 0.1, 1.6), Vector3::new(0.15, 0.0, 1.2));
     }
 
     /// Advances the physics by one timestep.
@@ -739,7 +739,7 @@ impl Scene {
         }
         let tcp = self.tcp_pose();
         let p = tcp.translation.vector;
-        let radius = self.spec.get("grasp.radius");
+        let radius = self.spec.grasp_radius();
         let mut best: Option<(usize, f64)> = None;
         for (i, o) in self.objects.iter().enumerate() {
             let pose = self.object_pose(i);
@@ -827,7 +827,7 @@ impl Scene {
     /// fixture, the arm or liquid). Solid: a ray starting inside a shape hits at 0.
     pub fn cast_ray(&self, origin: &Vector3<f64>, dir: &Vector3<f64>, max: f64) -> Option<(f64, Option<usize>)> {
         let n = dir.norm();
-        if !(n > 0.0 && n.is_finite() && max > 0.0) || !origin.iter().all(|v| v.is_finite()) {
+        if !(n > 0.0 && n.is_finite() && max > 0.0 && origin.iter().all(|v| v.is_finite())) {
             return None;
         }
         let ray = Ray::new(to_vector(origin), to_vector(&(dir / n)));
@@ -952,6 +952,21 @@ fn bottle_collider(r: f64, h: f64, wall: f64, mass: f64) -> ColliderBuilder {
         ));
     }
     ColliderBuilder::compound(parts).mass(mass as f32)
+}
+
+/// Checks relations between the onion line's keys that ranges alone cannot.
+fn check_onion_layout(s: &OnionParams, count: usize) -> Result<()> {
+    let last = s.first_y + (count as f64 - 1.0) * s.spacing;
+    let upstream = s.conveyor.center_y + s.conveyor.length / 2.0;
+    let downstream = s.conveyor.center_y - s.conveyor.length / 2.0;
+    let first = s.first_y;
+    if last > upstream - s.radius || first < downstream + s.radius {
+        return Err(Error::Layout(format!(
+            "onions span y = {first:.3} .. {last:.3} (onions.first_y + (objects.count - 1) * onions.spacing), \
+             which does not fit on the belt, y = {downstream:.3} .. {upstream:.3} (conveyor.center_y ± conveyor.length / 2)"
+        )));
+    }
+    Ok(())
 }
 
 /// `world_from_camera` for a camera at `eye` looking at `target` (x right, y down, z forward).

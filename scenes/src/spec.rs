@@ -8,6 +8,7 @@
 use std::collections::BTreeMap;
 use std::fmt;
 
+use nalgebra::Vector3;
 use serde::Serialize;
 
 /// Which scene.
@@ -93,7 +94,27 @@ const COMMON: &[Param] = &[
     p("grasp.radius", 0.01, 0.2),
     p("arm.stiffness", 10.0, 1e6),
     p("arm.damping", 0.0, 1e4),
+    p("arm.base_x", -2.0, 2.0),
+    p("arm.base_y", -2.0, 2.0),
+    p("arm.base_z", 0.0, 2.0),
+    p("bin.center_x", -2.0, 2.0),
+    p("bin.center_y", -2.0, 2.0),
+    p("bin.floor_z", 0.0, 1.5),
+    p("bin.half_x", 0.05, 0.5),
+    p("bin.half_y", 0.05, 0.5),
+    p("bin.wall_height", 0.05, 1.5),
+    p("camera.eye_x", -5.0, 5.0),
+    p("camera.eye_y", -5.0, 5.0),
+    p("camera.eye_z", 0.0, 5.0),
+    p("camera.target_x", -5.0, 5.0),
+    p("camera.target_y", -5.0, 5.0),
+    p("camera.target_z", 0.0, 5.0),
+    p("station.x", -2.0, 2.0),
+    p("station.y", -2.0, 2.0),
 ];
+
+/// Any joint angle of a home configuration, rad (the robot's own limits are checked when the arm is built).
+const HOME: (f64, f64) = (-2.0 * std::f64::consts::PI, 2.0 * std::f64::consts::PI);
 
 const ONION_PARAMS: &[Param] = &[
     p("conveyor.speed", 0.0, 0.5),
@@ -111,10 +132,28 @@ const ONION_PARAMS: &[Param] = &[
     p("onions.friction", 0.1, 2.0),
     p("onions.first_y", -1.0, 1.5),
     p("onions.jitter", 0.0, 0.1),
+    p("tray.center_x", -2.0, 2.0),
+    p("tray.center_y", -2.0, 2.0),
+    p("tray.half_width", 0.05, 0.3),
+    p("tray.below_belt", 0.0, 0.3),
+    p("inspection.x", -2.0, 2.0),
+    p("inspection.y", -2.0, 2.0),
+    p("inspection.z", 0.3, 2.5),
+    p("arm.home.right_j0", HOME.0, HOME.1),
+    p("arm.home.right_j1", HOME.0, HOME.1),
+    p("arm.home.right_j2", HOME.0, HOME.1),
+    p("arm.home.right_j3", HOME.0, HOME.1),
+    p("arm.home.right_j4", HOME.0, HOME.1),
+    p("arm.home.right_j5", HOME.0, HOME.1),
+    p("arm.home.right_j6", HOME.0, HOME.1),
 ];
 
 const POUR_PARAMS: &[Param] = &[
     p("table.height", 0.5, 1.0),
+    p("table.center_x", -1.0, 2.0),
+    p("table.center_y", -1.0, 1.0),
+    p("table.half_x", 0.1, 1.0),
+    p("table.half_y", 0.1, 1.0),
     int("objects.count", 1.0, 4.0),
     p("bottles.red_fraction", 0.0, 1.0),
     int("bottles.particles", 0.0, 80.0),
@@ -124,6 +163,20 @@ const POUR_PARAMS: &[Param] = &[
     p("bottles.height", 0.1, 0.35),
     p("bottles.mass", 0.05, 1.0),
     p("bottles.friction", 0.1, 2.0),
+    p("bottles.x", -1.0, 2.0),
+    p("bottles.spacing", 0.08, 0.5),
+    p("containers.blue_x", -1.0, 2.0),
+    p("containers.blue_y", -1.0, 1.0),
+    p("containers.black_x", -1.0, 2.0),
+    p("containers.black_y", -1.0, 1.0),
+    p("containers.half_width", 0.04, 0.3),
+    p("containers.wall_height", 0.03, 0.3),
+    p("arm.home.joint_1", HOME.0, HOME.1),
+    p("arm.home.joint_2", HOME.0, HOME.1),
+    p("arm.home.joint_3", HOME.0, HOME.1),
+    p("arm.home.joint_4", HOME.0, HOME.1),
+    p("arm.home.joint_5", HOME.0, HOME.1),
+    p("arm.home.joint_6", HOME.0, HOME.1),
 ];
 
 /// Errors in a scene spec. Each names the key (and the file, where there is one).
@@ -287,20 +340,278 @@ impl SceneSpec {
         Ok(())
     }
 
-    /// The value of a key. Panics on a key the scene does not have (a programming error).
-    pub fn get(&self, key: &str) -> f64 {
-        *self.values.get(key).unwrap_or_else(|| panic!("scene '{}' has no key '{key}'", self.kind))
+    /// A key's value. Every key of [`SceneKind::params`] is present: the defaults hold them all
+    /// (a test checks the shipped files) and [`SceneSpec::set`] only accepts those keys.
+    fn value(&self, key: &str) -> f64 {
+        self.values.get(key).copied().unwrap_or_else(|| unreachable!("scene '{}' lacks key '{key}'", self.kind))
     }
 
-    /// An integer key.
-    pub fn get_usize(&self, key: &str) -> usize {
-        self.get(key) as usize
+    fn xyz(&self, prefix: &str) -> Vector3<f64> {
+        Vector3::new(
+            self.value(&format!("{prefix}_x")),
+            self.value(&format!("{prefix}_y")),
+            self.value(&format!("{prefix}_z")),
+        )
+    }
+
+    /// Physics settings.
+    pub fn physics(&self) -> PhysicsParams {
+        PhysicsParams {
+            dt: self.value("physics.dt"),
+            solver_iterations: self.value("physics.solver_iterations") as usize,
+        }
+    }
+
+    /// Radius of the grasp assist, m.
+    pub fn grasp_radius(&self) -> f64 {
+        self.value("grasp.radius")
+    }
+
+    /// Number of objects (onions or bottles).
+    pub fn object_count(&self) -> usize {
+        self.value("objects.count") as usize
+    }
+
+    /// The cobot: motor gains, base position and home configuration.
+    pub fn arm(&self) -> ArmParams {
+        let home = self
+            .kind
+            .params()
+            .filter(|p| p.key.starts_with("arm.home."))
+            .map(|p| (p.key.trim_start_matches("arm.home.").to_string(), self.value(p.key)))
+            .collect();
+        ArmParams {
+            stiffness: self.value("arm.stiffness"),
+            damping: self.value("arm.damping"),
+            base: self.xyz("arm.base"),
+            home,
+        }
+    }
+
+    /// The bin (both scenes).
+    pub fn bin(&self) -> OpenBox {
+        OpenBox {
+            floor_center: Vector3::new(
+                self.value("bin.center_x"),
+                self.value("bin.center_y"),
+                self.value("bin.floor_z"),
+            ),
+            inner_half: [self.value("bin.half_x"), self.value("bin.half_y")],
+            wall_height: self.value("bin.wall_height"),
+        }
+    }
+
+    /// The RGB-D camera: where it stands and the point it looks at, world, m.
+    pub fn camera(&self) -> CameraParams {
+        CameraParams { eye: self.xyz("camera.eye"), target: self.xyz("camera.target") }
+    }
+
+    /// Where the demonstrator stands: the floor point between the feet, world, m (facing +x).
+    pub fn station(&self) -> Vector3<f64> {
+        Vector3::new(self.value("station.x"), self.value("station.y"), 0.0)
+    }
+
+    /// The onion line's own settings (`None` for the pour scene).
+    pub fn onion(&self) -> Option<OnionParams> {
+        (self.kind == SceneKind::Onion).then(|| OnionParams {
+            conveyor: ConveyorParams {
+                speed: self.value("conveyor.speed"),
+                height: self.value("conveyor.height"),
+                center_x: self.value("conveyor.center_x"),
+                center_y: self.value("conveyor.center_y"),
+                width: self.value("conveyor.width"),
+                length: self.value("conveyor.length"),
+            },
+            blemished_fraction: self.value("onions.blemished_fraction"),
+            spacing: self.value("onions.spacing"),
+            radius: self.value("onions.radius"),
+            height: self.value("onions.height"),
+            mass: self.value("onions.mass"),
+            friction: self.value("onions.friction"),
+            first_y: self.value("onions.first_y"),
+            jitter: self.value("onions.jitter"),
+            tray_center: [self.value("tray.center_x"), self.value("tray.center_y")],
+            tray_half_width: self.value("tray.half_width"),
+            tray_below_belt: self.value("tray.below_belt"),
+            inspection: Vector3::new(
+                self.value("inspection.x"),
+                self.value("inspection.y"),
+                self.value("inspection.z"),
+            ),
+        })
+    }
+
+    /// The pouring table's own settings (`None` for the onion scene).
+    pub fn pour(&self) -> Option<PourParams> {
+        (self.kind == SceneKind::Pour).then(|| PourParams {
+            table_height: self.value("table.height"),
+            table_center: [self.value("table.center_x"), self.value("table.center_y")],
+            table_half: [self.value("table.half_x"), self.value("table.half_y")],
+            red_fraction: self.value("bottles.red_fraction"),
+            particles: self.value("bottles.particles") as usize,
+            particle_radius: self.value("bottles.particle_radius"),
+            particle_mass: self.value("bottles.particle_mass"),
+            bottle_radius: self.value("bottles.radius"),
+            bottle_height: self.value("bottles.height"),
+            bottle_mass: self.value("bottles.mass"),
+            bottle_friction: self.value("bottles.friction"),
+            bottles_x: self.value("bottles.x"),
+            bottle_spacing: self.value("bottles.spacing"),
+            blue_container: [self.value("containers.blue_x"), self.value("containers.blue_y")],
+            black_container: [self.value("containers.black_x"), self.value("containers.black_y")],
+            container_half_width: self.value("containers.half_width"),
+            container_wall_height: self.value("containers.wall_height"),
+        })
+    }
+
+    /// The height of the work surface (belt or table top), m.
+    pub fn work_height(&self) -> f64 {
+        match self.kind {
+            SceneKind::Onion => self.value("conveyor.height"),
+            SceneKind::Pour => self.value("table.height"),
+        }
     }
 
     /// Every key and value, sorted by key.
     pub fn values(&self) -> &BTreeMap<String, f64> {
         &self.values
     }
+}
+
+/// Physics settings of a scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PhysicsParams {
+    /// Physics timestep, s.
+    pub dt: f64,
+    /// Velocity solver iterations.
+    pub solver_iterations: usize,
+}
+
+/// The cobot's settings in a scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArmParams {
+    /// Joint position-motor stiffness (acceleration-based), 1/s².
+    pub stiffness: f64,
+    /// Joint position-motor damping (acceleration-based), 1/s.
+    pub damping: f64,
+    /// The robot's root (base frame) position, world, m; it faces +x.
+    pub base: Vector3<f64>,
+    /// Home configuration: (joint name, angle in rad), in the robot's joint order.
+    pub home: Vec<(String, f64)>,
+}
+
+impl ArmParams {
+    /// The home joint angles, rad, in the robot's joint order.
+    pub fn home_q(&self) -> Vec<f64> {
+        self.home.iter().map(|(_, v)| *v).collect()
+    }
+}
+
+/// An open-top box (bin, tray, container).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OpenBox {
+    /// Centre of the inside floor's top surface, world, m.
+    pub floor_center: Vector3<f64>,
+    /// Inner half extents along x and y, m.
+    pub inner_half: [f64; 2],
+    /// Wall height above the floor, m.
+    pub wall_height: f64,
+}
+
+/// The RGB-D camera's placement.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraParams {
+    /// Optical centre, world, m.
+    pub eye: Vector3<f64>,
+    /// The point on the optical axis it looks at, world, m.
+    pub target: Vector3<f64>,
+}
+
+/// The conveyor belt.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ConveyorParams {
+    /// Belt speed along −y, m/s.
+    pub speed: f64,
+    /// Belt top surface above the floor, m.
+    pub height: f64,
+    /// Belt centre line, x, m.
+    pub center_x: f64,
+    /// Belt centre, y, m.
+    pub center_y: f64,
+    /// Belt width, m.
+    pub width: f64,
+    /// Belt length along y, m.
+    pub length: f64,
+}
+
+/// The onion line's settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OnionParams {
+    /// The belt.
+    pub conveyor: ConveyorParams,
+    /// Share of blemished onions.
+    pub blemished_fraction: f64,
+    /// Distance between consecutive onions, m.
+    pub spacing: f64,
+    /// Onion half-width, m.
+    pub radius: f64,
+    /// Onion height, m.
+    pub height: f64,
+    /// Onion mass, kg.
+    pub mass: f64,
+    /// Friction coefficient.
+    pub friction: f64,
+    /// y of the most downstream onion at t = 0, m.
+    pub first_y: f64,
+    /// Uniform random offset across the belt, m.
+    pub jitter: f64,
+    /// The good tray's centre (x, y), world, m.
+    pub tray_center: [f64; 2],
+    /// The good tray's inner half width, m.
+    pub tray_half_width: f64,
+    /// How far the tray's floor is below the belt's top, m.
+    pub tray_below_belt: f64,
+    /// The inspection point in front of the worker's eyes, world, m.
+    pub inspection: Vector3<f64>,
+}
+
+/// The pouring table's settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PourParams {
+    /// Table top above the floor, m.
+    pub table_height: f64,
+    /// Table centre (x, y), m.
+    pub table_center: [f64; 2],
+    /// Table half extents (x, y), m.
+    pub table_half: [f64; 2],
+    /// Share of red bottles.
+    pub red_fraction: f64,
+    /// Liquid particles per bottle.
+    pub particles: usize,
+    /// Particle radius, m.
+    pub particle_radius: f64,
+    /// Particle mass, kg.
+    pub particle_mass: f64,
+    /// Bottle outer radius, m.
+    pub bottle_radius: f64,
+    /// Bottle height, m.
+    pub bottle_height: f64,
+    /// Empty bottle mass, kg.
+    pub bottle_mass: f64,
+    /// Bottle friction coefficient.
+    pub bottle_friction: f64,
+    /// x of the row of bottles, m.
+    pub bottles_x: f64,
+    /// Distance between bottles along y, m.
+    pub bottle_spacing: f64,
+    /// Blue container centre (x, y), m.
+    pub blue_container: [f64; 2],
+    /// Black container centre (x, y), m.
+    pub black_container: [f64; 2],
+    /// Containers' inner half width, m.
+    pub container_half_width: f64,
+    /// Containers' wall height, m.
+    pub container_wall_height: f64,
 }
 
 fn flatten(prefix: &str, value: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
@@ -334,7 +645,7 @@ mod tests {
     fn overrides_are_validated() {
         let mut s = SceneSpec::defaults(SceneKind::Onion);
         s.apply_override("conveyor.speed=0.08").unwrap();
-        assert_eq!(s.get("conveyor.speed"), 0.08);
+        assert_eq!(s.onion().unwrap().conveyor.speed, 0.08);
         let e = s.apply_override("conveyor.sped=0.08").unwrap_err().to_string();
         assert!(e.contains("'conveyor.sped'") && e.contains("unknown key"), "{e}");
         let e = s.apply_override("conveyor.speed=9").unwrap_err().to_string();
@@ -363,6 +674,6 @@ mod tests {
         let e = s.apply_toml("[onions]\nmass = \"heavy\"\n", "my.toml").unwrap_err().to_string();
         assert!(e.contains("'onions.mass'") && e.contains("not a number"), "{e}");
         s.apply_toml("[onions]\nmass = 0.2\n[objects]\ncount = 6\n", "my.toml").unwrap();
-        assert_eq!(s.get_usize("objects.count"), 6);
+        assert_eq!(s.object_count(), 6);
     }
 }

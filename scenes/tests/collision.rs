@@ -3,7 +3,7 @@
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use virl_scenes::collision::ArmCollisionChecker;
-use virl_scenes::{EffectorMode, Scene, SceneKind, SceneSpec, home_configuration};
+use virl_scenes::{EffectorMode, Scene, SceneKind, SceneSpec};
 
 fn checker(kind: SceneKind) -> ArmCollisionChecker {
     let scene = Scene::new(&SceneSpec::defaults(kind), 0, EffectorMode::Hand).unwrap();
@@ -13,20 +13,20 @@ fn checker(kind: SceneKind) -> ArmCollisionChecker {
 #[test]
 fn home_is_free_and_reaching_through_the_furniture_is_not() {
     let onion = checker(SceneKind::Onion);
-    assert!(onion.is_free(&home_configuration(SceneKind::Onion)));
+    assert!(onion.is_free(&SceneSpec::defaults(SceneKind::Onion).arm().home_q()));
     assert!(onion.self_pair_count() > 10, "self pairs: {}", onion.self_pair_count());
     // Shoulder lowered: the forearm goes through the belt.
-    let mut down = home_configuration(SceneKind::Onion);
+    let mut down = SceneSpec::defaults(SceneKind::Onion).arm().home_q();
     down[1] = 0.6;
     assert!(!onion.is_free(&down));
     assert!(onion.min_distance_brute_force(&down) < 0.01);
     let pour = checker(SceneKind::Pour);
-    assert!(pour.is_free(&home_configuration(SceneKind::Pour)));
-    let mut into_table = home_configuration(SceneKind::Pour);
+    assert!(pour.is_free(&SceneSpec::defaults(SceneKind::Pour).arm().home_q()));
+    let mut into_table = SceneSpec::defaults(SceneKind::Pour).arm().home_q();
     into_table[1] = 0.3;
     assert!(!pour.is_free(&into_table));
     // Out of limits is not free either.
-    let mut wild = home_configuration(SceneKind::Pour);
+    let mut wild = SceneSpec::defaults(SceneKind::Pour).arm().home_q();
     wild[0] = 9.0;
     assert!(!pour.is_free(&wild));
 }

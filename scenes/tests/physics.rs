@@ -4,8 +4,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rapier3d::prelude::PhysicsWorld;
-use virl_scenes::demo::PickPlace;
-use virl_scenes::{Arm, EffectorMode, ObjectKind, Region, Scene, SceneKind, SceneSpec, robot_root_pose};
+use virl_scenes::{Arm, EffectorMode, Region, Scene, SceneKind, SceneSpec, robot_root_pose};
 
 fn scene(kind: SceneKind, seed: u64, mode: EffectorMode, sets: &[&str]) -> Scene {
     let mut spec = SceneSpec::defaults(kind);
@@ -20,7 +19,7 @@ fn bare_arm(kind: SceneKind) -> (PhysicsWorld, Arm) {
     let spec = SceneSpec::defaults(kind);
     let mut world = PhysicsWorld::new();
     world.gravity = rapier3d::math::Vector::new(0.0, 0.0, -9.81);
-    world.integration_parameters.dt = spec.get("physics.dt") as f32;
+    world.integration_parameters.dt = spec.physics().dt as f32;
     let arm = Arm::for_scene(kind, &spec, &mut world).unwrap();
     (world, arm)
 }
@@ -40,7 +39,7 @@ fn rapier_links_match_fk_after_motors_settle() {
         let robot = arm.robot.clone();
         let limits = robot.limits();
         let mut rng = StdRng::seed_from_u64(7);
-        let root = robot_root_pose(kind);
+        let root = robot_root_pose(&SceneSpec::defaults(kind));
         for case in 0..20 {
             let q: Vec<f64> =
                 limits.iter().map(|l| l.lower + (l.upper - l.lower) * rng.random_range(0.05..0.95)).collect();
@@ -198,13 +197,25 @@ fn a_tilted_bottle_pours_into_the_container() {
     assert_eq!(s.particles_in(Region::BlackContainer), 0);
 }
 
+/// Drives the arm through a fixed joint-space motion (every joint away from home and back).
+fn wave(s: &mut Scene, seconds: f64) {
+    let home = s.spec.arm().home_q();
+    let steps = (seconds / 0.1).round() as usize;
+    for k in 0..steps {
+        let phase = (k as f64 * 0.1 * std::f64::consts::PI / 2.0).sin();
+        let q: Vec<f64> =
+            home.iter().enumerate().map(|(j, h)| h + 0.2 * phase * if j % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        s.set_arm_command(&q).unwrap();
+        s.run_for(0.1).unwrap();
+    }
+}
+
 #[test]
 fn same_seed_same_state_other_seed_other_state() {
     for kind in SceneKind::ALL {
         let run = |seed| {
             let mut s = scene(kind, seed, EffectorMode::Arm, &[]);
-            let mut script = PickPlace::new(&s).unwrap();
-            script.run(&mut s, 2.0, |_, _| {}).unwrap();
+            wave(&mut s, 2.0);
             s.state_hash()
         };
         assert_eq!(run(11), run(11), "{kind}: same seed, different state");
@@ -215,8 +226,7 @@ fn same_seed_same_state_other_seed_other_state() {
 #[test]
 fn snapshot_restore_repeats_the_run() {
     let mut s = scene(SceneKind::Pour, 4, EffectorMode::Arm, &[]);
-    let mut script = PickPlace::new(&s).unwrap();
-    script.run(&mut s, 1.0, |_, _| {}).unwrap();
+    wave(&mut s, 1.0);
     let snap = s.snapshot();
     let q = s.arm().unwrap().command().to_vec();
     s.run_for(1.0).unwrap();
@@ -225,44 +235,6 @@ fn snapshot_restore_repeats_the_run() {
     s.set_arm_command(&q).unwrap();
     s.run_for(1.0).unwrap();
     assert_eq!(s.state_hash(), a);
-}
-
-#[test]
-fn scripted_onion_pick_and_place_sorts_the_onion() {
-    for seed in [1, 2, 3] {
-        let mut s = scene(SceneKind::Onion, seed, EffectorMode::Arm, &[]);
-        let mut script = PickPlace::new(&s).unwrap();
-        script.run(&mut s, 14.0, |_, _| {}).unwrap();
-        let o = script.object();
-        assert!(script.grasped, "seed {seed}: the grasp failed; phases {:?}", script.events);
-        let ObjectKind::Onion { blemished, .. } = s.objects()[o].kind else { panic!() };
-        let want = if blemished { Region::Bin } else { Region::GoodZone };
-        assert_eq!(
-            s.region_of(o),
-            want,
-            "seed {seed}: onion at {:?}; phases {:?}",
-            s.object_pose(o).translation,
-            script.events
-        );
-    }
-}
-
-#[test]
-fn scripted_pour_fills_the_matching_container() {
-    let mut s = scene(SceneKind::Pour, 1, EffectorMode::Arm, &[]);
-    let mut script = PickPlace::new(&s).unwrap();
-    script.run(&mut s, 22.0, |_, _| {}).unwrap();
-    assert!(script.grasped, "phases {:?}", script.events);
-    let o = script.object();
-    let ObjectKind::Bottle { color } = s.objects()[o].kind else { panic!() };
-    let want = match color {
-        virl_scenes::BottleColor::Blue => Region::BlueContainer,
-        virl_scenes::BottleColor::Red => Region::BlackContainer,
-    };
-    let n = s.particles().iter().filter(|p| p.bottle == o).count();
-    let poured = s.particles_in(want);
-    assert!(poured as f64 >= 0.9 * n as f64, "poured {poured} of {n}; phases {:?}", script.events);
-    assert_eq!(s.region_of(o), Region::Bin, "bottle at {:?}", s.object_pose(o).translation);
 }
 
 #[test]

@@ -5,8 +5,8 @@
 //! failure prints the seed and the phases so it can be replayed with
 //! `virl scene onion --seed N --record out.rrd`.
 
-use virl_scenes::demo::PickPlace;
-use virl_scenes::{BottleColor, EffectorMode, ObjectKind, Region, Scene, SceneKind, SceneSpec};
+use virl_env::scripted::PickPlace;
+use virl_scenes::{EffectorMode, ObjectKind, Region, Scene, SceneKind, SceneSpec};
 
 fn run(kind: SceneKind, seed: u64, sets: &[String], seconds: f64) -> (bool, String) {
     let mut spec = SceneSpec::defaults(kind);
@@ -15,14 +15,14 @@ fn run(kind: SceneKind, seed: u64, sets: &[String], seconds: f64) -> (bool, Stri
     }
     let mut scene = Scene::new(&spec, seed, EffectorMode::Arm).unwrap();
     let mut script = PickPlace::new(&scene).unwrap();
-    script.run(&mut scene, seconds, |_, _| {}).unwrap();
+    script.run(&mut scene, seconds, |_, _| Ok::<(), virl_scenes::Error>(())).unwrap();
     let o = script.object();
     let ok = match scene.objects()[o].kind {
         ObjectKind::Onion { blemished, .. } => {
             scene.region_of(o) == if blemished { Region::Bin } else { Region::GoodZone }
         }
         ObjectKind::Bottle { color } => {
-            let want = if color == BottleColor::Blue { Region::BlueContainer } else { Region::BlackContainer };
+            let want = color.container();
             let n = scene.particles().iter().filter(|p| p.bottle == o).count();
             scene.region_of(o) == Region::Bin && scene.particles_in(want) as f64 >= 0.9 * n as f64
         }

@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use crate::{Error, Result};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -66,50 +66,55 @@ pub struct ChainChecker {
 impl ChainProblemSpec {
     /// Reads and validates a problem file.
     pub fn from_file(path: &Path) -> Result<(ChainProblemSpec, ChainChecker)> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let text = std::fs::read_to_string(path).map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
         let spec: ChainProblemSpec =
-            serde_json::from_str(&text).with_context(|| format!("{}: not a chain problem file", path.display()))?;
-        let checker = spec.checker().with_context(|| format!("{}: invalid problem", path.display()))?;
+            serde_json::from_str(&text).map_err(|e| Error::file(path, format!("not a chain problem file: {e}")))?;
+        let checker = spec.checker().map_err(|e| Error::file(path, format!("invalid problem: {e}")))?;
         Ok((spec, checker))
     }
 
-    /// Builds the checker, validating every field.
+    /// Builds the checker, validating every field (an error names the field).
     pub fn checker(&self) -> Result<ChainChecker> {
+        let bad = |field: String, message: String| Err(Error::Invalid { what: field, message });
         let n = self.axes.len();
         if n == 0 || self.offsets.len() != n || self.joint_low.len() != n || self.joint_high.len() != n {
-            bail!(
-                "axes ({}), offsets ({}), joint_low ({}) and joint_high ({}) must have the same, non-zero length",
-                n,
-                self.offsets.len(),
-                self.joint_low.len(),
-                self.joint_high.len()
+            return bad(
+                "axes".into(),
+                format!(
+                    "axes ({}), offsets ({}), joint_low ({}) and joint_high ({}) must have the same, non-zero length",
+                    n,
+                    self.offsets.len(),
+                    self.joint_low.len(),
+                    self.joint_high.len()
+                ),
             );
         }
-        let axes = self
-            .axes
-            .iter()
-            .enumerate()
-            .map(|(i, a)| match a.as_str() {
-                "x" => Ok(0),
-                "y" => Ok(1),
-                "z" => Ok(2),
-                other => bail!("axes[{i}] = '{other}': must be x, y or z"),
-            })
-            .collect::<Result<Vec<_>>>()?;
+        let mut axes = Vec::with_capacity(n);
+        for (i, a) in self.axes.iter().enumerate() {
+            axes.push(match a.as_str() {
+                "x" => 0,
+                "y" => 1,
+                "z" => 2,
+                other => return bad(format!("axes[{i}]"), format!("'{other}': must be x, y or z")),
+            });
+        }
         if !(self.sphere_radius.is_finite() && self.sphere_radius > 0.0) {
-            bail!("sphere_radius = {} must be > 0", self.sphere_radius);
+            return bad("sphere_radius".into(), format!("{} must be > 0", self.sphere_radius));
         }
         if self.points_per_link == 0 {
-            bail!("points_per_link must be ≥ 1");
+            return bad("points_per_link".into(), "must be ≥ 1".into());
         }
         for (i, b) in self.boxes_center_halfextent.iter().enumerate() {
             if b.iter().any(|v| !v.is_finite()) || b[3..].iter().any(|&h| h < 0.0) {
-                bail!("boxes_center_halfextent[{i}] = {b:?}: needs finite values and half extents ≥ 0");
+                return bad(
+                    format!("boxes_center_halfextent[{i}]"),
+                    format!("{b:?}: needs finite values and half extents ≥ 0"),
+                );
             }
         }
         for (k, q) in self.queries.iter().enumerate() {
             if q.start.len() != n || q.goal.len() != n {
-                bail!("queries[{k}]: start and goal need {n} values");
+                return bad(format!("queries[{k}]"), format!("start and goal need {n} values"));
             }
         }
         let space = JointSpace::new(self.joint_low.clone(), self.joint_high.clone())?;

@@ -1,4 +1,5 @@
-//! A scripted pick-and-place: the smoke demo of `virl scene` (not the learned controller).
+//! A scripted pick-and-place policy for the arm: the smoke demo of `virl scene` and the sorting
+//! regression tests (not the learned controller, and not the human expert).
 //!
 //! Every control tick (0.1 s) the script picks a Cartesian set-point for the tool centre point
 //! for the current phase, moves it towards the phase's goal at a bounded speed, solves our
@@ -13,12 +14,10 @@ use nalgebra::{Isometry3, Point3, Rotation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 use virl_robots::{IkOptions, IkTarget, Orientation, Robot};
 
-use crate::scene::{BottleColor, ObjectKind, Region, Scene};
-use crate::spec::SceneKind;
-use crate::{Error, Result};
+use virl_scenes::{EffectorMode, Error, ObjectKind, Region, Result, Scene, SceneKind};
 
-/// Control period of the script, s.
-pub const CONTROL_PERIOD: f64 = 0.1;
+/// Control period of the script, s: the task environments' control period.
+pub const CONTROL_PERIOD: f64 = crate::task::CONTROL_PERIOD;
 
 /// A phase of the scripted task.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -85,7 +84,7 @@ const POUR_TIME: f64 = 2.5; // s
 impl PickPlace {
     /// A script for the scene's first object to handle (the most downstream onion; the first bottle).
     pub fn new(scene: &Scene) -> Result<PickPlace> {
-        let arm = scene.arm().ok_or(Error::WrongMode { wanted: crate::EffectorMode::Arm, mode: scene.mode })?;
+        let arm = scene.arm().ok_or(Error::WrongMode { wanted: EffectorMode::Arm, mode: scene.mode })?;
         let robot = arm.robot.clone();
         let tcp_link = robot.link_index(arm.which.tcp_link())?;
         let object = match scene.kind {
@@ -159,10 +158,11 @@ impl PickPlace {
     }
 
     fn lift_height(&self, scene: &Scene) -> f64 {
-        match scene.kind {
-            SceneKind::Onion => scene.spec.get("conveyor.height") + 0.2,
-            SceneKind::Pour => scene.spec.get("table.height") + 0.35,
-        }
+        scene.spec.work_height()
+            + match scene.kind {
+                SceneKind::Onion => 0.2,
+                SceneKind::Pour => 0.35,
+            }
     }
 
     /// Where the held object goes: bin or good zone (onion), the bin (bottle), above the region.
@@ -188,10 +188,7 @@ impl PickPlace {
     /// Where the TCP must be so that the bottle's mouth is above the container after the tilt.
     fn compute_pour_point(&self, scene: &Scene) -> Vector3<f64> {
         let ObjectKind::Bottle { color } = scene.objects()[self.object].kind else { return Vector3::zeros() };
-        let region = match color {
-            BottleColor::Blue => Region::BlueContainer,
-            BottleColor::Red => Region::BlackContainer,
-        };
+        let region = color.container();
         let b = scene.region_box(region).expect("pour scene has containers");
         let tcp = scene.tcp_pose();
         let tcp_from_obj = tcp.inverse() * scene.object_pose(self.object);
@@ -297,8 +294,15 @@ impl PickPlace {
         Ok(())
     }
 
-    /// Runs the script for `seconds` of simulated time, calling `on_step` after every physics step.
-    pub fn run(&mut self, scene: &mut Scene, seconds: f64, mut on_step: impl FnMut(&Scene, &PickPlace)) -> Result<()> {
+    /// Runs the script for `seconds` of simulated time (a control tick every
+    /// [`CONTROL_PERIOD`]), calling `on_step` after every physics step; an error of `on_step`
+    /// stops the run.
+    pub fn run<E: From<Error>>(
+        &mut self,
+        scene: &mut Scene,
+        seconds: f64,
+        mut on_step: impl FnMut(&Scene, &PickPlace) -> std::result::Result<(), E>,
+    ) -> std::result::Result<(), E> {
         let steps_per_tick = (CONTROL_PERIOD / scene.dt()).round().max(1.0) as u64;
         let total = (seconds / scene.dt()).round() as u64;
         for i in 0..total {
@@ -306,7 +310,7 @@ impl PickPlace {
                 self.tick(scene)?;
             }
             scene.step()?;
-            on_step(scene, self);
+            on_step(scene, self)?;
         }
         Ok(())
     }

@@ -1,0 +1,71 @@
+//! Arguments several commands share: the task, the effector mode, and scene settings.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use virl_scenes::{EffectorMode, SceneKind, SceneSpec};
+
+/// A task (and its scene).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Task {
+    /// Onion sorting on a conveyor with the Sawyer.
+    Onion,
+    /// Bottle pouring with the LBR iisy.
+    Pour,
+}
+
+impl From<Task> for SceneKind {
+    fn from(t: Task) -> SceneKind {
+        match t {
+            Task::Onion => SceneKind::Onion,
+            Task::Pour => SceneKind::Pour,
+        }
+    }
+}
+
+/// Who moves the end effector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Mode {
+    /// A free kinematic hand.
+    Hand,
+    /// The cobot through the DLS IK controller.
+    Arm,
+}
+
+impl From<Mode> for EffectorMode {
+    fn from(m: Mode) -> EffectorMode {
+        match m {
+            Mode::Hand => EffectorMode::Hand,
+            Mode::Arm => EffectorMode::Arm,
+        }
+    }
+}
+
+/// Scene settings over the shipped defaults.
+#[derive(Args, Debug, Clone, Default)]
+pub struct SceneSettings {
+    /// A TOML file of scene keys, applied over the defaults.
+    #[arg(long)]
+    pub spec: Option<PathBuf>,
+    /// Override a scene key: --set conveyor.speed=0.08 (repeatable; applied after --spec).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+impl SceneSettings {
+    /// The validated spec of `kind`: defaults, then the file, then the overrides.
+    pub fn build(&self, kind: SceneKind) -> Result<SceneSpec> {
+        let mut spec = SceneSpec::defaults(kind);
+        if let Some(path) = &self.spec {
+            spec.apply_file(path)?;
+        }
+        for s in &self.sets {
+            spec.apply_override(s)?;
+        }
+        Ok(spec)
+    }
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal).
+pub use virl_agents::bench::progress_bar;

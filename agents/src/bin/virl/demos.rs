@@ -1,0 +1,97 @@
+//! `virl demos`: record, validate or import demonstrations.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::Args;
+use virl_env::demos;
+
+use crate::Report;
+use crate::args::{SceneSettings, Task, progress_bar};
+
+/// `virl demos`.
+#[derive(Args, Debug)]
+pub struct DemosArgs {
+    /// The task.
+    #[arg(long, value_enum, required_unless_present_any = ["validate", "import"])]
+    task: Option<Task>,
+    /// Number of episodes (1 ..= 10000).
+    #[arg(long, default_value_t = 10)]
+    episodes: usize,
+    /// Seed of the first episode (episode k uses seed + k).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output folder.
+    #[arg(long, required_unless_present = "validate")]
+    out: Option<PathBuf>,
+    #[command(flatten)]
+    settings: SceneSettings,
+    /// Demonstrator: 1 or 2.
+    #[arg(long, default_value_t = 1)]
+    subject: usize,
+    /// Validate the demonstration folder DIR instead of recording.
+    #[arg(long, value_name = "DIR")]
+    validate: Option<PathBuf>,
+    /// Also write a Rerun recording of each episode (episode_NNNN.rrd).
+    #[arg(long)]
+    record: bool,
+    /// Import a real recording (format `virl-keypoints`, see the README) into --out.
+    #[arg(long, value_name = "FILE")]
+    import: Option<PathBuf>,
+}
+
+/// Records, validates or imports demonstrations.
+pub fn demos(args: DemosArgs) -> Result<Report> {
+    let DemosArgs { task, episodes, seed, out, settings, subject, validate, record, import } = args;
+    if let Some(file) = import {
+        let Some(out) = out else { bail!("--import needs --out DIR") };
+        let summary = demos::import_to_dir(&file, &out)?;
+        let text = format!("imported {} steps from {} into {}", summary.steps, file.display(), out.display());
+        return Ok(Report::new(serde_json::to_value(&summary)?, |_| text));
+    }
+    let summary = match (validate, task, out) {
+        (Some(dir), _, _) => demos::validate_dir(&dir)?,
+        (None, Some(task), Some(out)) => {
+            let subjects = virl_env::expert::subjects();
+            let Some(who) = subject.checked_sub(1).and_then(|k| subjects.get(k)) else {
+                bail!("--subject {subject}: expected 1 or 2");
+            };
+            if episodes == 0 || episodes > 10_000 {
+                bail!("--episodes {episodes}: must be in 1..=10000");
+            }
+            let spec = settings.build(task.into())?;
+            let pb = progress_bar(episodes as u64, "demos");
+            let s = demos::write_demos(
+                &spec,
+                who,
+                seed,
+                episodes,
+                &out,
+                &virl_env::perception::NoiseModel::default(),
+                |n| pb.set_position(n as u64),
+            )?;
+            pb.finish_and_clear();
+            if record {
+                for file in &s.files {
+                    let demo = demos::read_demo(file)?;
+                    virl_agents::record::record_demo(&file.with_extension("rrd"), &demo)?;
+                }
+            }
+            s
+        }
+        _ => bail!("give --task and --out to record, or --validate DIR"),
+    };
+    let value = serde_json::to_value(&summary)?;
+    Ok(Report::new(value, |_| {
+        format!(
+            "{} episodes, {} steps: expert success {:.0} %, keypoints missed {:.1} %, deprojection error {:.1} mm, \
+             object of interest unsure (all detections below 0.5) in {:.1} % of steps",
+            summary.episodes,
+            summary.steps,
+            100.0 * summary.expert_success_rate,
+            100.0 * summary.keypoint_miss_rate,
+            1000.0 * summary.deprojection_error_m,
+            100.0 * summary.low_confidence_fraction
+        )
+    }))
+}
