@@ -20,13 +20,13 @@ use crate::convert::{to_iso, to_pose};
 use crate::{Error, Result};
 
 /// Collision group of every arm collider.
-pub const ARM_GROUP: Group = Group::GROUP_1;
+pub(crate) const ARM_GROUP: Group = Group::GROUP_1;
 /// Collision group of the objects (onions, bottles).
-pub const OBJECT_GROUP: Group = Group::GROUP_2;
+pub(crate) const OBJECT_GROUP: Group = Group::GROUP_2;
 /// Collision group of the fixtures (belt, table, bins).
-pub const FIXTURE_GROUP: Group = Group::GROUP_3;
+pub(crate) const FIXTURE_GROUP: Group = Group::GROUP_3;
 /// Collision group of liquid particles.
-pub const PARTICLE_GROUP: Group = Group::GROUP_4;
+pub(crate) const PARTICLE_GROUP: Group = Group::GROUP_4;
 
 /// One rigid body of the arm and the robot link it stands for.
 #[derive(Clone, Debug)]

@@ -19,7 +19,8 @@ use rapier3d::prelude::*;
 use virl_robots::{Geometry, JointKind, Robot};
 
 use crate::convert::to_pose;
-use crate::scene::{FixtureShape, Scene, robot_root_pose, scene_robot};
+use crate::scene::{Scene, robot_root_pose, scene_robot};
+use crate::world::FixtureShape;
 
 struct LinkShape {
     link: usize,

@@ -4,7 +4,7 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rapier3d::math::{Pose, Rotation, Vector};
 
 /// nalgebra f64 isometry → Rapier pose.
-pub fn to_pose(iso: &Isometry3<f64>) -> Pose {
+pub(crate) fn to_pose(iso: &Isometry3<f64>) -> Pose {
     let t = iso.translation.vector;
     let q = iso.rotation.coords; // (i, j, k, w)
     Pose::from_parts(
@@ -14,7 +14,7 @@ pub fn to_pose(iso: &Isometry3<f64>) -> Pose {
 }
 
 /// Rapier pose → nalgebra f64 isometry.
-pub fn to_iso(pose: &Pose) -> Isometry3<f64> {
+pub(crate) fn to_iso(pose: &Pose) -> Isometry3<f64> {
     let t = pose.translation;
     let r = pose.rotation;
     Isometry3::from_parts(
@@ -24,11 +24,11 @@ pub fn to_iso(pose: &Pose) -> Isometry3<f64> {
 }
 
 /// nalgebra f64 vector → Rapier vector.
-pub fn to_vector(v: &Vector3<f64>) -> Vector {
+pub(crate) fn to_vector(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x as f32, v.y as f32, v.z as f32)
 }
 
 /// Rapier vector → nalgebra f64 vector.
-pub fn to_vec3(v: Vector) -> Vector3<f64> {
+pub(crate) fn to_vec3(v: Vector) -> Vector3<f64> {
     Vector3::new(v.x as f64, v.y as f64, v.z as f64)
 }

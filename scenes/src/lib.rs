@@ -16,20 +16,19 @@
 
 pub mod arm;
 pub mod collision;
-pub mod convert;
+mod convert;
 pub mod scene;
 pub mod spec;
+pub mod world;
 
 pub use arm::Arm;
 pub use arm::home_joints;
-pub use scene::{
-    BottleColor, EffectorMode, Fixture, FixtureShape, Object, ObjectKind, Region, RegionBox, Scene, Snapshot,
-    robot_root_pose, scene_robot,
-};
+pub use scene::{Scene, Snapshot, robot_root_pose, scene_robot};
 pub use spec::{
     ArmParams, CameraParams, ConveyorParams, OnionParams, OpenBox, Param, PhysicsParams, PourParams, SceneKind,
     SceneSpec, SpecError,
 };
+pub use world::{BottleColor, EffectorMode, Fixture, FixtureShape, Object, ObjectKind, Particle, Region, RegionBox};
 
 /// Errors of the scenes crate.
 #[derive(Debug, thiserror::Error)]

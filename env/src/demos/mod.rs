@@ -15,22 +15,24 @@
 //! demonstrator's own body (torso, head, the other arm, the arm's other segments), but not by the
 //! segments the keypoint's joint connects. Objects are hidden by the body too.
 
+mod import;
+mod record;
+
 use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
-use rand::SeedableRng;
-use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
-use virl_scenes::{EffectorMode, SceneKind, SceneSpec};
+use virl_scenes::SceneSpec;
 
-use crate::expert::{ExpertPhase, HumanExpert, Subject};
-use crate::human::{HumanBody, KEYPOINTS};
+pub use import::{ImportedFrame, ImportedObject, ImportedPoint, ImportedRecording, import_recording, import_to_dir};
+pub use record::{StepView, record_episode, record_episode_with};
+
+use crate::expert::{ExpertPhase, Subject};
+use crate::human::KEYPOINTS;
 use crate::label::{Label, LabelCode};
 use crate::perception::{
-    Camera, Detection, Intrinsics, MIN_CONFIDENCE, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, Pixel,
-    Target, object_of_interest,
+    Detection, Intrinsics, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, object_of_interest,
 };
-use crate::{Env, TaskConfig, TaskEnv, TaskRules};
 
 /// Episode length of a recorded demonstration, steps (90 s: long enough for the slowest subject
 /// to deal with every object; episodes end as soon as the task is done).
@@ -216,180 +218,12 @@ fn fnv(bytes: &[u8]) -> String {
     format!("{h:016x}")
 }
 
-fn steps_hash(steps: &[StepRecord]) -> String {
+pub(crate) fn steps_hash(steps: &[StepRecord]) -> String {
     fnv(&serde_json::to_vec(steps).expect("steps serialise"))
 }
 
-fn arr(v: &Vector3<f64>) -> [f64; 3] {
+pub(crate) fn arr(v: &Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
-}
-
-/// Generates one demonstration: the expert does the task in hand mode while the camera watches.
-pub fn record_episode(
-    spec: &SceneSpec,
-    subject: &Subject,
-    seed: u64,
-    noise: &NoiseModel,
-    horizon: usize,
-) -> Result<Demonstration, DemoError> {
-    record_episode_with(spec, subject, seed, noise, horizon, |_| {})
-}
-
-/// What [`record_episode_with`] shows its callback at every step, before the step is taken.
-pub struct StepView<'a> {
-    /// Step index.
-    pub index: usize,
-    /// The environment (scene, state).
-    pub env: &'a TaskEnv,
-    /// The demonstrator's body.
-    pub body: &'a HumanBody,
-    /// The camera.
-    pub camera: &'a Camera,
-}
-
-/// [`record_episode`], calling `on_step` at every step (e.g. to render depth images).
-pub fn record_episode_with(
-    spec: &SceneSpec,
-    subject: &Subject,
-    seed: u64,
-    noise: &NoiseModel,
-    horizon: usize,
-    mut on_step: impl FnMut(&StepView),
-) -> Result<Demonstration, DemoError> {
-    let kind = spec.kind;
-    let config = TaskConfig { horizon, early_termination: true, ..TaskConfig::default() };
-    let near_ee = config.rules.near_ee_radius;
-    let dt = config.control_period;
-    let mut env = TaskEnv::new(spec.clone(), EffectorMode::Hand, config)?;
-    let (mut obs, info) = env.reset(Some(seed))?;
-    let mut expert = HumanExpert::new(subject.clone());
-    let mut body = HumanBody::new(subject, spec).map_err(crate::EnvError::from)?;
-    let scene = env.scene().expect("reset");
-    let camera = Camera { intrinsics: Intrinsics::l515(), pose: scene.camera_pose() };
-    let mut rng = StdRng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
-    let mut steps: Vec<StepRecord> = Vec::new();
-    let mut success = false;
-    // Each target's image position in the previous frame (for the motion blur).
-    let mut previous_kp: [Option<Pixel>; 6] = [None; 6];
-    let mut previous_obj: Vec<Option<Pixel>> = vec![None; env.scene().expect("reset").objects().len()];
-    for _ in 0..horizon {
-        let scene = env.scene().expect("reset");
-        let tcp = scene.tcp_pose().translation.vector;
-        body.reach(&tcp);
-        let kp = body.keypoints();
-        let occluders = body.occluders();
-        let mut detections: Vec<Detection> = Vec::with_capacity(6);
-        for (k, p) in kp.0.iter().enumerate() {
-            let p = Vector3::from(*p);
-            let skip = body.own_links(k);
-            let target = Target {
-                own_object: None,
-                skip: &skip,
-                radius: noise.confidence.keypoint_radius,
-                previous: previous_kp[k].map(|px| (px, dt)),
-            };
-            detections.push(camera.detect_with(Some(scene), &occluders, &target, &p, noise, &mut rng));
-            previous_kp[k] = camera.project(&p);
-        }
-        let kp3: Vec<Option<[f64; 3]>> = detections
-            .iter()
-            .map(|d| match d {
-                Detection::Seen { pixel, .. } => Some(arr(&camera.deproject(pixel))),
-                Detection::Missed(_) | Detection::Unsure { .. } => None,
-            })
-            .collect();
-        let mut objects = Vec::new();
-        let mut dets = Vec::new();
-        for (i, previous) in previous_obj.iter_mut().enumerate() {
-            let p = scene.object_pose(i).translation.vector;
-            let half = scene.objects()[i].half_extents;
-            let target = Target {
-                own_object: Some(i),
-                skip: &[],
-                radius: half[0].min(half[2]),
-                previous: previous.map(|px| (px, dt)),
-            };
-            let d = camera.detect_with(Some(scene), &occluders, &target, &p, noise, &mut rng);
-            *previous = camera.project(&p);
-            let label = env.visible_label(i);
-            let position = match &d {
-                Detection::Seen { pixel, .. } => Some(arr(&camera.deproject(pixel))),
-                Detection::Missed(_) | Detection::Unsure { .. } => None,
-            };
-            if let (Detection::Seen { confidence, .. }, Some(pos)) = (&d, position) {
-                let dealt = matches!(scene.region_of(i), virl_scenes::Region::Bin | virl_scenes::Region::GoodZone);
-                dets.push(ObjectDetection {
-                    object: i,
-                    position: Vector3::from(pos),
-                    confidence: *confidence,
-                    label,
-                    dealt_with: dealt,
-                });
-            }
-            objects.push(ObjectRecord {
-                name: scene.objects()[i].name.clone(),
-                true_position: Some(arr(&p)),
-                detection: d.into(),
-                position,
-                label: label.into(),
-            });
-        }
-        let perceived_state = perceived(&kp3, &dets, near_ee);
-        on_step(&StepView { index: steps.len(), env: &env, body: &body, camera: &camera });
-        let (a_star, phase) = expert.act(&env);
-        let s_star = obs.clone();
-        let step = env.step(&a_star)?;
-        obs = step.obs.clone();
-        steps.push(StepRecord {
-            t: env.scene().expect("reset").time(),
-            phase: Some(phase),
-            keypoints_true: Some(kp.0),
-            keypoints_detected: detections
-                .into_iter()
-                .map(DetectionRecord::from)
-                .collect::<Vec<_>>()
-                .try_into()
-                .expect("six keypoints"),
-            keypoints_3d: kp3.try_into().expect("six keypoints"),
-            objects,
-            s: perceived_state,
-            a: None,
-            s_star: Some(s_star),
-            a_star: Some(a_star),
-        });
-        if step.terminated || step.truncated {
-            success = step.info.success;
-            break;
-        }
-    }
-    // Perceived actions: the change of the perceived end effector to the next step.
-    for k in 0..steps.len().saturating_sub(1) {
-        if let (Some(a), Some(b)) = (steps[k].s.ee, steps[k + 1].s.ee) {
-            steps[k].a = Some([b[0] - a[0], b[1] - a[1], b[2] - a[2]]);
-        }
-    }
-    let scene = env.scene().expect("reset");
-    let q = camera.pose.rotation.coords;
-    let t = camera.pose.translation.vector;
-    Ok(Demonstration {
-        format: FORMAT.into(),
-        version: VERSION,
-        task: kind.name().into(),
-        source: "simulated".into(),
-        subject: subject.name.into(),
-        subject_height_m: Some(subject.height_m),
-        seed,
-        episode_seed: info.episode_seed,
-        spec: scene.spec.values().clone(),
-        intrinsics: camera.intrinsics,
-        camera_translation: [t.x, t.y, t.z],
-        camera_rotation_xyzw: [q.x, q.y, q.z, q.w],
-        noise: *noise,
-        keypoint_names: KEYPOINTS.iter().map(|s| s.to_string()).collect(),
-        success: Some(success),
-        steps_hash: steps_hash(&steps),
-        steps,
-    })
 }
 
 /// Writes `value` as JSON to `path` atomically (a temporary file in the same folder, then rename).
@@ -403,7 +237,7 @@ pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), Demo
 }
 
 /// Reads a JSON file into `T`; a schema error names the file and the path of the field.
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, DemoError> {
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, DemoError> {
     let file = path.display().to_string();
     let text =
         std::fs::read_to_string(path).map_err(|e| DemoError::Io { file: file.clone(), message: e.to_string() })?;
@@ -595,77 +429,9 @@ pub fn validate_dir(dir: &Path) -> Result<DemoSummary, DemoError> {
     Ok(summarize(&demos, files))
 }
 
-/// One 2-D detection in a real recording: pixel, metric depth, confidence.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ImportedPoint {
-    /// Column, px.
-    pub u: f64,
-    /// Row, px.
-    pub v: f64,
-    /// Depth along the camera's z axis, m.
-    pub depth: f64,
-    /// Detector confidence, 0..1.
-    pub confidence: f64,
-}
-
-/// One object detection in a real recording.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ImportedObject {
-    /// A stable name (track id).
-    pub name: String,
-    /// Its centre.
-    #[serde(flatten)]
-    pub point: ImportedPoint,
-    /// Label: 0 unknown, 1 blemished / red, 2 unblemished / blue.
-    pub label: LabelCode,
-    /// Whether it is already dealt with (placed), if the annotator knows.
-    #[serde(default)]
-    pub dealt_with: bool,
-}
-
-/// One frame of a real recording.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ImportedFrame {
-    /// Time, s.
-    pub t: f64,
-    /// Hip, shoulder, elbow, wrist, index, thumb: a detection or null.
-    pub keypoints: [Option<ImportedPoint>; 6],
-    /// Object detections.
-    #[serde(default)]
-    pub objects: Vec<ImportedObject>,
-}
-
-/// A real recording to import (`format: "virl-keypoints"`, version 1): per-frame 2-D keypoints
-/// with confidence and metric depth, and the camera's intrinsics and pose.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ImportedRecording {
-    /// Always `virl-keypoints`.
-    pub format: String,
-    /// Format version (1).
-    pub version: u32,
-    /// `onion` or `pour`.
-    pub task: String,
-    /// Camera intrinsics.
-    pub intrinsics: Intrinsics,
-    /// `world_from_camera` translation, m.
-    pub camera_translation: [f64; 3],
-    /// `world_from_camera` rotation quaternion (x, y, z, w).
-    pub camera_rotation_xyzw: [f64; 4],
-    /// The frames, in time order.
-    pub frames: Vec<ImportedFrame>,
-}
-
-fn deproject_imported(camera: &Camera, p: &ImportedPoint) -> Option<[f64; 3]> {
-    (p.confidence >= MIN_CONFIDENCE).then(|| arr(&camera.deproject(&Pixel { u: p.u, v: p.v, z: p.depth })))
-}
-
 /// Perceived state and action from detections: the end effector is the mean of the index and
 /// thumb keypoints; the object of interest follows the paper's rules.
-fn perceived(kp3: &[Option<[f64; 3]>], dets: &[ObjectDetection], near_ee_radius: f64) -> PerceivedState {
+pub(crate) fn perceived(kp3: &[Option<[f64; 3]>], dets: &[ObjectDetection], near_ee_radius: f64) -> PerceivedState {
     let ee = match (kp3[4], kp3[5]) {
         (Some(i), Some(t)) => Some([(i[0] + t[0]) / 2.0, (i[1] + t[1]) / 2.0, (i[2] + t[2]) / 2.0]),
         _ => None,
@@ -678,157 +444,4 @@ fn perceived(kp3: &[Option<[f64; 3]>], dets: &[ObjectDetection], near_ee_radius:
     };
     let label = label.into();
     PerceivedState { ee, object, label }
-}
-
-/// Converts a real recording through the same deprojection path into a demonstration.
-pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
-    let file = path.display().to_string();
-    let rec: ImportedRecording = read_json(path)?;
-    let invalid = |field: String, message: String| DemoError::Invalid { file: file.clone(), field, message };
-    if rec.format != "virl-keypoints" || rec.version != 1 {
-        return Err(invalid("format".into(), format!("'{}' v{} is not 'virl-keypoints' v1", rec.format, rec.version)));
-    }
-    let kind = SceneKind::from_name(&rec.task).map_err(|e| invalid("task".into(), e.to_string()))?;
-    let k = rec.intrinsics;
-    if !(k.fx > 0.0 && k.fy > 0.0 && k.width > 0 && k.height > 0 && k.cx.is_finite() && k.cy.is_finite()) {
-        return Err(invalid("intrinsics".into(), format!("{k:?}: focal lengths and size must be positive")));
-    }
-    let q = rec.camera_rotation_xyzw;
-    let quat = nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]);
-    if quat.norm().is_nan()
-        || quat.norm() <= 1e-9
-        || rec.camera_translation.iter().chain(q.iter()).any(|v| !v.is_finite())
-    {
-        return Err(invalid("camera_rotation_xyzw".into(), "not a finite, non-zero quaternion".into()));
-    }
-    let pose = nalgebra::Isometry3::from_parts(
-        nalgebra::Translation3::from(Vector3::from(rec.camera_translation)),
-        nalgebra::UnitQuaternion::from_quaternion(quat),
-    );
-    let camera = Camera { intrinsics: k, pose };
-    if rec.frames.is_empty() {
-        return Err(invalid("frames".into(), "no frames".into()));
-    }
-    let mut steps = Vec::with_capacity(rec.frames.len());
-    for (fi, f) in rec.frames.iter().enumerate() {
-        let check = |p: &ImportedPoint, what: String| -> Result<(), DemoError> {
-            if !(p.u.is_finite()
-                && p.v.is_finite()
-                && p.depth.is_finite()
-                && p.depth > 0.0
-                && (0.0..=1.0).contains(&p.confidence))
-            {
-                return Err(invalid(what, format!("{p:?}: needs finite u, v, depth > 0 and confidence in [0, 1]")));
-            }
-            Ok(())
-        };
-        let mut detected = Vec::new();
-        let mut kp3 = Vec::new();
-        for (j, p) in f.keypoints.iter().enumerate() {
-            match p {
-                Some(p) => {
-                    check(p, format!("frames[{fi}].keypoints[{j}]"))?;
-                    let d = deproject_imported(&camera, p);
-                    detected.push(match d {
-                        Some(_) => {
-                            DetectionRecord { uvz: Some([p.u, p.v, p.depth]), confidence: p.confidence, missed: None }
-                        }
-                        None => {
-                            DetectionRecord { uvz: None, confidence: p.confidence, missed: Some(Missed::LowConfidence) }
-                        }
-                    });
-                    kp3.push(d);
-                }
-                None => {
-                    detected.push(DetectionRecord { uvz: None, confidence: 0.0, missed: Some(Missed::Dropped) });
-                    kp3.push(None);
-                }
-            }
-        }
-        let mut objects = Vec::new();
-        let mut dets = Vec::new();
-        for (oi, o) in f.objects.iter().enumerate() {
-            check(&o.point, format!("frames[{fi}].objects[{oi}]"))?;
-            let position = deproject_imported(&camera, &o.point);
-            if let Some(p) = position {
-                dets.push(ObjectDetection {
-                    object: oi,
-                    position: Vector3::from(p),
-                    confidence: o.point.confidence,
-                    label: Label::from_code(kind, o.label),
-                    dealt_with: o.dealt_with,
-                });
-            }
-            objects.push(ObjectRecord {
-                name: o.name.clone(),
-                true_position: None,
-                detection: if position.is_some() {
-                    DetectionRecord {
-                        uvz: Some([o.point.u, o.point.v, o.point.depth]),
-                        confidence: o.point.confidence,
-                        missed: None,
-                    }
-                } else {
-                    DetectionRecord { uvz: None, confidence: o.point.confidence, missed: Some(Missed::LowConfidence) }
-                },
-                position,
-                label: o.label,
-            });
-        }
-        steps.push(StepRecord {
-            t: f.t,
-            phase: None,
-            keypoints_true: None,
-            keypoints_detected: detected.try_into().expect("six keypoints"),
-            keypoints_3d: kp3.clone().try_into().expect("six keypoints"),
-            objects,
-            s: perceived(&kp3, &dets, TaskRules::default().near_ee_radius),
-            a: None,
-            s_star: None,
-            a_star: None,
-        });
-    }
-    for i in 0..steps.len().saturating_sub(1) {
-        if let (Some(a), Some(b)) = (steps[i].s.ee, steps[i + 1].s.ee) {
-            steps[i].a = Some([b[0] - a[0], b[1] - a[1], b[2] - a[2]]);
-        }
-    }
-    let t = pose.translation.vector;
-    let r = pose.rotation.coords;
-    Ok(Demonstration {
-        format: FORMAT.into(),
-        version: VERSION,
-        task: kind.name().into(),
-        source: "imported".into(),
-        subject: path.file_stem().map_or_else(|| "imported".into(), |s| s.to_string_lossy().into_owned()),
-        subject_height_m: None,
-        seed: 0,
-        episode_seed: 0,
-        spec: SceneSpec::defaults(kind).values().clone(),
-        intrinsics: k,
-        camera_translation: [t.x, t.y, t.z],
-        camera_rotation_xyzw: [r.x, r.y, r.z, r.w],
-        noise: NoiseModel::exact(),
-        keypoint_names: KEYPOINTS.iter().map(|s| s.to_string()).collect(),
-        success: None,
-        steps_hash: steps_hash(&steps),
-        steps,
-    })
-}
-
-/// Imports a real recording into `out` as `episode_0000.json` with an index.
-pub fn import_to_dir(file: &Path, out: &Path) -> Result<DemoSummary, DemoError> {
-    let demo = import_recording(file)?;
-    std::fs::create_dir_all(out)
-        .map_err(|e| DemoError::Io { file: out.display().to_string(), message: e.to_string() })?;
-    let path = out.join("episode_0000.json");
-    write_json_atomic(&path, &demo)?;
-    let index = DemoIndex {
-        format: FORMAT.into(),
-        version: VERSION,
-        task: demo.task.clone(),
-        episodes: vec!["episode_0000.json".into()],
-    };
-    write_json_atomic(&out.join("index.json"), &index)?;
-    Ok(summarize(&[demo], vec![path]))
 }

@@ -1,0 +1,237 @@
+//! Importing real recordings (`virl-keypoints`) through the same deprojection path.
+
+use std::path::Path;
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use virl_scenes::{SceneKind, SceneSpec};
+
+use super::{
+    DemoError, DemoIndex, DemoSummary, Demonstration, DetectionRecord, FORMAT, ObjectRecord, StepRecord, VERSION, arr,
+    perceived, read_json, steps_hash, summarize, write_json_atomic,
+};
+use crate::TaskRules;
+use crate::human::KEYPOINTS;
+use crate::label::{Label, LabelCode};
+use crate::perception::{Camera, Intrinsics, MIN_CONFIDENCE, Missed, NoiseModel, ObjectDetection, Pixel};
+
+/// One 2-D detection in a real recording: pixel, metric depth, confidence.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImportedPoint {
+    /// Column, px.
+    pub u: f64,
+    /// Row, px.
+    pub v: f64,
+    /// Depth along the camera's z axis, m.
+    pub depth: f64,
+    /// Detector confidence, 0..1.
+    pub confidence: f64,
+}
+
+/// One object detection in a real recording.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImportedObject {
+    /// A stable name (track id).
+    pub name: String,
+    /// Its centre.
+    #[serde(flatten)]
+    pub point: ImportedPoint,
+    /// Label: 0 unknown, 1 blemished / red, 2 unblemished / blue.
+    pub label: LabelCode,
+    /// Whether it is already dealt with (placed), if the annotator knows.
+    #[serde(default)]
+    pub dealt_with: bool,
+}
+
+/// One frame of a real recording.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImportedFrame {
+    /// Time, s.
+    pub t: f64,
+    /// Hip, shoulder, elbow, wrist, index, thumb: a detection or null.
+    pub keypoints: [Option<ImportedPoint>; 6],
+    /// Object detections.
+    #[serde(default)]
+    pub objects: Vec<ImportedObject>,
+}
+
+/// A real recording to import (`format: "virl-keypoints"`, version 1): per-frame 2-D keypoints
+/// with confidence and metric depth, and the camera's intrinsics and pose.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImportedRecording {
+    /// Always `virl-keypoints`.
+    pub format: String,
+    /// Format version (1).
+    pub version: u32,
+    /// `onion` or `pour`.
+    pub task: String,
+    /// Camera intrinsics.
+    pub intrinsics: Intrinsics,
+    /// `world_from_camera` translation, m.
+    pub camera_translation: [f64; 3],
+    /// `world_from_camera` rotation quaternion (x, y, z, w).
+    pub camera_rotation_xyzw: [f64; 4],
+    /// The frames, in time order.
+    pub frames: Vec<ImportedFrame>,
+}
+
+fn deproject_imported(camera: &Camera, p: &ImportedPoint) -> Option<[f64; 3]> {
+    (p.confidence >= MIN_CONFIDENCE).then(|| arr(&camera.deproject(&Pixel { u: p.u, v: p.v, z: p.depth })))
+}
+
+/// Converts a real recording through the same deprojection path into a demonstration.
+pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
+    let file = path.display().to_string();
+    let rec: ImportedRecording = read_json(path)?;
+    let invalid = |field: String, message: String| DemoError::Invalid { file: file.clone(), field, message };
+    if rec.format != "virl-keypoints" || rec.version != 1 {
+        return Err(invalid("format".into(), format!("'{}' v{} is not 'virl-keypoints' v1", rec.format, rec.version)));
+    }
+    let kind = SceneKind::from_name(&rec.task).map_err(|e| invalid("task".into(), e.to_string()))?;
+    let k = rec.intrinsics;
+    if !(k.fx > 0.0 && k.fy > 0.0 && k.width > 0 && k.height > 0 && k.cx.is_finite() && k.cy.is_finite()) {
+        return Err(invalid("intrinsics".into(), format!("{k:?}: focal lengths and size must be positive")));
+    }
+    let q = rec.camera_rotation_xyzw;
+    let quat = nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]);
+    if quat.norm().is_nan()
+        || quat.norm() <= 1e-9
+        || rec.camera_translation.iter().chain(q.iter()).any(|v| !v.is_finite())
+    {
+        return Err(invalid("camera_rotation_xyzw".into(), "not a finite, non-zero quaternion".into()));
+    }
+    let pose = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::from(Vector3::from(rec.camera_translation)),
+        nalgebra::UnitQuaternion::from_quaternion(quat),
+    );
+    let camera = Camera { intrinsics: k, pose };
+    if rec.frames.is_empty() {
+        return Err(invalid("frames".into(), "no frames".into()));
+    }
+    let mut steps = Vec::with_capacity(rec.frames.len());
+    for (fi, f) in rec.frames.iter().enumerate() {
+        let check = |p: &ImportedPoint, what: String| -> Result<(), DemoError> {
+            if !(p.u.is_finite()
+                && p.v.is_finite()
+                && p.depth.is_finite()
+                && p.depth > 0.0
+                && (0.0..=1.0).contains(&p.confidence))
+            {
+                return Err(invalid(what, format!("{p:?}: needs finite u, v, depth > 0 and confidence in [0, 1]")));
+            }
+            Ok(())
+        };
+        let mut detected = Vec::new();
+        let mut kp3 = Vec::new();
+        for (j, p) in f.keypoints.iter().enumerate() {
+            match p {
+                Some(p) => {
+                    check(p, format!("frames[{fi}].keypoints[{j}]"))?;
+                    let d = deproject_imported(&camera, p);
+                    detected.push(match d {
+                        Some(_) => {
+                            DetectionRecord { uvz: Some([p.u, p.v, p.depth]), confidence: p.confidence, missed: None }
+                        }
+                        None => {
+                            DetectionRecord { uvz: None, confidence: p.confidence, missed: Some(Missed::LowConfidence) }
+                        }
+                    });
+                    kp3.push(d);
+                }
+                None => {
+                    detected.push(DetectionRecord { uvz: None, confidence: 0.0, missed: Some(Missed::Dropped) });
+                    kp3.push(None);
+                }
+            }
+        }
+        let mut objects = Vec::new();
+        let mut dets = Vec::new();
+        for (oi, o) in f.objects.iter().enumerate() {
+            check(&o.point, format!("frames[{fi}].objects[{oi}]"))?;
+            let position = deproject_imported(&camera, &o.point);
+            if let Some(p) = position {
+                dets.push(ObjectDetection {
+                    object: oi,
+                    position: Vector3::from(p),
+                    confidence: o.point.confidence,
+                    label: Label::from_code(kind, o.label),
+                    dealt_with: o.dealt_with,
+                });
+            }
+            objects.push(ObjectRecord {
+                name: o.name.clone(),
+                true_position: None,
+                detection: if position.is_some() {
+                    DetectionRecord {
+                        uvz: Some([o.point.u, o.point.v, o.point.depth]),
+                        confidence: o.point.confidence,
+                        missed: None,
+                    }
+                } else {
+                    DetectionRecord { uvz: None, confidence: o.point.confidence, missed: Some(Missed::LowConfidence) }
+                },
+                position,
+                label: o.label,
+            });
+        }
+        steps.push(StepRecord {
+            t: f.t,
+            phase: None,
+            keypoints_true: None,
+            keypoints_detected: detected.try_into().expect("six keypoints"),
+            keypoints_3d: kp3.clone().try_into().expect("six keypoints"),
+            objects,
+            s: perceived(&kp3, &dets, TaskRules::default().near_ee_radius),
+            a: None,
+            s_star: None,
+            a_star: None,
+        });
+    }
+    for i in 0..steps.len().saturating_sub(1) {
+        if let (Some(a), Some(b)) = (steps[i].s.ee, steps[i + 1].s.ee) {
+            steps[i].a = Some([b[0] - a[0], b[1] - a[1], b[2] - a[2]]);
+        }
+    }
+    let t = pose.translation.vector;
+    let r = pose.rotation.coords;
+    Ok(Demonstration {
+        format: FORMAT.into(),
+        version: VERSION,
+        task: kind.name().into(),
+        source: "imported".into(),
+        subject: path.file_stem().map_or_else(|| "imported".into(), |s| s.to_string_lossy().into_owned()),
+        subject_height_m: None,
+        seed: 0,
+        episode_seed: 0,
+        spec: SceneSpec::defaults(kind).values().clone(),
+        intrinsics: k,
+        camera_translation: [t.x, t.y, t.z],
+        camera_rotation_xyzw: [r.x, r.y, r.z, r.w],
+        noise: NoiseModel::exact(),
+        keypoint_names: KEYPOINTS.iter().map(|s| s.to_string()).collect(),
+        success: None,
+        steps_hash: steps_hash(&steps),
+        steps,
+    })
+}
+
+/// Imports a real recording into `out` as `episode_0000.json` with an index.
+pub fn import_to_dir(file: &Path, out: &Path) -> Result<DemoSummary, DemoError> {
+    let demo = import_recording(file)?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| DemoError::Io { file: out.display().to_string(), message: e.to_string() })?;
+    let path = out.join("episode_0000.json");
+    write_json_atomic(&path, &demo)?;
+    let index = DemoIndex {
+        format: FORMAT.into(),
+        version: VERSION,
+        task: demo.task.clone(),
+        episodes: vec!["episode_0000.json".into()],
+    };
+    write_json_atomic(&out.join("index.json"), &index)?;
+    Ok(summarize(&[demo], vec![path]))
+}
