@@ -12,6 +12,8 @@
 
 use std::path::{Path, PathBuf};
 
+use virl_env::fsio::Existing;
+
 use crate::{Error, Result};
 use nalgebra::Isometry3;
 use virl_robots::{Geometry, Robot, Shape};
@@ -27,6 +29,17 @@ pub struct SceneRecorder {
     path: PathBuf,
     link_paths: Vec<String>,
     joint_names: Vec<String>,
+    finished: bool,
+}
+
+impl Drop for SceneRecorder {
+    /// A recording that was not finished (an error, an interrupt) leaves no file behind.
+    fn drop(&mut self) {
+        if !self.finished {
+            self.rec.disconnect();
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
 }
 
 fn translation(iso: &Isometry3<f64>) -> [f32; 3] {
@@ -64,20 +77,30 @@ pub fn link_entity_paths(robot: &Robot, prefix: &str) -> Vec<String> {
 }
 
 impl SceneRecorder {
-    /// Opens a recording at `path` (written as `path.tmp` until [`SceneRecorder::finish`]) and
-    /// logs the scene's static parts.
-    pub fn create(path: &Path, scene: &Scene) -> Result<SceneRecorder> {
+    /// Opens a recording at `path` (written to a hidden temporary sibling until
+    /// [`SceneRecorder::finish`] renames it) and logs the scene's static parts. An existing `path`
+    /// is an error unless `existing` is [`Existing::Replace`].
+    pub fn create(path: &Path, scene: &Scene, existing: Existing) -> Result<SceneRecorder> {
+        if existing != Existing::Replace && std::fs::symlink_metadata(path).is_ok() {
+            return Err(Error::file(path, "already exists (pass --force to replace it)"));
+        }
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, format!("cannot create the folder: {e}")))?;
         }
-        let tmp = path.with_extension("rrd.tmp");
+        let tmp = virl_env::fsio::temp_sibling(path, "tmp");
         let rec = rerun::RecordingStreamBuilder::new("virl")
             .recording_id(format!("virl-{}-seed-{}", scene.kind, scene.seed))
             .enabled(true)
             .save(&tmp)
             .map_err(|e| Error::file(&tmp, format!("cannot write the recording: {e}")))?;
-        let mut me =
-            SceneRecorder { rec, tmp, path: path.to_path_buf(), link_paths: Vec::new(), joint_names: Vec::new() };
+        let mut me = SceneRecorder {
+            rec,
+            tmp,
+            path: path.to_path_buf(),
+            link_paths: Vec::new(),
+            joint_names: Vec::new(),
+            finished: false,
+        };
         me.log_static(scene)?;
         Ok(me)
     }
@@ -237,13 +260,13 @@ impl SceneRecorder {
     }
 
     /// Closes the stream (writing the footer) and moves the file to its final name.
-    pub fn finish(self) -> Result<PathBuf> {
+    pub fn finish(mut self) -> Result<PathBuf> {
         self.rec.flush_blocking().map_err(|e| Error::file(&self.tmp, format!("flushing the recording: {e}")))?;
         self.rec.disconnect();
-        drop(self.rec);
         std::fs::rename(&self.tmp, &self.path)
             .map_err(|e| Error::file(&self.path, format!("cannot move {} here: {e}", self.tmp.display())))?;
-        Ok(self.path)
+        self.finished = true;
+        Ok(self.path.clone())
     }
 }
 
@@ -293,14 +316,14 @@ fn log_shape(rec: &rerun::RecordingStream, path: &str, shape: &Shape) -> Result<
 /// Writes a demonstration as a Rerun recording: the scene's fixtures, the human skeleton (true
 /// keypoints, detected keypoints deprojected, and the true positions of missed ones in red), the
 /// objects, the object of interest, and the state/action time series (`plots/s/*`, `plots/a/*`).
-pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration) -> Result<PathBuf> {
+pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration, existing: Existing) -> Result<PathBuf> {
     let kind = virl_scenes::SceneKind::from_name(&demo.task)?;
     let mut spec = virl_scenes::SceneSpec::defaults(kind);
     for (k, v) in &demo.spec {
         spec.set(k, *v, "demonstration file")?;
     }
     let scene = Scene::new(&spec, demo.episode_seed, virl_scenes::EffectorMode::Hand)?;
-    let recorder = SceneRecorder::create(path, &scene)?;
+    let recorder = SceneRecorder::create(path, &scene, existing)?;
     let rec = recorder.stream();
     // Simulated demonstrations are re-run (bit for bit) to ray cast a depth image every 0.5 s.
     let subject =
@@ -333,13 +356,10 @@ pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration) -> Result
             },
         )?;
         result?;
-        if again.steps_hash != demo.steps_hash {
+        if again.steps != demo.steps {
             return Err(Error::file(
                 path,
-                format!(
-                    "re-running the demonstration did not reproduce it (steps hash {} vs {})",
-                    again.steps_hash, demo.steps_hash
-                ),
+                "re-running the demonstration did not reproduce its steps (a different build or settings)",
             ));
         }
     }

@@ -209,3 +209,53 @@ fn the_shipped_planner_problem_runs() {
         assert_eq!(v["planners"][name]["solved"], 3, "{name}: {}", v["planners"][name]);
     }
 }
+
+#[test]
+fn a_closed_stdout_ends_quietly() {
+    use std::io::Read;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_virl"))
+        .args(["robots", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Read one byte, then close the pipe (as `virl robots --json | head -c 1` does).
+    let mut stdout = child.stdout.take().unwrap();
+    let mut one = [0u8; 1];
+    let _ = stdout.read(&mut one);
+    drop(stdout);
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    // Either it finished writing before the pipe closed (0) or it saw the closed pipe (141).
+    assert!(matches!(out.status.code(), Some(0) | Some(141)), "{:?}: {err}", out.status);
+}
+
+#[test]
+fn recordings_and_demonstration_folders_are_not_overwritten_unless_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("onion.rrd");
+    std::fs::write(&rrd, b"precious").unwrap();
+    fails(&["scene", "onion", "--seconds", "0.5", "--record", rrd.to_str().unwrap()], &["onion.rrd", "--force"]);
+    assert_eq!(std::fs::read(&rrd).unwrap(), b"precious");
+    json(&["scene", "onion", "--seconds", "0.5", "--record", rrd.to_str().unwrap(), "--force", "--json"]);
+    assert_ne!(std::fs::read(&rrd).unwrap(), b"precious");
+    // A recording that cannot be written leaves no temporary file.
+    let blocked = dir.path().join("taken");
+    std::fs::create_dir(&blocked).unwrap();
+    fails(&["scene", "onion", "--seconds", "0.5", "--record", blocked.to_str().unwrap(), "--force"], &["taken"]);
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(left.len(), 2, "{left:?}");
+
+    let out = dir.path().join("demos");
+    let o = out.to_str().unwrap();
+    let base = ["demos", "--task", "onion", "--set", "objects.count=1", "--episodes", "1", "--out", o];
+    json(&[&base[..], &["--seed", "1", "--json"]].concat());
+    fails(&[&base[..], &["--seed", "2"]].concat(), &["demos", "--force", "--append"]);
+    let v = json(&[&base[..], &["--seed", "2", "--append", "--json"]].concat());
+    assert_eq!(v["episodes"], 2);
+    fails(&[&base[..], &["--seed", "2", "--append"]].concat(), &["already holds seed 2"]);
+    let v = json(&[&base[..], &["--seed", "3", "--force", "--json"]].concat());
+    assert_eq!(v["episodes"], 1);
+    fails(&[&base[..], &["--force", "--append"]].concat(), &["cannot be used with"]);
+}

@@ -30,6 +30,7 @@ pub mod check;
 pub mod controller;
 pub mod demos;
 pub mod expert;
+pub mod fsio;
 pub mod human;
 pub mod label;
 pub mod observation;

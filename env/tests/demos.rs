@@ -1,7 +1,8 @@
 //! Demonstration files: generation, exact round trip, determinism, corruption detection.
 
-use virl_env::demos::{read_demo, record_episode, validate_dir, write_demos, write_json_atomic};
+use virl_env::demos::{DEMO_HORIZON, read_demo, record_episode, validate_dir, write_demos, write_json_atomic};
 use virl_env::expert::subjects;
+use virl_env::fsio::Existing;
 use virl_env::perception::NoiseModel;
 use virl_scenes::{SceneKind, SceneSpec};
 
@@ -18,7 +19,8 @@ fn demos_round_trip_exactly_and_repeat_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
     let sp = spec(SceneKind::Onion, &["objects.count=2"]);
     let noise = NoiseModel::default();
-    let summary = write_demos(&sp, &subjects()[0], 5, 2, dir.path(), &noise, |_| {}).unwrap();
+    let summary =
+        write_demos(&sp, &subjects()[0], 5, 2, dir.path(), &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
     assert_eq!(summary.episodes, 2);
     assert_eq!(summary.expert_success_rate, 1.0);
     assert!(summary.keypoint_miss_rate < 0.5, "{summary:?}");
@@ -27,7 +29,7 @@ fn demos_round_trip_exactly_and_repeat_bit_for_bit() {
     assert_eq!(again.steps, summary.steps);
     // Exact round trip.
     let d = read_demo(&dir.path().join("episode_0000.json")).unwrap();
-    let fresh = record_episode(&sp, &subjects()[0], 5, &noise, 900).unwrap();
+    let fresh = record_episode(&sp, &subjects()[0], 5, &noise, DEMO_HORIZON).unwrap();
     assert_eq!(d, fresh, "file and a fresh recording with the same seed differ");
     assert!(d.steps.iter().any(|s| s.s.ee.is_some() && s.a.is_some()));
     assert!(!dir.path().join("episode_0000.json.tmp").exists());
@@ -37,7 +39,8 @@ fn demos_round_trip_exactly_and_repeat_bit_for_bit() {
 fn corrupted_files_are_rejected_naming_the_file_and_field() {
     let dir = tempfile::tempdir().unwrap();
     let sp = spec(SceneKind::Pour, &["objects.count=1"]);
-    write_demos(&sp, &subjects()[1], 1, 1, dir.path(), &NoiseModel::default(), |_| {}).unwrap();
+    write_demos(&sp, &subjects()[1], 1, 1, dir.path(), &NoiseModel::default(), Existing::Refuse, |_| {}, |_, _| Ok(()))
+        .unwrap();
     let path = dir.path().join("episode_0000.json");
     let text = std::fs::read_to_string(&path).unwrap();
     // Truncated.
@@ -53,9 +56,24 @@ fn corrupted_files_are_rejected_naming_the_file_and_field() {
     // An edited value that still fits the schema: caught by the hash.
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     v["steps"][2]["a_star"][0] = serde_json::json!(0.012345);
-    write_json_atomic(&path, &v).unwrap();
+    write_json_atomic(&path, &v, Existing::Replace).unwrap();
     let e = validate_dir(dir.path()).unwrap_err().to_string();
-    assert!(e.contains("steps_hash"), "{e}");
+    assert!(e.contains("`hash`") && e.contains("edited"), "{e}");
+    // Edits outside the steps are caught too.
+    for (field, value) in [
+        ("success", serde_json::json!(false)),
+        ("subject", serde_json::json!("somebody")),
+        ("camera_translation", serde_json::json!([1.4, 0.0, 1.6])),
+        ("spec", serde_json::json!({"objects.count": 3.0})),
+    ] {
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v[field] = value;
+        write_json_atomic(&path, &v, Existing::Replace).unwrap();
+        let e = validate_dir(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("`hash`"), "an edit of {field} passed: {e}");
+    }
+    std::fs::write(&path, &text).unwrap();
+    validate_dir(dir.path()).unwrap();
     // A missing episode file.
     std::fs::remove_file(&path).unwrap();
     let e = validate_dir(dir.path()).unwrap_err().to_string();
@@ -68,7 +86,7 @@ fn imported_recordings_go_through_the_same_deprojection() {
         ImportedFrame, ImportedObject, ImportedPoint, ImportedRecording, import_recording, import_to_dir,
     };
     let sp = spec(SceneKind::Onion, &["objects.count=2"]);
-    let sim = record_episode(&sp, &subjects()[0], 8, &NoiseModel::default(), 900).unwrap();
+    let sim = record_episode(&sp, &subjects()[0], 8, &NoiseModel::default(), DEMO_HORIZON).unwrap();
     let point = |d: &virl_env::demos::DetectionRecord| {
         d.uvz.map(|[u, v, depth]| ImportedPoint { u, v, depth, confidence: d.confidence })
     };
@@ -122,7 +140,9 @@ fn imported_recordings_go_through_the_same_deprojection() {
         assert!(a.s_star.is_none() && a.keypoints_true.is_none());
     }
     let out = dir.path().join("imported");
-    let summary = import_to_dir(&file, &out).unwrap();
+    let summary = import_to_dir(&file, &out, Existing::Refuse).unwrap();
+    let again = import_to_dir(&file, &out, Existing::Append).unwrap_err().to_string();
+    assert!(again.contains("already holds this recording"), "{again}");
     assert_eq!(summary.steps, sim.steps.len());
     validate_dir(&out).unwrap();
     // A bad import names the file and the field.
@@ -136,4 +156,113 @@ fn imported_recordings_go_through_the_same_deprojection() {
     std::fs::write(&file, v.to_string()).unwrap();
     let e = import_recording(&file).unwrap_err().to_string();
     assert!(e.contains("frames[1].keypoints[0]") && e.contains("depth"), "{e}");
+}
+
+fn names(dir: &std::path::Path) -> Vec<String> {
+    let mut v: Vec<String> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn an_existing_folder_is_kept_unless_replaced_or_appended_to() {
+    let root = tempfile::tempdir().unwrap();
+    let out = root.path().join("demos");
+    let sp = spec(SceneKind::Onion, &["objects.count=1"]);
+    let noise = NoiseModel::default();
+    let write =
+        |seed, n, existing| write_demos(&sp, &subjects()[0], seed, n, &out, &noise, existing, |_| {}, |_, _| Ok(()));
+    write(0, 2, Existing::Refuse).unwrap();
+    let before = std::fs::read(out.join("episode_0001.json")).unwrap();
+    // Refused, naming the folder and the flags; nothing changed.
+    let e = write(5, 1, Existing::Refuse).unwrap_err().to_string();
+    assert!(e.contains("demos") && e.contains("2 episodes") && e.contains("--force") && e.contains("--append"), "{e}");
+    assert_eq!(std::fs::read(out.join("episode_0001.json")).unwrap(), before);
+    // Appending adds episodes after the old ones and refuses a seed already there.
+    let s = write(2, 2, Existing::Append).unwrap();
+    assert_eq!(s.episodes, 4);
+    assert_eq!(
+        names(&out),
+        ["episode_0000.json", "episode_0001.json", "episode_0002.json", "episode_0003.json", "index.json"]
+    );
+    assert_eq!(std::fs::read(out.join("episode_0001.json")).unwrap(), before);
+    let e = write(1, 1, Existing::Append).unwrap_err().to_string();
+    assert!(e.contains("already holds seed 1"), "{e}");
+    assert_eq!(validate_dir(&out).unwrap().episodes, 4);
+    // Appending another task is refused.
+    let pour = spec(SceneKind::Pour, &["objects.count=1"]);
+    let e = write_demos(&pour, &subjects()[0], 9, 1, &out, &noise, Existing::Append, |_| {}, |_, _| Ok(()))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("'onion'") && e.contains("'pour'"), "{e}");
+    // Replacing gives exactly the new folder.
+    let s = write(7, 1, Existing::Replace).unwrap();
+    assert_eq!(s.episodes, 1);
+    assert_eq!(names(&out), ["episode_0000.json", "index.json"]);
+    assert_eq!(read_demo(&out.join("episode_0000.json")).unwrap().seed, 7);
+    // No staging folder or temporary file is left beside it.
+    assert_eq!(names(root.path()), ["demos"]);
+}
+
+#[test]
+fn a_failed_write_leaves_the_old_folder_and_no_staging() {
+    let root = tempfile::tempdir().unwrap();
+    let out = root.path().join("demos");
+    let sp = spec(SceneKind::Onion, &["objects.count=1"]);
+    let noise = NoiseModel::default();
+    write_demos(&sp, &subjects()[0], 0, 1, &out, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    let before = std::fs::read(out.join("index.json")).unwrap();
+    // The second episode's hook fails (as a recording that cannot be written would).
+    let mut n = 0;
+    let e = write_demos(
+        &sp,
+        &subjects()[0],
+        3,
+        3,
+        &out,
+        &noise,
+        Existing::Replace,
+        |_| {},
+        |file, _| {
+            n += 1;
+            if n == 2 { Err(format!("cannot record beside {}", file.display())) } else { Ok(()) }
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("cannot record"), "{e}");
+    assert_eq!(std::fs::read(out.join("index.json")).unwrap(), before);
+    assert_eq!(names(&out), ["episode_0000.json", "index.json"]);
+    assert_eq!(names(root.path()), ["demos"]);
+}
+
+#[test]
+fn the_index_is_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let sp = spec(SceneKind::Onion, &["objects.count=1"]);
+    write_demos(&sp, &subjects()[0], 0, 2, dir.path(), &NoiseModel::default(), Existing::Refuse, |_| {}, |_, _| Ok(()))
+        .unwrap();
+    let path = dir.path().join("index.json");
+    let good: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let cases: [(&str, Box<dyn Fn(&mut serde_json::Value)>); 5] = [
+        ("listed twice", Box::new(|v| v["episodes"][1] = v["episodes"][0].clone())),
+        ("inside the folder", Box::new(|v| v["episodes"][0]["file"] = serde_json::json!("../episode_0000.json"))),
+        ("inside the folder", Box::new(|v| v["episodes"][0]["file"] = serde_json::json!("/etc/passwd"))),
+        ("has", Box::new(|v| v["episodes"][0]["steps"] = serde_json::json!(3))),
+        (
+            "has",
+            Box::new(|v| {
+                let other = v["episodes"][1]["hash"].clone();
+                v["episodes"][0]["hash"] = other;
+            }),
+        ),
+    ];
+    for (want, edit) in cases {
+        let mut v = good.clone();
+        edit(&mut v);
+        std::fs::write(&path, v.to_string()).unwrap();
+        let e = validate_dir(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("index.json") && e.contains("episodes[") && e.contains(want), "{e}");
+    }
 }

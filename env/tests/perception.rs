@@ -203,13 +203,14 @@ fn confidence_falls_with_occlusion_border_blur_and_size() {
 
 #[test]
 fn the_half_confidence_rule_fires_on_simulated_data() {
-    use virl_env::demos::{record_episode, summarize};
+    use virl_env::demos::{DEMO_HORIZON, record_episode, summarize};
     use virl_env::expert::subjects;
     use virl_env::perception::ConfidenceModel;
     let mut spec = SceneSpec::defaults(SceneKind::Onion);
     spec.apply_override("objects.count=2").unwrap();
-    let demos: Vec<_> =
-        (0..3).map(|seed| record_episode(&spec, &subjects()[0], seed, &NoiseModel::default(), 900).unwrap()).collect();
+    let demos: Vec<_> = (0..3)
+        .map(|seed| record_episode(&spec, &subjects()[0], seed, &NoiseModel::default(), DEMO_HORIZON).unwrap())
+        .collect();
     let summary = summarize(&demos, Vec::new());
     assert!(summary.low_confidence_fraction > 0.0, "{summary:?}");
     // Where it fired, the object of interest is missing and its label unknown.
@@ -228,6 +229,7 @@ fn the_half_confidence_rule_fires_on_simulated_data() {
     }
     // A detector that is always sure never fires it.
     let sure = NoiseModel { confidence: ConfidenceModel::certain(), ..NoiseModel::default() };
-    let demos: Vec<_> = (0..3).map(|seed| record_episode(&spec, &subjects()[0], seed, &sure, 900).unwrap()).collect();
+    let demos: Vec<_> =
+        (0..3).map(|seed| record_episode(&spec, &subjects()[0], seed, &sure, DEMO_HORIZON).unwrap()).collect();
     assert_eq!(summarize(&demos, Vec::new()).low_confidence_fraction, 0.0);
 }

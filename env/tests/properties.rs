@@ -56,8 +56,8 @@ proptest! {
 
 fn detection() -> impl Strategy<Value = DetectionRecord> {
     prop_oneof![
-        (xyz(), 0.5f64..=1.0).prop_map(|(uvz, confidence)| DetectionRecord {
-            uvz: Some(uvz),
+        (finite(), finite(), 0.05f64..20.0, 0.5f64..=1.0).prop_map(|(u, v, z, confidence)| DetectionRecord {
+            uvz: Some([u, v, z]),
             confidence,
             missed: None
         }),
@@ -120,7 +120,12 @@ fn step() -> impl Strategy<Value = StepRecord> {
         )
 }
 
-fn demonstration(steps: Vec<StepRecord>, seed: u64) -> Demonstration {
+fn demonstration(mut steps: Vec<StepRecord>, seed: u64) -> Demonstration {
+    // Times increase (the validator checks it).
+    let t0 = steps[0].t.clamp(-1e6, 1e6);
+    for (i, s) in steps.iter_mut().enumerate() {
+        s.t = t0 + 0.1 * (i + 1) as f64;
+    }
     Demonstration {
         format: FORMAT.into(),
         version: VERSION,
@@ -138,7 +143,7 @@ fn demonstration(steps: Vec<StepRecord>, seed: u64) -> Demonstration {
         keypoint_names: KEYPOINTS.iter().map(|s| s.to_string()).collect(),
         success: Some(true),
         steps,
-        steps_hash: String::new(),
+        hash: String::new(),
     }
     .seal()
 }
@@ -151,7 +156,7 @@ proptest! {
         let demo = demonstration(steps, seed);
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("episode_0000.json");
-        write_json_atomic(&path, &demo).unwrap();
+        write_json_atomic(&path, &demo, virl_env::fsio::Existing::Refuse).unwrap();
         let back = read_demo(&path).unwrap();
         prop_assert_eq!(&back, &demo);
         // Bit for bit, including the sign of zero.

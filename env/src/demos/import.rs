@@ -7,10 +7,11 @@ use serde::{Deserialize, Serialize};
 use virl_scenes::{SceneKind, SceneSpec};
 
 use super::{
-    DemoError, DemoIndex, DemoSummary, Demonstration, DetectionRecord, FORMAT, ObjectRecord, StepRecord, VERSION, arr,
-    perceived, read_json, steps_hash, summarize, write_json_atomic,
+    DemoError, DemoSummary, Demonstration, DetectionRecord, FORMAT, Folder, ObjectRecord, StepRecord, VERSION, arr,
+    fnv_u64, perceived, read_json,
 };
 use crate::TaskRules;
+use crate::fsio::Existing;
 use crate::human::KEYPOINTS;
 use crate::label::{Label, LabelCode};
 use crate::perception::{Camera, Intrinsics, MIN_CONFIDENCE, Missed, NoiseModel, ObjectDetection, Pixel};
@@ -87,6 +88,8 @@ fn deproject_imported(camera: &Camera, p: &ImportedPoint) -> Option<[f64; 3]> {
 pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
     let file = path.display().to_string();
     let rec: ImportedRecording = read_json(path)?;
+    // The recording's identity: importing it twice into one folder is refused.
+    let content_seed = fnv_u64(&serde_json::to_vec(&rec).expect("a recording serialises"));
     let invalid = |field: String, message: String| DemoError::Invalid { file: file.clone(), field, message };
     if rec.format != "virl-keypoints" || rec.version != 1 {
         return Err(invalid("format".into(), format!("'{}' v{} is not 'virl-keypoints' v1", rec.format, rec.version)));
@@ -113,7 +116,24 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
         return Err(invalid("frames".into(), "no frames".into()));
     }
     let mut steps = Vec::with_capacity(rec.frames.len());
+    let mut last_t = f64::NEG_INFINITY;
     for (fi, f) in rec.frames.iter().enumerate() {
+        if !(f.t.is_finite() && f.t > last_t) {
+            return Err(invalid(
+                format!("frames[{fi}].t"),
+                format!("{} does not follow {last_t}: times must be finite and increase", f.t),
+            ));
+        }
+        last_t = f.t;
+        let mut names = std::collections::HashSet::new();
+        for (oi, o) in f.objects.iter().enumerate() {
+            if o.name.is_empty() || !names.insert(o.name.as_str()) {
+                return Err(invalid(
+                    format!("frames[{fi}].objects[{oi}].name"),
+                    format!("'{}': object names must be non-empty and unique in a frame", o.name),
+                ));
+            }
+        }
         let check = |p: &ImportedPoint, what: String| -> Result<(), DemoError> {
             if !(p.u.is_finite()
                 && p.v.is_finite()
@@ -205,7 +225,7 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
         source: "imported".into(),
         subject: path.file_stem().map_or_else(|| "imported".into(), |s| s.to_string_lossy().into_owned()),
         subject_height_m: None,
-        seed: 0,
+        seed: content_seed,
         episode_seed: 0,
         spec: SceneSpec::defaults(kind).values().clone(),
         intrinsics: k,
@@ -214,24 +234,25 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
         noise: NoiseModel::exact(),
         keypoint_names: KEYPOINTS.iter().map(|s| s.to_string()).collect(),
         success: None,
-        steps_hash: steps_hash(&steps),
+        hash: String::new(),
         steps,
-    })
+    }
+    .seal())
 }
 
-/// Imports a real recording into `out` as `episode_0000.json` with an index.
-pub fn import_to_dir(file: &Path, out: &Path) -> Result<DemoSummary, DemoError> {
+/// Imports a real recording into the folder `out` (as the next `episode_NNNN.json`, with the
+/// index), staged and validated like [`super::write_demos`]: an existing folder is refused,
+/// replaced or extended as `existing` says; importing the same recording twice into one folder
+/// is refused.
+pub fn import_to_dir(file: &Path, out: &Path, existing: Existing) -> Result<DemoSummary, DemoError> {
     let demo = import_recording(file)?;
-    std::fs::create_dir_all(out)
-        .map_err(|e| DemoError::Io { file: out.display().to_string(), message: e.to_string() })?;
-    let path = out.join("episode_0000.json");
-    write_json_atomic(&path, &demo)?;
-    let index = DemoIndex {
-        format: FORMAT.into(),
-        version: VERSION,
-        task: demo.task.clone(),
-        episodes: vec!["episode_0000.json".into()],
-    };
-    write_json_atomic(&out.join("index.json"), &index)?;
-    Ok(summarize(&[demo], vec![path]))
+    let mut folder = Folder::open(out, &demo.task, existing)?;
+    if let Some(there) = folder.has_seed(&demo.subject, demo.seed) {
+        return Err(DemoError::Exists {
+            folder: out.display().to_string(),
+            message: format!("{there} already holds this recording ({})", file.display()),
+        });
+    }
+    folder.add(demo)?;
+    folder.commit()
 }

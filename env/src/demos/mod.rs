@@ -1,15 +1,19 @@
 //! Demonstration files: the simulated human does the task, the camera sees it, and every step is
 //! recorded with its ground truth.
 //!
-//! One JSON file per episode (`episode_0000.json`, …) and an `index.json`, written atomically
-//! (temporary file, then rename). Format `virl-demo`, version 1. Per step: the true keypoints
+//! One JSON file per episode (`episode_0000.json`, …) and an `index.json`. Format `virl-demo`,
+//! version 2 (version 1 files, whose hash covers only the steps, still read). A folder is built
+//! in a staging folder beside its destination, validated whole, and moved into place at once: an
+//! existing folder is replaced only with [`Existing::Replace`] (`--force`) or extended with
+//! [`Existing::Append`] (`--append`), and an interrupted run leaves the old folder intact. Per step: the true keypoints
 //! (hip, shoulder, elbow, wrist, index, thumb; world, m), what the detector reported for each
 //! (pixel, depth, confidence, or why it was missed), the deprojected keypoints (world, or null),
 //! the objects' true positions and their detections, the state `s` and action `a` derived from
 //! perception (end effector = the mean of the detected index and thumb keypoints; the object of
 //! interest by the paper's rules on detections; missing values are null), the expert's own state
-//! `s_star` and action `a_star` (ground truth), and the expert's phase. A hash of the steps
-//! detects edits; loading checks the schema and names the file and the field that is wrong.
+//! `s_star` and action `a_star` (ground truth), and the expert's phase. A hash over every field
+//! of the file detects edits, and the index lists each file with its step count and hash;
+//! loading checks the schema and the values and names the file and the field that is wrong.
 //!
 //! Occlusion is real: keypoints are hidden by the scene (fixtures, objects) and by the
 //! demonstrator's own body (torso, head, the other arm, the arm's other segments), but not by the
@@ -28,6 +32,7 @@ pub use import::{ImportedFrame, ImportedObject, ImportedPoint, ImportedRecording
 pub use record::{StepView, record_episode, record_episode_with};
 
 use crate::expert::{ExpertPhase, Subject};
+use crate::fsio::{Existing, StagedDir, read_text, write_atomic};
 use crate::human::KEYPOINTS;
 use crate::label::{Label, LabelCode};
 use crate::perception::{
@@ -41,7 +46,13 @@ pub const DEMO_HORIZON: usize = 900;
 /// The format name written in every file.
 pub const FORMAT: &str = "virl-demo";
 /// The format version written in every file.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
+/// Versions that are read: 1 (hash over the steps only) and 2 (hash over the whole file).
+pub const READABLE_VERSIONS: [u32; 2] = [1, 2];
+/// Largest demonstration or index file read, bytes (a 900-step episode is about 1.5 MB).
+pub const MAX_FILE_BYTES: u64 = 256 << 20;
+/// Most episodes in one folder.
+pub const MAX_EPISODES: usize = 100_000;
 
 /// A keypoint or object as the detector reported it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -160,15 +171,28 @@ pub struct Demonstration {
     pub success: Option<bool>,
     /// The steps.
     pub steps: Vec<StepRecord>,
-    /// FNV-1a hash of the steps' JSON, hex.
-    pub steps_hash: String,
+    /// FNV-1a hash, hex: version 2, of the whole file's JSON with this field empty; version 1
+    /// (where the field is `steps_hash`), of the steps' JSON.
+    #[serde(alias = "steps_hash")]
+    pub hash: String,
 }
 
 impl Demonstration {
-    /// The demonstration with its integrity hash recomputed (after its steps were built or
+    /// The hash a file of this demonstration must carry, for its version.
+    pub fn expected_hash(&self) -> String {
+        if self.version == 1 {
+            return steps_hash(&self.steps);
+        }
+        let mut bare = self.clone();
+        bare.hash.clear();
+        fnv(&serde_json::to_vec(&bare).expect("a demonstration serialises"))
+    }
+
+    /// The demonstration as the current version, with its hash computed (after it was built or
     /// changed); a file holding it validates.
     pub fn seal(mut self) -> Demonstration {
-        self.steps_hash = steps_hash(&self.steps);
+        self.version = VERSION;
+        self.hash = self.expected_hash();
         self
     }
 }
@@ -207,15 +231,36 @@ pub enum DemoError {
     /// An environment error while generating.
     #[error(transparent)]
     Env(#[from] crate::EnvError),
+    /// The output exists and may not be replaced.
+    #[error("{folder}: {message}")]
+    Exists {
+        /// The output folder.
+        folder: String,
+        /// What is there, and how to replace or extend it.
+        message: String,
+    },
+    /// A stop was requested (SIGINT or SIGTERM); nothing was written.
+    #[error("interrupted: {0} was left as it was")]
+    Interrupted(String),
 }
 
-fn fnv(bytes: &[u8]) -> String {
+impl From<crate::fsio::FsError> for DemoError {
+    fn from(e: crate::fsio::FsError) -> DemoError {
+        DemoError::Io { file: e.path, message: e.message }
+    }
+}
+
+pub(crate) fn fnv_u64(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in bytes {
         h ^= *b as u64;
         h = h.wrapping_mul(0x0100_0000_01b3);
     }
-    format!("{h:016x}")
+    h
+}
+
+fn fnv(bytes: &[u8]) -> String {
+    format!("{:016x}", fnv_u64(bytes))
 }
 
 pub(crate) fn steps_hash(steps: &[StepRecord]) -> String {
@@ -226,26 +271,24 @@ pub(crate) fn arr(v: &Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
 }
 
-/// Writes `value` as JSON to `path` atomically (a temporary file in the same folder, then rename).
-pub fn write_json_atomic(path: &Path, value: &impl Serialize) -> Result<(), DemoError> {
-    let io = |e: std::io::Error| DemoError::Io { file: path.display().to_string(), message: e.to_string() };
-    let tmp = path.with_extension("json.tmp");
+/// Writes `value` as JSON to `path` atomically (a temporary sibling, then rename), replacing an
+/// existing file only with [`Existing::Replace`].
+pub fn write_json_atomic(path: &Path, value: &impl Serialize, existing: Existing) -> Result<(), DemoError> {
     let text = serde_json::to_vec(value)
         .map_err(|e| DemoError::Io { file: path.display().to_string(), message: e.to_string() })?;
-    std::fs::write(&tmp, text).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    Ok(write_atomic(path, &text, existing)?)
 }
 
-/// Reads a JSON file into `T`; a schema error names the file and the path of the field.
+/// Reads a JSON file into `T`: a regular file of at most [`MAX_FILE_BYTES`]; a schema error
+/// names the file, the path of the field, and the line and column.
 pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, DemoError> {
     let file = path.display().to_string();
-    let text =
-        std::fs::read_to_string(path).map_err(|e| DemoError::Io { file: file.clone(), message: e.to_string() })?;
+    let text = read_text(path, MAX_FILE_BYTES)?;
     let de = &mut serde_json::Deserializer::from_str(&text);
-    serde_path_to_error::deserialize(de).map_err(|e| DemoError::Schema {
-        file,
-        field: e.path().to_string(),
-        message: e.inner().to_string(),
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let field = e.path().to_string();
+        let inner = e.into_inner();
+        DemoError::Schema { file, field, message: inner.to_string() }
     })
 }
 
@@ -258,9 +301,11 @@ pub fn read_demo(path: &Path) -> Result<Demonstration, DemoError> {
     if demo.format != FORMAT {
         return Err(invalid("format", format!("'{}' is not '{FORMAT}'", demo.format)));
     }
-    if demo.version != VERSION {
-        return Err(invalid("version", format!("{} is not a supported version ({VERSION})", demo.version)));
+    if !READABLE_VERSIONS.contains(&demo.version) {
+        return Err(invalid("version", format!("{} is not a readable version {READABLE_VERSIONS:?}", demo.version)));
     }
+    let kind = virl_scenes::SceneKind::from_name(&demo.task).map_err(|e| invalid("task", e.to_string()))?;
+    check_values(&demo, kind).map_err(|(field, message)| invalid(&field, message))?;
     if demo.keypoint_names != KEYPOINTS {
         return Err(invalid("keypoint_names", format!("{:?} are not {KEYPOINTS:?}", demo.keypoint_names)));
     }
@@ -282,14 +327,102 @@ pub fn read_demo(path: &Path) -> Result<Demonstration, DemoError> {
             return Err(invalid(&format!("steps[{k}]"), "a non-finite number".into()));
         }
     }
-    let h = steps_hash(&demo.steps);
-    if h != demo.steps_hash {
+    let h = demo.expected_hash();
+    if h != demo.hash {
+        let field = if demo.version == 1 { "steps_hash" } else { "hash" };
         return Err(invalid(
-            "steps_hash",
-            format!("the steps hash to {h}, the file says {}: the file was edited or corrupted", demo.steps_hash),
+            field,
+            format!("the file hashes to {h}, it says {}: the file was edited or corrupted", demo.hash),
         ));
     }
     Ok(demo)
+}
+
+/// Checks the values that parse but may still be wrong: finite numbers, increasing times,
+/// positive intrinsics, a unit quaternion, the detector settings, labels of the task. Returns the
+/// field path and the problem.
+fn check_values(demo: &Demonstration, kind: virl_scenes::SceneKind) -> Result<(), (String, String)> {
+    let k = &demo.intrinsics;
+    if !(k.width > 0 && k.height > 0 && k.fx > 0.0 && k.fy > 0.0 && k.fx.is_finite() && k.fy.is_finite())
+        || !(k.cx.is_finite() && k.cy.is_finite())
+    {
+        return Err(("intrinsics".into(), format!("{k:?}: sizes and focal lengths must be positive and finite")));
+    }
+    if demo.camera_translation.iter().any(|v| !v.is_finite()) {
+        return Err(("camera_translation".into(), format!("{:?} is not finite", demo.camera_translation)));
+    }
+    let q = demo.camera_rotation_xyzw;
+    let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if !(norm - 1.0).abs().lt(&1e-6) {
+        return Err(("camera_rotation_xyzw".into(), format!("{q:?} is not a unit quaternion (norm {norm})")));
+    }
+    demo.noise.validate().map_err(|e| ("noise".to_string(), e))?;
+    if let Some(h) = demo.subject_height_m
+        && !(h.is_finite() && (0.5..=2.5).contains(&h))
+    {
+        return Err(("subject_height_m".into(), format!("{h} m is not a human height")));
+    }
+    if let Some((key, v)) = demo.spec.iter().find(|(_, v)| !v.is_finite()) {
+        return Err((format!("spec.{key}"), format!("{v} is not finite")));
+    }
+    let mut last_t = f64::NEG_INFINITY;
+    for (i, s) in demo.steps.iter().enumerate() {
+        let at = |what: &str| format!("steps[{i}].{what}");
+        if !(s.t.is_finite() && s.t > last_t) {
+            return Err((at("t"), format!("{} does not follow {last_t}: times must be finite and increase", s.t)));
+        }
+        last_t = s.t;
+        if let Some(star) = &s.s_star
+            && star.len() != 12
+        {
+            return Err((at("s_star"), format!("{} values, expected 12", star.len())));
+        }
+        let finite = s
+            .s_star
+            .iter()
+            .flatten()
+            .chain(s.a_star.iter().flatten())
+            .chain(s.a.iter().flatten())
+            .chain(s.keypoints_true.iter().flatten().flatten())
+            .chain(s.keypoints_3d.iter().flatten().flatten())
+            .chain(s.s.ee.iter().flatten())
+            .chain(s.s.object.iter().flatten())
+            .all(|v| v.is_finite());
+        if !finite {
+            return Err((at(""), "a non-finite number".into()));
+        }
+        for (j, d) in s.keypoints_detected.iter().enumerate() {
+            check_detection(d).map_err(|m| (at(&format!("keypoints_detected[{j}]")), m))?;
+        }
+        for (j, o) in s.objects.iter().enumerate() {
+            check_detection(&o.detection).map_err(|m| (at(&format!("objects[{j}].detection")), m))?;
+            if o.true_position.iter().chain(o.position.iter()).flatten().any(|v| !v.is_finite()) {
+                return Err((at(&format!("objects[{j}]")), "a non-finite position".into()));
+            }
+            if !Label::from_code(kind, o.label).fits(kind) {
+                return Err((at(&format!("objects[{j}].label")), "not a label of the task".into()));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A detection record is either seen (pixel, confidence ≥ 0.5, no reason) or missed (no pixel,
+/// a reason, confidence 0, or below 0.5 for a low-confidence miss).
+fn check_detection(d: &DetectionRecord) -> Result<(), String> {
+    let ok = match (&d.uvz, d.missed) {
+        (Some(uvz), None) => uvz.iter().all(|v| v.is_finite()) && uvz[2] > 0.0 && (0.5..=1.0).contains(&d.confidence),
+        (None, Some(Missed::LowConfidence)) => (0.0..0.5).contains(&d.confidence),
+        (None, Some(_)) => d.confidence == 0.0,
+        _ => false,
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "{d:?}: not a consistent detection (pixel and depth > 0 with confidence ≥ 0.5, or a reason it was missed)"
+        ))
+    }
 }
 
 /// The index of a demonstration folder.
@@ -302,8 +435,39 @@ pub struct DemoIndex {
     pub version: u32,
     /// Task.
     pub task: String,
-    /// Episode files, relative to the folder.
-    pub episodes: Vec<String>,
+    /// Episode files, in order.
+    pub episodes: Vec<IndexEntry>,
+}
+
+/// One episode of an index: version 2 lists the file with its step count and hash; version 1
+/// only the file name.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum IndexEntry {
+    /// Version 2.
+    Listed {
+        /// File name, in the folder.
+        file: String,
+        /// Its number of steps.
+        steps: usize,
+        /// Its hash.
+        hash: String,
+    },
+    /// Version 1: the file name.
+    Name(String),
+}
+
+impl IndexEntry {
+    /// The file name.
+    pub fn file(&self) -> &str {
+        match self {
+            IndexEntry::Listed { file, .. } | IndexEntry::Name(file) => file,
+        }
+    }
+
+    fn of(file: String, demo: &Demonstration) -> IndexEntry {
+        IndexEntry::Listed { file, steps: demo.steps.len(), hash: demo.hash.clone() }
+    }
 }
 
 /// Summary statistics of a set of demonstrations.
@@ -366,7 +530,15 @@ pub fn summarize(demos: &[Demonstration], files: Vec<PathBuf>) -> DemoSummary {
     }
 }
 
-/// Writes `episodes` demonstrations into `out` (created if needed) and an `index.json`.
+/// Writes `episodes` demonstrations (seeds `seed`, `seed + 1`, …) into the folder `out`, with an
+/// `index.json`. The folder is built beside `out`, validated whole, then moved into place; an
+/// existing `out` is refused, replaced or extended as `existing` says (appending needs a valid
+/// folder of the same task, and refuses a seed the folder already has for the subject). A stop
+/// request ([`crate::fsio::interrupted`]) ends the run with [`DemoError::Interrupted`], leaving
+/// `out` as it was. `after_episode` is called with each episode's file (in the staging folder)
+/// and its demonstration, to write files beside it (e.g. recordings). Returns the summary of the
+/// whole folder.
+#[allow(clippy::too_many_arguments)]
 pub fn write_demos(
     spec: &SceneSpec,
     subject: &Subject,
@@ -374,46 +546,185 @@ pub fn write_demos(
     episodes: usize,
     out: &Path,
     noise: &NoiseModel,
+    existing: Existing,
     mut progress: impl FnMut(usize),
+    mut after_episode: impl FnMut(&Path, &Demonstration) -> Result<(), String>,
 ) -> Result<DemoSummary, DemoError> {
-    std::fs::create_dir_all(out)
-        .map_err(|e| DemoError::Io { file: out.display().to_string(), message: e.to_string() })?;
-    let mut demos = Vec::new();
-    let mut files = Vec::new();
+    if episodes == 0 || episodes > MAX_EPISODES {
+        return Err(DemoError::Invalid {
+            file: out.display().to_string(),
+            field: "episodes".into(),
+            message: format!("{episodes}: must be in 1..={MAX_EPISODES}"),
+        });
+    }
+    let mut folder = Folder::open(out, spec.kind.name(), existing)?;
     for e in 0..episodes {
-        let demo = record_episode(spec, subject, seed.wrapping_add(e as u64), noise, DEMO_HORIZON)?;
-        let name = format!("episode_{e:04}.json");
-        let path = out.join(&name);
-        write_json_atomic(&path, &demo)?;
-        files.push(path);
-        demos.push(demo);
+        if crate::fsio::interrupted() {
+            return Err(DemoError::Interrupted(out.display().to_string()));
+        }
+        let s = seed.wrapping_add(e as u64);
+        if let Some(file) = folder.has_seed(subject.name, s) {
+            return Err(DemoError::Exists {
+                folder: out.display().to_string(),
+                message: format!(
+                    "{file} already holds seed {s} of {}: appending it again would duplicate it",
+                    subject.name
+                ),
+            });
+        }
+        let demo = record_episode(spec, subject, s, noise, DEMO_HORIZON)?;
+        let path = folder.add(demo)?;
+        after_episode(&path, folder.last())
+            .map_err(|message| DemoError::Io { file: path.display().to_string(), message })?;
         progress(e + 1);
     }
-    let index = DemoIndex {
-        format: FORMAT.into(),
-        version: VERSION,
-        task: spec.kind.name().into(),
-        episodes: (0..episodes).map(|e| format!("episode_{e:04}.json")).collect(),
-    };
-    write_json_atomic(&out.join("index.json"), &index)?;
-    Ok(summarize(&demos, files))
+    folder.commit()
 }
 
-/// Validates a demonstration folder: its index and every episode file.
+/// A demonstration folder being written: staged beside its destination.
+pub(crate) struct Folder {
+    dest: PathBuf,
+    task: String,
+    staged: StagedDir,
+    entries: Vec<IndexEntry>,
+    /// (subject, seed, file) of every episode, for duplicate checks.
+    seeds: Vec<(String, u64, String)>,
+    last: Option<Demonstration>,
+}
+
+impl Folder {
+    /// Stages a folder for `dest`: empty, or (appending) holding `dest`'s files.
+    pub(crate) fn open(dest: &Path, task: &str, existing: Existing) -> Result<Folder, DemoError> {
+        let folder = dest.display().to_string();
+        let present = match std::fs::symlink_metadata(dest) {
+            Ok(m) if !m.is_dir() => {
+                return Err(DemoError::Exists { folder, message: "exists and is not a folder".into() });
+            }
+            Ok(_) => std::fs::read_dir(dest)
+                .map_err(|e| DemoError::Io { file: folder.clone(), message: e.to_string() })?
+                .count(),
+            Err(_) => 0,
+        };
+        let mut entries = Vec::new();
+        let mut seeds = Vec::new();
+        match existing {
+            Existing::Refuse if present > 0 => {
+                let what = match validate_dir(dest) {
+                    Ok(s) => format!("holds a demonstration folder of {} episodes", s.episodes),
+                    Err(_) => format!("holds {present} files"),
+                };
+                return Err(DemoError::Exists {
+                    folder,
+                    message: format!("{what}; pass --force to replace it or --append to add episodes to it"),
+                });
+            }
+            Existing::Append if present > 0 => {
+                let index: DemoIndex = read_json(&dest.join("index.json"))?;
+                validate_dir(dest)?;
+                if index.task != task {
+                    return Err(DemoError::Exists {
+                        folder,
+                        message: format!("holds '{}' demonstrations; cannot append '{task}' ones", index.task),
+                    });
+                }
+                for e in &index.episodes {
+                    let demo = read_demo(&dest.join(e.file()))?;
+                    seeds.push((demo.subject.clone(), demo.seed, e.file().to_string()));
+                    entries.push(IndexEntry::of(e.file().to_string(), &demo));
+                }
+            }
+            _ => {}
+        }
+        let staged = StagedDir::new(dest)?;
+        if !entries.is_empty() {
+            staged.seed_from_dest()?;
+        }
+        Ok(Folder { dest: dest.to_path_buf(), task: task.to_string(), staged, entries, seeds, last: None })
+    }
+
+    fn has_seed(&self, subject: &str, seed: u64) -> Option<&str> {
+        self.seeds.iter().find(|(s, k, _)| s == subject && *k == seed).map(|(_, _, f)| f.as_str())
+    }
+
+    /// Adds an episode as the next `episode_NNNN.json` (sealed); returns its staged path.
+    pub(crate) fn add(&mut self, demo: Demonstration) -> Result<PathBuf, DemoError> {
+        let demo = demo.seal();
+        let mut n = self.entries.len();
+        let name = loop {
+            let name = format!("episode_{n:04}.json");
+            if !self.staged.path().join(&name).exists() {
+                break name;
+            }
+            n += 1;
+        };
+        let path = self.staged.path().join(&name);
+        write_json_atomic(&path, &demo, Existing::Refuse)?;
+        self.seeds.push((demo.subject.clone(), demo.seed, name.clone()));
+        self.entries.push(IndexEntry::of(name, &demo));
+        self.last = Some(demo);
+        Ok(path)
+    }
+
+    fn last(&self) -> &Demonstration {
+        self.last.as_ref().expect("called after add")
+    }
+
+    /// Writes the index, validates the staged folder whole, and moves it into place.
+    pub(crate) fn commit(self) -> Result<DemoSummary, DemoError> {
+        let index =
+            DemoIndex { format: FORMAT.into(), version: VERSION, task: self.task.clone(), episodes: self.entries };
+        // Appending staged the old index too: the new one replaces it.
+        write_json_atomic(&self.staged.path().join("index.json"), &index, Existing::Replace)?;
+        // Never move into place what `--validate` would reject.
+        let mut summary = validate_dir(self.staged.path())?;
+        if crate::fsio::interrupted() {
+            return Err(DemoError::Interrupted(self.dest.display().to_string()));
+        }
+        self.staged.commit()?;
+        summary.files = index.episodes.iter().map(|e| self.dest.join(e.file())).collect();
+        Ok(summary)
+    }
+}
+
+/// Validates a demonstration folder: its index (readable version, no duplicate or unsafe file
+/// names, step counts and hashes that agree with the files) and every episode file.
 pub fn validate_dir(dir: &Path) -> Result<DemoSummary, DemoError> {
     let index_path = dir.join("index.json");
     let file = index_path.display().to_string();
     let index: DemoIndex = read_json(&index_path)?;
-    if index.format != FORMAT || index.version != VERSION {
-        return Err(DemoError::Invalid {
-            file,
-            field: "format/version".into(),
-            message: format!("{} v{}", index.format, index.version),
-        });
+    let invalid = |field: String, message: String| DemoError::Invalid { file: file.clone(), field, message };
+    if index.format != FORMAT || !READABLE_VERSIONS.contains(&index.version) {
+        return Err(invalid(
+            "format".into(),
+            format!(
+                "'{}' version {} is not '{FORMAT}' of a version in {READABLE_VERSIONS:?}",
+                index.format, index.version
+            ),
+        ));
     }
+    if index.episodes.len() > MAX_EPISODES {
+        return Err(invalid("episodes".into(), format!("{} episodes, more than {MAX_EPISODES}", index.episodes.len())));
+    }
+    let mut seen = std::collections::HashSet::new();
     let mut demos = Vec::new();
     let mut files = Vec::new();
-    for name in &index.episodes {
+    for (i, entry) in index.episodes.iter().enumerate() {
+        let name = entry.file();
+        let field = format!("episodes[{i}]");
+        let plain = !name.is_empty()
+            && Path::new(name).file_name().is_some_and(|f| f == std::ffi::OsStr::new(name))
+            && name != ".."
+            && name.ends_with(".json")
+            && name != "index.json";
+        if !plain {
+            return Err(invalid(field, format!("'{name}' is not a .json file name inside the folder")));
+        }
+        if !seen.insert(name.to_string()) {
+            return Err(invalid(field, format!("'{name}' is listed twice")));
+        }
+        if index.version >= 2 && matches!(entry, IndexEntry::Name(_)) {
+            return Err(invalid(field, "version 2 lists each file with its steps and hash".into()));
+        }
         let path = dir.join(name);
         let demo = read_demo(&path)?;
         if demo.task != index.task {
@@ -422,6 +733,18 @@ pub fn validate_dir(dir: &Path) -> Result<DemoSummary, DemoError> {
                 field: "task".into(),
                 message: format!("'{}' but the index says '{}'", demo.task, index.task),
             });
+        }
+        if let IndexEntry::Listed { steps, hash, .. } = entry
+            && (*steps != demo.steps.len() || *hash != demo.hash)
+        {
+            return Err(invalid(
+                field,
+                format!(
+                    "lists {steps} steps and hash {hash}, but {name} has {} steps and hash {}",
+                    demo.steps.len(),
+                    demo.hash
+                ),
+            ));
         }
         demos.push(demo);
         files.push(path);

@@ -6,9 +6,7 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 use virl_scenes::{EffectorMode, SceneSpec};
 
-use super::{
-    DemoError, Demonstration, DetectionRecord, FORMAT, ObjectRecord, StepRecord, VERSION, arr, perceived, steps_hash,
-};
+use super::{DemoError, Demonstration, DetectionRecord, FORMAT, ObjectRecord, StepRecord, VERSION, arr, perceived};
 use crate::expert::{HumanExpert, Subject};
 use crate::human::{HumanBody, KEYPOINTS};
 use crate::perception::{Camera, Detection, Intrinsics, NoiseModel, ObjectDetection, Pixel, Target};
@@ -177,7 +175,8 @@ pub fn record_episode_with(
         noise: *noise,
         keypoint_names: KEYPOINTS.iter().map(|s| s.to_string()).collect(),
         success: Some(success),
-        steps_hash: steps_hash(&steps),
+        hash: String::new(),
         steps,
-    })
+    }
+    .seal())
 }

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
+use virl_env::fsio::Existing;
 use virl_scenes::{EffectorMode, SceneKind, SceneSpec};
 
 /// A task (and its scene).
@@ -64,6 +65,28 @@ impl SceneSettings {
             spec.apply_override(s)?;
         }
         Ok(spec)
+    }
+}
+
+/// What to do with output that exists.
+#[derive(Args, Debug, Clone, Default)]
+pub struct OutputArgs {
+    /// Replace existing output.
+    #[arg(long, conflicts_with = "append")]
+    pub force: bool,
+    /// Add to an existing demonstration folder.
+    #[arg(long)]
+    pub append: bool,
+}
+
+impl OutputArgs {
+    /// As the library takes it.
+    pub fn existing(&self) -> Existing {
+        match (self.force, self.append) {
+            (true, _) => Existing::Replace,
+            (_, true) => Existing::Append,
+            _ => Existing::Refuse,
+        }
     }
 }
 

@@ -5,9 +5,10 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 use virl_env::demos;
+use virl_env::fsio::Existing;
 
 use crate::Report;
-use crate::args::{SceneSettings, Task, progress_bar};
+use crate::args::{OutputArgs, SceneSettings, Task, progress_bar};
 
 /// `virl demos`.
 #[derive(Args, Debug)]
@@ -38,14 +39,17 @@ pub struct DemosArgs {
     /// Import a real recording (format `virl-keypoints`, see the README) into --out.
     #[arg(long, value_name = "FILE")]
     import: Option<PathBuf>,
+    #[command(flatten)]
+    output: OutputArgs,
 }
 
 /// Records, validates or imports demonstrations.
 pub fn demos(args: DemosArgs) -> Result<Report> {
-    let DemosArgs { task, episodes, seed, out, settings, subject, validate, record, import } = args;
+    let DemosArgs { task, episodes, seed, out, settings, subject, validate, record, import, output } = args;
+    let existing = output.existing();
     if let Some(file) = import {
         let Some(out) = out else { bail!("--import needs --out DIR") };
-        let summary = demos::import_to_dir(&file, &out)?;
+        let summary = demos::import_to_dir(&file, &out, existing)?;
         let text = format!("imported {} steps from {} into {}", summary.steps, file.display(), out.display());
         return Ok(Report::new(serde_json::to_value(&summary)?, |_| text));
     }
@@ -61,6 +65,8 @@ pub fn demos(args: DemosArgs) -> Result<Report> {
             }
             let spec = settings.build(task.into())?;
             let pb = progress_bar(episodes as u64, "demos");
+            // Recordings are written beside each episode in the staging folder, so they move into
+            // place with it.
             let s = demos::write_demos(
                 &spec,
                 who,
@@ -68,15 +74,17 @@ pub fn demos(args: DemosArgs) -> Result<Report> {
                 episodes,
                 &out,
                 &virl_env::perception::NoiseModel::default(),
+                existing,
                 |n| pb.set_position(n as u64),
+                |file, demo| {
+                    if record {
+                        virl_agents::record::record_demo(&file.with_extension("rrd"), demo, Existing::Refuse)
+                            .map_err(|e| e.to_string())?;
+                    }
+                    Ok(())
+                },
             )?;
             pb.finish_and_clear();
-            if record {
-                for file in &s.files {
-                    let demo = demos::read_demo(file)?;
-                    virl_agents::record::record_demo(&file.with_extension("rrd"), &demo)?;
-                }
-            }
             s
         }
         _ => bail!("give --task and --out to record, or --validate DIR"),

@@ -12,6 +12,7 @@ mod inspect;
 mod robots;
 mod scene;
 
+use std::io::Write;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -69,7 +70,33 @@ impl Report {
     }
 }
 
+/// Writes a warning to stderr (ignoring a closed stderr).
+pub fn warn(text: &str) {
+    let _ = writeln!(std::io::stderr(), "warning: {text}");
+}
+
+/// SIGINT and SIGTERM ask long loops to stop, so they clean up (staging folders, temporary
+/// recordings) and exit with an error; a second signal ends the process at once.
+fn install_stop_handlers() {
+    extern "C" fn on_signal(sig: libc::c_int) {
+        virl_env::fsio::request_stop();
+        // SAFETY: resetting a signal's disposition is async-signal-safe.
+        unsafe {
+            libc::signal(sig, libc::SIG_DFL);
+        }
+    }
+    // SAFETY: the handler only stores an atomic and resets its own disposition.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+}
+
+/// Exit status of a command whose reader closed the pipe: as if killed by SIGPIPE (128 + 13).
+const BROKEN_PIPE: u8 = 141;
+
 fn main() -> ExitCode {
+    install_stop_handlers();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Robots(a) => robots::robots(a),
@@ -82,21 +109,25 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(report) => {
-            if cli.json {
-                println!("{}", report.json);
-            } else {
-                println!("{}", report.text.trim_end());
+            let text = if cli.json { report.json.to_string() } else { report.text.trim_end().to_string() };
+            let mut out = std::io::stdout().lock();
+            if let Err(e) = writeln!(out, "{text}").and_then(|_| out.flush()) {
+                if e.kind() == std::io::ErrorKind::BrokenPipe {
+                    return ExitCode::from(BROKEN_PIPE);
+                }
+                let _ = writeln!(std::io::stderr(), "error: cannot write the output: {e}");
+                return ExitCode::FAILURE;
             }
             match report.failure {
                 Some(why) => {
-                    eprintln!("error: {why}");
+                    let _ = writeln!(std::io::stderr(), "error: {why}");
                     ExitCode::FAILURE
                 }
                 None => ExitCode::SUCCESS,
             }
         }
         Err(e) => {
-            eprintln!("error: {e:#}");
+            let _ = writeln!(std::io::stderr(), "error: {e:#}");
             ExitCode::FAILURE
         }
     }

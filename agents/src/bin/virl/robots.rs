@@ -110,7 +110,7 @@ pub fn fk(args: FkArgs) -> Result<Report> {
     let ee = robot.ee_in_base(&q)?;
     let within = robot.check_limits(&q);
     if let Err(e) = &within {
-        eprintln!("warning: {e}");
+        crate::warn(&e.to_string());
     }
     let poses = robot.link_poses(&q)?;
     let base_from_ee = poses[robot.base_link()].inverse() * poses[robot.ee_link()];

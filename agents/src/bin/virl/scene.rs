@@ -6,6 +6,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use serde_json::{Value, json};
 use virl_agents::record::SceneRecorder;
+use virl_env::fsio::Existing;
 use virl_env::scripted::PickPlace;
 use virl_scenes::{EffectorMode, ObjectKind, Region, Scene, SceneKind};
 
@@ -29,6 +30,9 @@ pub struct SceneArgs {
     /// Write a Rerun recording to this .rrd file.
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Replace the --record file if it exists.
+    #[arg(long)]
+    force: bool,
 }
 
 /// `virl check-env`.
@@ -46,7 +50,8 @@ pub struct CheckEnvArgs {
 
 /// Simulates a scene with the scripted pick-and-place.
 pub fn scene(args: SceneArgs) -> Result<Report> {
-    let SceneArgs { scene, seconds, seed, settings, record } = args;
+    let SceneArgs { scene, seconds, seed, settings, record, force } = args;
+    let existing = if force { Existing::Replace } else { Existing::Refuse };
     if !(seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0) {
         bail!("--seconds {seconds}: must be in (0, 3600]");
     }
@@ -54,7 +59,7 @@ pub fn scene(args: SceneArgs) -> Result<Report> {
     let mut sim = Scene::new(&spec, seed, EffectorMode::Arm)?;
     let mut script = PickPlace::new(&sim)?;
     let mut recorder = match &record {
-        Some(path) => Some(SceneRecorder::create(path, &sim)?),
+        Some(path) => Some(SceneRecorder::create(path, &sim, existing)?),
         None => None,
     };
     let record_every = ((1.0 / 30.0) / sim.dt()).round().max(1.0) as u64;
@@ -65,6 +70,9 @@ pub fn scene(args: SceneArgs) -> Result<Report> {
         r.log(&sim)?;
     }
     script.run(&mut sim, seconds, |sim, script| -> Result<()> {
+        if virl_env::fsio::interrupted() {
+            bail!("interrupted: no recording was written");
+        }
         if let Some(r) = recorder.as_mut() {
             while events_logged < script.events.len() {
                 r.event(sim, &format!("phase: {:?}", script.events[events_logged].phase))?;
