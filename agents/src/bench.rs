@@ -209,8 +209,8 @@ pub fn bench_planners(
     seed: u64,
 ) -> Result<serde_json::Value> {
     use crate::planning::{self, PlanOutcome, PlannerConfig, StateValidity, chain::ChainProblemSpec};
-    if !(time_limit.is_finite() && time_limit > 0.0) {
-        return Err(Error::invalid("--time-limit", format!("{time_limit}: must be > 0")));
+    if !(time_limit.is_finite() && time_limit > 0.0 && time_limit <= 3600.0) {
+        return Err(Error::invalid("--time-limit", format!("{time_limit:?} s: must be in (0, 3600]")));
     }
     let (spec, checker) = ChainProblemSpec::from_file(problem)?;
     let n = queries.unwrap_or(spec.queries.len()).min(spec.queries.len());

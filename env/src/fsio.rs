@@ -1,7 +1,7 @@
 //! Files and folders that are never lost or half-written.
 //!
-//! - [`read_regular`]: reads a regular file up to a size bound (FIFOs, devices and folders are
-//!   refused, so a read never blocks or runs away).
+//! - [`read_regular`], [`read_text`]: read a regular file up to a size bound (FIFOs, devices and
+//!   folders are refused, so a read never blocks or runs away).
 //! - [`write_atomic`]: a file written to a temporary sibling and renamed into place; existing
 //!   files are replaced only when asked ([`Existing::Replace`]); the temporary file is removed on
 //!   failure.
@@ -39,52 +39,8 @@ pub enum Existing {
 }
 
 /// A file-system error, naming the path.
-#[derive(Debug, thiserror::Error)]
-#[error("{path}: {message}")]
-pub struct FsError {
-    /// The file or folder.
-    pub path: String,
-    /// What went wrong.
-    pub message: String,
-}
-
-impl FsError {
-    /// An error about `path`.
-    pub fn new(path: &Path, message: impl std::fmt::Display) -> FsError {
-        FsError { path: path.display().to_string(), message: message.to_string() }
-    }
-}
-
-/// Reads a regular file of at most `max_bytes` bytes. A FIFO, a device, a socket or a folder is
-/// an error (reading it could block for ever or never end), and so is a larger file.
-pub fn read_regular(path: &Path, max_bytes: u64) -> Result<Vec<u8>, FsError> {
-    let meta = std::fs::metadata(path).map_err(|e| FsError::new(path, format!("cannot read: {e}")))?;
-    if !meta.is_file() {
-        let what = if meta.is_dir() { "a folder" } else { "not a regular file (a FIFO, device or socket)" };
-        return Err(FsError::new(path, format!("cannot read: {what}")));
-    }
-    if meta.len() > max_bytes {
-        return Err(FsError::new(
-            path,
-            format!("{} bytes, more than the {max_bytes} this file type may have", meta.len()),
-        ));
-    }
-    let mut bytes = Vec::with_capacity(meta.len() as usize);
-    let file = std::fs::File::open(path).map_err(|e| FsError::new(path, format!("cannot read: {e}")))?;
-    // Bound the read too: the file may grow while we read it.
-    std::io::Read::read_to_end(&mut std::io::Read::take(file, max_bytes + 1), &mut bytes)
-        .map_err(|e| FsError::new(path, format!("cannot read: {e}")))?;
-    if bytes.len() as u64 > max_bytes {
-        return Err(FsError::new(path, format!("grew past {max_bytes} bytes while being read")));
-    }
-    Ok(bytes)
-}
-
-/// [`read_regular`] as UTF-8 text.
-pub fn read_text(path: &Path, max_bytes: u64) -> Result<String, FsError> {
-    String::from_utf8(read_regular(path, max_bytes)?)
-        .map_err(|e| FsError::new(path, format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to())))
-}
+pub use virl_robots::files::FileError as FsError;
+pub use virl_robots::files::{read_regular, read_text};
 
 /// A temporary sibling of `path`, unique to this process: `.NAME.virl-tmp-PID-N`.
 pub fn temp_sibling(path: &Path, what: &str) -> PathBuf {

@@ -3,13 +3,13 @@
 /// Errors of the robots crate. Each carries the file and element it is about.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// The file could not be read.
-    #[error("{file}: cannot read: {source}")]
-    Io {
+    /// The file could not be read (missing, not a regular file, too large, not UTF-8).
+    #[error("{file}: {message}")]
+    File {
         /// File path.
         file: String,
-        /// Underlying error.
-        source: std::io::Error,
+        /// What is wrong.
+        message: String,
     },
     /// The file is not well-formed XML.
     #[error("{file}:{line}:{column}: malformed XML: {message}")]

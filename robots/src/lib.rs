@@ -17,6 +17,7 @@
 
 mod builtin;
 mod error;
+pub mod files;
 pub mod human;
 pub mod ik;
 mod kinematics;

@@ -22,12 +22,16 @@ pub struct Robot {
     pub(crate) ee: usize,
 }
 
+/// Largest URDF file read, bytes.
+pub const MAX_URDF_BYTES: u64 = 64 << 20;
+
 impl Robot {
-    /// Loads and validates a URDF file. Mesh file names resolve against its folder.
+    /// Loads and validates a URDF file (a regular file of at most [`MAX_URDF_BYTES`]). Mesh file names resolve against its folder.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Robot> {
         let path = path.as_ref();
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { file: file.clone(), source })?;
+        let text = crate::files::read_text(path, MAX_URDF_BYTES)
+            .map_err(|e| Error::File { file: file.clone(), message: e.message })?;
         Self::from_urdf_str(&text, &file, path.parent())
     }
 

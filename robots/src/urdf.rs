@@ -39,8 +39,12 @@ impl Ctx<'_> {
 /// Parses URDF text. `file` names the source in errors; `base_dir` resolves mesh file names.
 pub(crate) fn parse(text: &str, file: &str, base_dir: Option<&Path>) -> Result<Parsed> {
     let doc = Document::parse(text).map_err(|e| {
-        let pos = e.pos();
-        Error::Xml { file: file.to_string(), line: pos.row, column: pos.col, message: e.to_string() }
+        // Errors about a document cut short are reported at its end, where the text stops.
+        let (line, column) = match e {
+            roxmltree::Error::UnclosedRootNode | roxmltree::Error::UnexpectedEndOfStream => end_position(text),
+            _ => (e.pos().row, e.pos().col),
+        };
+        Error::Xml { file: file.to_string(), line, column, message: e.to_string() }
     })?;
     let ctx = Ctx { file, doc: &doc, base_dir };
     let root = doc.root_element();
@@ -93,6 +97,13 @@ pub(crate) fn parse(text: &str, file: &str, base_dir: Option<&Path>) -> Result<P
 
 fn required_attr<'a>(ctx: &Ctx, node: Node<'a, 'a>, element: &str, attr: &str) -> Result<&'a str> {
     node.attribute(attr).ok_or_else(|| ctx.invalid(node, element.to_string(), format!("missing attribute '{attr}'")))
+}
+
+/// Line and column (1-based) just after the last character of `text`.
+pub(crate) fn end_position(text: &str) -> (u32, u32) {
+    let line = text.matches('\n').count() + 1;
+    let column = text.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line as u32, column as u32)
 }
 
 fn parse_f64(ctx: &Ctx, node: Node, element: &str, attr: &str, text: &str) -> Result<f64> {

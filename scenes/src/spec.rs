@@ -186,15 +186,19 @@ pub enum SpecError {
     #[error("unknown scene '{0}' (scenes: onion, pour)")]
     UnknownScene(String),
     /// The TOML text does not parse.
-    #[error("{file}: not valid TOML: {message}")]
+    #[error("{file}:{line}:{column}: not valid TOML: {message}")]
     Toml {
         /// Source of the text.
         file: String,
+        /// Line of the error, 1-based.
+        line: usize,
+        /// Column of the error, 1-based.
+        column: usize,
         /// Parser message.
         message: String,
     },
     /// The file could not be read.
-    #[error("{file}: cannot read: {message}")]
+    #[error("{file}: {message}")]
     Io {
         /// File path.
         file: String,
@@ -224,7 +228,7 @@ pub enum SpecError {
         value: String,
     },
     /// A value outside its range.
-    #[error("{origin}: key '{key}' = {value} is out of range [{min}, {max}]")]
+    #[error("{origin}: key '{key}' = {value:?} is out of range [{min}, {max}]")]
     OutOfRange {
         /// Where the key came from.
         origin: String,
@@ -238,7 +242,7 @@ pub enum SpecError {
         max: f64,
     },
     /// A value that must be an integer.
-    #[error("{origin}: key '{key}' = {value} must be a whole number")]
+    #[error("{origin}: key '{key}' = {value:?} must be a whole number")]
     NotInteger {
         /// Where the key came from.
         origin: String,
@@ -251,6 +255,9 @@ pub enum SpecError {
     #[error("--set '{0}': expected key=value")]
     BadOverride(String),
 }
+
+/// Largest scene spec file read, bytes.
+pub const MAX_SPEC_BYTES: u64 = 1 << 20;
 
 /// A validated scene specification: every key of the scene, in range.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -271,9 +278,12 @@ impl SceneSpec {
 
     /// Applies the keys of a TOML document on top of this spec.
     pub fn apply_toml(&mut self, text: &str, source: &str) -> Result<(), SpecError> {
-        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| SpecError::Toml {
-            file: source.to_string(),
-            message: e.message().to_string(),
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            let at = e.span().map_or(text.len(), |s| s.start).min(text.len());
+            let before = &text[..text.floor_char_boundary(at)];
+            let line = before.matches('\n').count() + 1;
+            let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            SpecError::Toml { file: source.to_string(), line, column, message: e.message().trim().to_string() }
         })?;
         let mut flat = Vec::new();
         flatten("", &toml::Value::Table(table), &mut flat);
@@ -293,8 +303,8 @@ impl SceneSpec {
     /// Applies a TOML file on top of this spec.
     pub fn apply_file(&mut self, path: &std::path::Path) -> Result<(), SpecError> {
         let file = path.display().to_string();
-        let text =
-            std::fs::read_to_string(path).map_err(|e| SpecError::Io { file: file.clone(), message: e.to_string() })?;
+        let text = virl_robots::files::read_text(path, MAX_SPEC_BYTES)
+            .map_err(|e| SpecError::Io { file: file.clone(), message: e.message })?;
         self.apply_toml(&text, &file)
     }
 

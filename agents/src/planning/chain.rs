@@ -63,10 +63,21 @@ pub struct ChainChecker {
     pub space: JointSpace,
 }
 
+/// Largest problem file read, bytes.
+pub const MAX_PROBLEM_BYTES: u64 = 64 << 20;
+/// Most joints of a chain.
+pub const MAX_JOINTS: usize = 64;
+/// Most spheres per link.
+pub const MAX_POINTS_PER_LINK: usize = 1000;
+/// Most obstacle boxes.
+pub const MAX_BOXES: usize = 100_000;
+/// Most queries.
+pub const MAX_QUERIES: usize = 100_000;
+
 impl ChainProblemSpec {
     /// Reads and validates a problem file.
     pub fn from_file(path: &Path) -> Result<(ChainProblemSpec, ChainChecker)> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
+        let text = virl_robots::files::read_text(path, MAX_PROBLEM_BYTES).map_err(|e| Error::file(path, e.message))?;
         let spec: ChainProblemSpec =
             serde_json::from_str(&text).map_err(|e| Error::file(path, format!("not a chain problem file: {e}")))?;
         let checker = spec.checker().map_err(|e| Error::file(path, format!("invalid problem: {e}")))?;
@@ -88,6 +99,26 @@ impl ChainProblemSpec {
                     self.joint_high.len()
                 ),
             );
+        }
+        if n > MAX_JOINTS {
+            return bad("axes".into(), format!("{n} joints, more than {MAX_JOINTS}"));
+        }
+        if self.points_per_link > MAX_POINTS_PER_LINK {
+            return bad("points_per_link".into(), format!("{}: at most {MAX_POINTS_PER_LINK}", self.points_per_link));
+        }
+        if self.boxes_center_halfextent.len() > MAX_BOXES {
+            return bad(
+                "boxes_center_halfextent".into(),
+                format!("{} boxes, more than {MAX_BOXES}", self.boxes_center_halfextent.len()),
+            );
+        }
+        if self.queries.len() > MAX_QUERIES {
+            return bad("queries".into(), format!("{} queries, more than {MAX_QUERIES}", self.queries.len()));
+        }
+        for (i, o) in self.offsets.iter().enumerate() {
+            if o.iter().any(|v| !v.is_finite()) {
+                return bad(format!("offsets[{i}]"), format!("{o:?} is not finite"));
+            }
         }
         let mut axes = Vec::with_capacity(n);
         for (i, a) in self.axes.iter().enumerate() {
@@ -115,6 +146,9 @@ impl ChainProblemSpec {
         for (k, q) in self.queries.iter().enumerate() {
             if q.start.len() != n || q.goal.len() != n {
                 return bad(format!("queries[{k}]"), format!("start and goal need {n} values"));
+            }
+            if q.start.iter().chain(&q.goal).any(|v| !v.is_finite()) {
+                return bad(format!("queries[{k}]"), "start and goal must be finite".into());
             }
         }
         let space = JointSpace::new(self.joint_low.clone(), self.joint_high.clone())?;

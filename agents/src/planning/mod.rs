@@ -235,12 +235,31 @@ impl<C: StateValidity + ?Sized> StateValidity for Counted<'_, C> {
 
 /// Number of segments a motion of length `d` is checked in (OMPL's `validSegmentCount`).
 pub fn segment_count(d: f64, step: f64) -> usize {
-    ((d / step).ceil() as usize).max(1)
+    ((d / step).ceil().min(MAX_SEGMENTS as f64) as usize).max(1)
 }
+
+/// The finest resolution a planner accepts, as a fraction of the extent: a motion across the
+/// whole space is then checked in at most a million states.
+pub const MIN_RESOLUTION: f64 = 1e-6;
+/// Most states checked along one motion.
+pub const MAX_SEGMENTS: usize = 10_000_000;
 
 /// Checks the motion `a → b` at resolution `step` (rad), as OMPL's discrete motion validator:
 /// `a` is assumed valid; `b` is checked first, then the interior states in bisection order.
 pub fn motion_valid(checker: &(impl StateValidity + ?Sized), a: &[f64], b: &[f64], step: f64) -> bool {
+    motion_valid_before(checker, a, b, step, None)
+}
+
+/// [`motion_valid`] that gives up (returns false: the motion is not known to be valid) once
+/// `deadline` passes, checked every 256 states, so a fine resolution cannot outlast a planner's
+/// time limit.
+pub fn motion_valid_before(
+    checker: &(impl StateValidity + ?Sized),
+    a: &[f64],
+    b: &[f64],
+    step: f64,
+    deadline: Option<std::time::Instant>,
+) -> bool {
     if !checker.is_valid(b) {
         return false;
     }
@@ -251,7 +270,12 @@ pub fn motion_valid(checker: &(impl StateValidity + ?Sized), a: &[f64], b: &[f64
     let mut q = vec![0.0; a.len()];
     let mut queue = std::collections::VecDeque::new();
     queue.push_back((1usize, n - 1));
+    let mut checked = 0usize;
     while let Some((lo, hi)) = queue.pop_front() {
+        checked += 1;
+        if checked.is_multiple_of(256) && deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+            return false;
+        }
         let mid = (lo + hi) / 2;
         let t = mid as f64 / n as f64;
         for i in 0..a.len() {

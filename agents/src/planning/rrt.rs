@@ -8,7 +8,7 @@ use rand::{RngExt, SeedableRng};
 
 use super::{
     Counted, JointSpace, PlanError, PlanOutcome, PlanStats, PlannerConfig, StateValidity, StopReason, distance,
-    motion_valid,
+    motion_valid_before,
 };
 
 struct Tree {
@@ -71,8 +71,12 @@ fn prepare<'a, C: StateValidity + ?Sized>(
     if checker.dof() != n {
         return Err(PlanError::BadConfig(format!("the checker has {} joints, the space {n}", checker.dof())));
     }
-    if !(cfg.resolution > 0.0 && cfg.resolution <= 1.0) {
-        return Err(PlanError::BadConfig(format!("resolution {} must be in (0, 1]", cfg.resolution)));
+    if !(cfg.resolution >= super::MIN_RESOLUTION && cfg.resolution <= 1.0) {
+        return Err(PlanError::BadConfig(format!(
+            "resolution {:?} must be in [{}, 1]",
+            cfg.resolution,
+            super::MIN_RESOLUTION
+        )));
     }
     if !(0.0..=1.0).contains(&cfg.goal_bias) {
         return Err(PlanError::BadConfig(format!("goal bias {} must be in [0, 1]", cfg.goal_bias)));
@@ -133,6 +137,11 @@ impl<C: StateValidity + ?Sized> Setup<'_, C> {
         }
     }
 
+    /// The motion check, giving up at the time limit (the next budget check then stops).
+    fn motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        motion_valid_before(&self.checker, a, b, self.step, self.start_time.checked_add(self.cfg.time_limit))
+    }
+
     fn out_of_budget(&self, iterations: usize) -> Option<StopReason> {
         if iterations >= self.cfg.max_iterations {
             Some(StopReason::IterationLimit)
@@ -171,7 +180,7 @@ pub fn rrt(
         let target = if s.rng.random::<f64>() < s.cfg.goal_bias { goal.to_vec() } else { s.sample() };
         let near = tree.nearest(&target);
         let new = s.steer(&tree.nodes[near], &target);
-        if motion_valid(&s.checker, &tree.nodes[near], &new, s.step) {
+        if s.motion_valid(&tree.nodes[near], &new) {
             let reached = new == goal;
             let id = tree.add(new, near);
             if reached {
@@ -194,7 +203,7 @@ fn grow<C: StateValidity + ?Sized>(s: &Setup<'_, C>, tree: &mut Tree, target: &[
     let near = tree.nearest(target);
     let d = distance(&tree.nodes[near], target);
     let new = s.steer(&tree.nodes[near], target);
-    if !motion_valid(&s.checker, &tree.nodes[near], &new, s.step) {
+    if !s.motion_valid(&tree.nodes[near], &new) {
         return (Grow::Trapped, near);
     }
     let id = tree.add(new, near);

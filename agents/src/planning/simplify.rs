@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
-use super::{StateValidity, distance, motion_valid, path_length};
+use super::{StateValidity, distance, motion_valid_before, path_length};
 
 /// Shortens `path` while keeping every segment valid at resolution `step` (rad):
 /// 1. greedy vertex reduction (connect each vertex to the furthest one it sees directly);
@@ -23,6 +23,7 @@ pub fn simplify(
     max_time: Duration,
 ) -> Vec<Vec<f64>> {
     let start = Instant::now();
+    let deadline = start.checked_add(max_time);
     let mut p = path.to_vec();
     if p.len() < 3 {
         return p;
@@ -32,7 +33,7 @@ pub fn simplify(
     let mut i = 0;
     while i < p.len() - 1 {
         let mut j = p.len() - 1;
-        while j > i + 1 && !motion_valid(checker, &p[i], &p[j], step) {
+        while j > i + 1 && !motion_valid_before(checker, &p[i], &p[j], step, deadline) {
             j -= 1;
         }
         out.push(p[j].clone());
@@ -61,9 +62,9 @@ pub fn simplify(
         // The pieces of the old segments that stay are checked too: at a finite resolution a
         // sub-segment of a valid segment is checked at other points.
         if new + 1e-9 < old
-            && motion_valid(checker, &qa, &qb, step)
-            && motion_valid(checker, &p[a], &qa, step)
-            && motion_valid(checker, &qb, &p[b + 1], step)
+            && motion_valid_before(checker, &qa, &qb, step, deadline)
+            && motion_valid_before(checker, &p[a], &qa, step, deadline)
+            && motion_valid_before(checker, &qb, &p[b + 1], step, deadline)
         {
             let mut next: Vec<Vec<f64>> = p[..=a].to_vec();
             if ta > 0.0 {
@@ -87,8 +88,8 @@ pub fn simplify(
         for k in 1..p.len().saturating_sub(1) {
             let cand: Vec<f64> = (0..p[k].len()).map(|d| 0.5 * p[k][d] + 0.25 * (p[k - 1][d] + p[k + 1][d])).collect();
             if checker.is_valid(&cand)
-                && motion_valid(checker, &p[k - 1], &cand, step)
-                && motion_valid(checker, &cand, &p[k + 1], step)
+                && motion_valid_before(checker, &p[k - 1], &cand, step, deadline)
+                && motion_valid_before(checker, &cand, &p[k + 1], step, deadline)
             {
                 p[k] = cand;
                 changed = true;

@@ -81,8 +81,8 @@ fn planners_text(value: &Value) -> String {
 }
 
 fn bench_scenes(sim_seconds: f64) -> Result<Report> {
-    if !(sim_seconds.is_finite() && sim_seconds > 0.0) {
-        bail!("--sim-seconds {sim_seconds}: must be > 0");
+    if !(sim_seconds.is_finite() && sim_seconds > 0.0 && sim_seconds <= 3600.0) {
+        bail!("--sim-seconds {sim_seconds:?}: must be in (0, 3600] (the same cap as `virl scene --seconds`)");
     }
     let load_before = load_average();
     let mut out = serde_json::Map::new();

@@ -53,7 +53,7 @@ pub fn scene(args: SceneArgs) -> Result<Report> {
     let SceneArgs { scene, seconds, seed, settings, record, force } = args;
     let existing = if force { Existing::Replace } else { Existing::Refuse };
     if !(seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0) {
-        bail!("--seconds {seconds}: must be in (0, 3600]");
+        bail!("--seconds {seconds:?}: must be in (0, 3600]");
     }
     let spec = settings.build(scene.into())?;
     let mut sim = Scene::new(&spec, seed, EffectorMode::Arm)?;
