@@ -1,0 +1,1 @@
+<robot name="x"><link name="a"/><joint name="j" type="revolute"><parent link="a"/><child link="a"/><axis xyz="0 0 0"/><limit lower="nan" upper="inf" velocity="-1" effort="1e400"/></joint></robot>
