@@ -365,6 +365,9 @@ fn check_values(demo: &Demonstration, kind: virl_scenes::SceneKind) -> Result<()
     if let Some((key, v)) = demo.spec.iter().find(|(_, v)| !v.is_finite()) {
         return Err((format!("spec.{key}"), format!("{v} is not finite")));
     }
+    if demo.steps.is_empty() {
+        return Err(("steps".into(), "no steps".into()));
+    }
     let mut last_t = f64::NEG_INFINITY;
     for (i, s) in demo.steps.iter().enumerate() {
         let at = |what: &str| format!("steps[{i}].{what}");

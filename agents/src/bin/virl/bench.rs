@@ -18,7 +18,7 @@ pub struct BenchArgs {
     #[command(subcommand)]
     what: Option<BenchWhat>,
     /// Simulated seconds per scene.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, allow_hyphen_values = true)]
     sim_seconds: f64,
 }
 
@@ -31,16 +31,16 @@ enum BenchWhat {
         #[arg(long)]
         problem: PathBuf,
         /// Number of queries to run (the first N of the file).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         queries: Option<usize>,
         /// Time limit per query, s.
-        #[arg(long, default_value_t = 10.0)]
+        #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
         time_limit: f64,
         /// Validity-checking resolution, fraction of the joint space's extent.
-        #[arg(long, default_value_t = 0.01)]
+        #[arg(long, default_value_t = 0.01, allow_hyphen_values = true)]
         resolution: f64,
         /// Planner seed.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, allow_hyphen_values = true)]
         seed: u64,
     },
 }

@@ -17,10 +17,10 @@ pub struct DemosArgs {
     #[arg(long, value_enum, required_unless_present_any = ["validate", "import"])]
     task: Option<Task>,
     /// Number of episodes (1 ..= 10000).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, allow_hyphen_values = true)]
     episodes: usize,
     /// Seed of the first episode (episode k uses seed + k).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
     seed: u64,
     /// Output folder.
     #[arg(long, required_unless_present = "validate")]
@@ -28,7 +28,7 @@ pub struct DemosArgs {
     #[command(flatten)]
     settings: SceneSettings,
     /// Demonstrator: 1 or 2.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true)]
     subject: usize,
     /// Validate the demonstration folder DIR instead of recording.
     #[arg(long, value_name = "DIR")]

@@ -20,10 +20,10 @@ pub struct SceneArgs {
     #[arg(value_enum)]
     scene: Task,
     /// Simulated seconds, in (0, 3600].
-    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
     seconds: f64,
     /// Random seed (object placement, blemishes, colours).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
     seed: u64,
     #[command(flatten)]
     settings: SceneSettings,
