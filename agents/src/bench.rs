@@ -239,10 +239,11 @@ pub fn bench_planners(
             };
             let t = Instant::now();
             let out = if name == "RRT" {
-                planning::rrt(&space, &checker, &q.start, &q.goal, &cfg)?
+                planning::rrt(&space, &checker, &q.start, &q.goal, &cfg)
             } else {
-                planning::rrt_connect(&space, &checker, &q.start, &q.goal, &cfg)?
-            };
+                planning::rrt_connect(&space, &checker, &q.start, &q.goal, &cfg)
+            }
+            .map_err(|e| Error::file(problem, format!("queries[{qi}]: {e}")))?;
             let plan_s = t.elapsed().as_secs_f64();
             let mut row = QueryResult {
                 query: qi,
