@@ -42,6 +42,12 @@ pub enum Error {
     },
 }
 
+impl From<virl_robots::files::FileError> for Error {
+    fn from(e: virl_robots::files::FileError) -> Error {
+        Error::File { file: e.path, message: e.message }
+    }
+}
+
 /// Result with the crate's [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 

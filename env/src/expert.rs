@@ -37,6 +37,33 @@ pub struct Subject {
     /// Preferred arm posture (the human IK's rest pose), degrees: shoulder flexion, abduction,
     /// rotation, elbow flexion, pronation, wrist flexion, wrist deviation.
     pub posture_deg: [f64; 7],
+    /// How the body moves besides the arm (weight shift, sway, lean, twist).
+    pub body: BodyMotion,
+}
+
+/// A demonstrator's trunk: the pelvis shifts weight and sways, the waist leans towards far
+/// reaches and twists towards targets to the side. Angles in degrees, lengths in metres.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BodyMotion {
+    /// Amplitude of the pelvis sway (side to side; a third of it front to back, a quarter up and
+    /// down), m.
+    pub sway_m: f64,
+    /// Period of the sway, s.
+    pub sway_period_s: f64,
+    /// A reach farther than this share of the arm's length from the shoulder leans the torso.
+    pub comfortable_reach: f64,
+    /// Forward lean per metre of reach beyond the comfortable range, degrees per m.
+    pub lean_deg_per_m: f64,
+    /// Largest forward lean, degrees.
+    pub max_lean_deg: f64,
+    /// Share of the target's direction (azimuth from the hips) the waist turns towards.
+    pub twist_gain: f64,
+    /// Largest waist twist, degrees.
+    pub max_twist_deg: f64,
+    /// How far the pelvis moves back per degree of lean (balance), m; it drops half as much.
+    pub pelvis_back_per_deg: f64,
+    /// Time constant of lean and twist, s.
+    pub trunk_time_constant_s: f64,
 }
 
 /// The two subjects (as the paper's two humans): a taller, quicker one and a shorter, slower one.
@@ -49,6 +76,17 @@ pub fn subjects() -> [Subject; 2] {
             reach_time_s: 0.8,
             hesitation_s: 0.1,
             posture_deg: [25.0, 10.0, 0.0, 70.0, 0.0, 0.0, 0.0],
+            body: BodyMotion {
+                sway_m: 0.015,
+                sway_period_s: 3.4,
+                comfortable_reach: 0.75,
+                lean_deg_per_m: 90.0,
+                max_lean_deg: 22.0,
+                twist_gain: 0.35,
+                max_twist_deg: 30.0,
+                pelvis_back_per_deg: 0.002,
+                trunk_time_constant_s: 0.35,
+            },
         },
         // Elbow held out and more bent, wrist slightly flexed.
         Subject {
@@ -58,6 +96,18 @@ pub fn subjects() -> [Subject; 2] {
             reach_time_s: 1.05,
             hesitation_s: 0.3,
             posture_deg: [30.0, 25.0, 10.0, 90.0, 10.0, 10.0, 0.0],
+            // Shorter: leans sooner and more; sways more, turns the trunk more.
+            body: BodyMotion {
+                sway_m: 0.025,
+                sway_period_s: 2.7,
+                comfortable_reach: 0.7,
+                lean_deg_per_m: 110.0,
+                max_lean_deg: 28.0,
+                twist_gain: 0.45,
+                max_twist_deg: 35.0,
+                pelvis_back_per_deg: 0.0025,
+                trunk_time_constant_s: 0.45,
+            },
         },
     ]
 }

@@ -64,7 +64,11 @@ fn every_task_place_is_within_the_humans_reach() {
                 // The hand keypoints are near the grasp site, the shoulder where the body puts it.
                 let k = body.keypoints().0;
                 let shoulder = Vector3::from(k[1]);
-                assert!((shoulder.z - 0.818 * subject.height_m).abs() < 1e-9);
+                let h = subject.height_m;
+                let in_torso = nalgebra::Point3::new(0.0, -0.1295 * h, 0.818 * h);
+                assert!((shoulder - (body.world_from_base * in_torso).coords).norm() < 1e-9);
+                // An upright or leaning torso: the shoulder stays within a lean of its height.
+                assert!(shoulder.z > 0.818 * h * 0.85 && shoulder.z <= 0.818 * h + 0.01, "{shoulder:?}");
                 let wrist = Vector3::from(k[3]);
                 assert!((wrist - p).norm() < 0.13 * subject.height_m, "wrist far from the hand");
             }
@@ -72,4 +76,26 @@ fn every_task_place_is_within_the_humans_reach() {
     }
     // Files and detectors name the keypoints in this order.
     assert_eq!(KEYPOINTS, ["hip", "shoulder", "elbow", "wrist", "index", "thumb"]);
+}
+
+#[test]
+fn the_trunk_sways_leans_and_twists_so_hip_and_shoulder_move() {
+    use virl_env::demos::{DEMO_HORIZON, record_episode};
+    use virl_env::perception::NoiseModel;
+    let std = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+    };
+    for (kind, subject) in [(SceneKind::Onion, 0), (SceneKind::Pour, 1)] {
+        let mut spec = SceneSpec::defaults(kind);
+        spec.apply_override("objects.count=1").unwrap();
+        let d = record_episode(&spec, &subjects()[subject], 3, &NoiseModel::exact(), DEMO_HORIZON).unwrap();
+        for (k, name) in [(0, "hip"), (1, "shoulder")] {
+            for axis in 0..3 {
+                let v: Vec<f64> = d.steps.iter().map(|s| s.keypoints_true.unwrap()[k][axis]).collect();
+                // More than 1 mm of spread on every axis (it was 0 before the trunk moved).
+                assert!(std(&v) > 1e-3, "{kind} {name} axis {axis}: std {:.5} m", std(&v));
+            }
+        }
+    }
 }

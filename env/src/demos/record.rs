@@ -51,7 +51,9 @@ pub fn record_episode_with(
     let mut env = TaskEnv::new(spec.clone(), EffectorMode::Hand, config)?;
     let (mut obs, info) = env.reset(Some(seed))?;
     let mut expert = HumanExpert::new(subject.clone());
-    let mut body = HumanBody::new(subject, spec).map_err(crate::EnvError::from)?;
+    // The sway's phase differs from episode to episode.
+    let phase = (seed % 1000) as f64 * 0.0063;
+    let mut body = HumanBody::new(subject, spec).map_err(crate::EnvError::from)?.with_sway_phase(phase);
     let scene = env.scene().expect("reset");
     let camera = Camera { intrinsics: Intrinsics::l515(), pose: scene.camera_pose() };
     let mut rng = StdRng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);

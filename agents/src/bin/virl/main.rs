@@ -8,6 +8,7 @@
 mod args;
 mod bench;
 mod demos;
+mod infill;
 mod inspect;
 mod robots;
 mod scene;
@@ -42,6 +43,8 @@ enum Command {
     CheckEnv(scene::CheckEnvArgs),
     /// Record demonstrations of the simulated human (or validate or import a folder of them).
     Demos(demos::DemosArgs),
+    /// Perception in-fill: train the keypoint and object LSTMs and score them.
+    Infill(infill::InfillArgs),
     /// Read an .rrd recording back and list its entities and timelines.
     Inspect(inspect::InspectArgs),
     /// Benchmark the scenes, the environments and demonstration recording (or the planners).
@@ -104,6 +107,7 @@ fn main() -> ExitCode {
         Command::Scene(a) => scene::scene(a),
         Command::CheckEnv(a) => scene::check_env(a),
         Command::Demos(a) => demos::demos(a),
+        Command::Infill(a) => infill::infill(a),
         Command::Inspect(a) => inspect::inspect(a),
         Command::Bench(a) => bench::bench(a),
     };

@@ -1,0 +1,427 @@
+//! Perception in-fill: the paper's keypoint LSTM and object-location LSTM, an offline variant
+//! that also sees the frames after a gap, the simple baselines, and their metrics on the frames
+//! the detector actually missed.
+//!
+//! - Keypoints (hip, shoulder, elbow, wrist): from the previous `T` frames (each keypoint's xyz
+//!   and a "missing" flag) to the current frame's 12 values. Positions enter relative to each
+//!   keypoint's last known position (so the network learns motion, not where the station is), and
+//!   are normalised. Training uses the true keypoints with the detector's real gaps of the
+//!   training episodes plus synthetic single-frame and burst gaps; a missing input is the last
+//!   known value (hold). At test time a burst is filled frame by frame, each prediction fed back
+//!   as the next frame's input.
+//! - Offline keypoints: the `T` frames before and the `T` frames after the target (missing ones
+//!   linearly interpolated), read by a forward and a backward LSTM stack.
+//! - Objects: per frame the previous object xyz and the previous and current end-effector xyz
+//!   → the current object xyz (LSTM 64 → LSTM 32 → FC 256 → FC 64 → 3).
+//!
+//! Every method is scored on the same frames: a keypoint the detector missed, with a detection
+//! of it before and after, at least `T` frames into the episode ([`baselines::scored`]).
+
+pub mod baselines;
+pub mod data;
+pub mod metrics;
+pub mod run;
+
+use std::collections::BTreeMap;
+
+use burn::prelude::*;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use serde::{Deserialize, Serialize};
+
+use self::baselines::{Baseline, fill, keypoint_series, scored};
+use self::data::{INFILL_KEYPOINTS, Track};
+use self::metrics::{XyzMetrics, xyz_metrics};
+use crate::Result;
+use crate::nn::{Normalizer, Samples, SeqRegressor, SeqRegressorConfig};
+
+/// Settings of the in-fill data and models.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InfillConfig {
+    /// Frames of history (and, offline, of future) the models see (the paper's 10).
+    pub window: usize,
+    /// Probability per frame and keypoint of starting a synthetic gap in training (0.05).
+    pub synthetic_gap_rate: f64,
+    /// Longest synthetic gap, frames (10).
+    pub max_gap: usize,
+}
+
+impl Default for InfillConfig {
+    fn default() -> Self {
+        InfillConfig { window: 10, synthetic_gap_rate: 0.05, max_gap: 10 }
+    }
+}
+
+/// 4 keypoints × xyz.
+const KP_VALUES: usize = 12;
+/// Per frame: 12 values and 4 missing flags.
+const KP_FEATURES: usize = 16;
+
+/// The keypoint network's configuration (the paper's sizes).
+pub fn keypoint_net(offline: bool) -> SeqRegressorConfig {
+    SeqRegressorConfig::new(KP_FEATURES, KP_VALUES).with_bidirectional(offline)
+}
+
+/// The object network's configuration (the paper's sizes).
+pub fn object_net() -> SeqRegressorConfig {
+    SeqRegressorConfig::new(9, 3).with_hidden2(32)
+}
+
+/// One frame's keypoints as known: value and whether it was missing.
+type Known = [([f64; 3], bool); 4];
+
+/// The input features of a causal window ending before frame `f`, relative to the anchors (the
+/// last known value of each keypoint).
+fn causal_features(known: &[Known], f: usize, window: usize, anchor: &[[f64; 3]; 4]) -> Vec<f32> {
+    let mut x = Vec::with_capacity(window * KP_FEATURES);
+    for frame in &known[f - window..f] {
+        for (k, (p, missing)) in frame.iter().enumerate() {
+            x.extend((0..3).map(|j| (p[j] - anchor[k][j]) as f32));
+            let _ = missing;
+        }
+        x.extend(frame.iter().map(|(_, m)| *m as u8 as f32));
+    }
+    x
+}
+
+/// Keypoint values known in a training episode: true where unmasked, hold-filled where masked.
+fn masked_truth(t: &Track, mask: &[[bool; 4]]) -> Vec<Known> {
+    let mut out: Vec<Known> = Vec::with_capacity(t.len());
+    for (f, truth) in t.keypoints_true.iter().enumerate() {
+        let mut frame = [([0.0; 3], false); 4];
+        for k in 0..4 {
+            frame[k] = if mask[f][k] {
+                (out.last().map_or(truth[k], |prev: &Known| prev[k].0), true)
+            } else {
+                (truth[k], false)
+            };
+        }
+        out.push(frame);
+    }
+    out
+}
+
+/// The training masks of a track: the detector's real misses and synthetic gaps.
+fn training_mask(t: &Track, cfg: &InfillConfig, rng: &mut StdRng) -> Vec<[bool; 4]> {
+    let mut mask: Vec<[bool; 4]> = t.keypoints_seen.iter().map(|f| f.map(|p| p.is_none())).collect();
+    for k in 0..4 {
+        let mut f = 0;
+        while f < mask.len() {
+            if rng.random::<f64>() < cfg.synthetic_gap_rate {
+                let len = if rng.random::<bool>() { 1 } else { rng.random_range(1..=cfg.max_gap.max(1)) };
+                for m in mask.iter_mut().skip(f).take(len) {
+                    m[k] = true;
+                }
+                f += len;
+            }
+            f += 1;
+        }
+    }
+    mask
+}
+
+fn anchors(known: &[Known], f: usize) -> [[f64; 3]; 4] {
+    std::array::from_fn(|k| known[f - 1][k].0)
+}
+
+fn relative_target(truth: &[[f64; 3]; 4], anchor: &[[f64; 3]; 4]) -> Vec<f32> {
+    (0..4).flat_map(|k| (0..3).map(move |j| (truth[k][j] - anchor[k][j]) as f32)).collect()
+}
+
+/// Causal keypoint training samples from tracks.
+pub fn keypoint_samples(tracks: &[Track], cfg: &InfillConfig, seed: u64) -> Samples {
+    let w = cfg.window;
+    let mut s = Samples::new(w, KP_FEATURES, KP_VALUES);
+    let mut rng = StdRng::seed_from_u64(seed);
+    for t in tracks {
+        let mask = training_mask(t, cfg, &mut rng);
+        let known = masked_truth(t, &mask);
+        for f in w..t.len() {
+            let a = anchors(&known, f);
+            s.push(&causal_features(&known, f, w, &a), &relative_target(&t.keypoints_true[f], &a));
+        }
+    }
+    s
+}
+
+/// Linear interpolation of the known values over the masked frames (hold at the ends).
+fn interpolated(values: &[[[f64; 3]; 4]], mask: &[[bool; 4]]) -> Vec<Known> {
+    let n = values.len();
+    let mut out: Vec<Known> = vec![[([0.0; 3], false); 4]; n];
+    for k in 0..4 {
+        let series: Vec<Option<[f64; 3]>> = (0..n).map(|f| (!mask[f][k]).then_some(values[f][k])).collect();
+        for f in 0..n {
+            out[f][k] = match series[f] {
+                Some(p) => (p, false),
+                None => {
+                    let filled = fill(Baseline::Linear, &series, f)
+                        .or_else(|| fill(Baseline::Hold, &series, f))
+                        .or_else(|| (f + 1..n).find_map(|i| series[i]))
+                        .unwrap_or([0.0; 3]);
+                    (filled, true)
+                }
+            };
+        }
+    }
+    out
+}
+
+/// Offline features around frame `f`: the `window` frames before, then the `window` frames after
+/// in reverse order (nearest last), relative to the interpolated value at `f`.
+fn offline_features(known: &[Known], f: usize, window: usize, anchor: &[[f64; 3]; 4]) -> Vec<f32> {
+    let mut x = Vec::with_capacity(2 * window * KP_FEATURES);
+    let frames = (f - window..f).chain((f + 1..=f + window).rev());
+    for i in frames {
+        for k in 0..4 {
+            x.extend((0..3).map(|j| (known[i][k].0[j] - anchor[k][j]) as f32));
+        }
+        x.extend(known[i].iter().map(|(_, m)| *m as u8 as f32));
+    }
+    x
+}
+
+/// Offline keypoint training samples: the target frame is masked, its neighbours as masked.
+pub fn offline_samples(tracks: &[Track], cfg: &InfillConfig, seed: u64) -> Samples {
+    let w = cfg.window;
+    let mut s = Samples::new(2 * w, KP_FEATURES, KP_VALUES);
+    let mut rng = StdRng::seed_from_u64(seed ^ 0x0ff1_11e5);
+    for t in tracks {
+        if t.len() < 2 * w + 1 {
+            continue;
+        }
+        let mut mask = training_mask(t, cfg, &mut rng);
+        for f in w..t.len() - w {
+            let saved = mask[f];
+            mask[f] = [true; 4];
+            // Interpolating the whole track per frame is quadratic; only the window matters.
+            let lo = f - w;
+            let hi = f + w + 1;
+            let known = interpolated(&t.keypoints_true[lo..hi], &mask[lo..hi]);
+            let a: [[f64; 3]; 4] = std::array::from_fn(|k| known[w][k].0);
+            s.push(&offline_features(&known, w, w, &a), &relative_target(&t.keypoints_true[f], &a));
+            mask[f] = saved;
+        }
+    }
+    s
+}
+
+/// Object features of frame `f`: previous object xyz (known), previous and current ee xyz,
+/// relative to the previous object position.
+fn object_features(obj: &[[f64; 3]], ee: &[[f64; 3]], f: usize, window: usize) -> (Vec<f32>, [f64; 3]) {
+    let anchor = obj[f - 1];
+    let mut x = Vec::with_capacity(window * 9);
+    for i in f + 1 - window..=f {
+        let rel = |p: [f64; 3]| [0, 1, 2].map(|j| (p[j] - anchor[j]) as f32);
+        x.extend(rel(obj[i - 1]));
+        x.extend(rel(ee[i - 1]));
+        x.extend(rel(ee[i]));
+    }
+    (x, anchor)
+}
+
+/// Object training samples: runs of frames with a true object of interest.
+pub fn object_samples(tracks: &[Track], cfg: &InfillConfig) -> Samples {
+    let w = cfg.window;
+    let mut s = Samples::new(w, 9, 3);
+    for t in tracks {
+        for run in runs(&t.object_true) {
+            let obj: Vec<[f64; 3]> = run.clone().map(|f| t.object_true[f].expect("in a run")).collect();
+            let ee: Vec<[f64; 3]> = run.clone().map(|f| t.ee_true[f]).collect();
+            for f in w..obj.len() {
+                let (x, a) = object_features(&obj, &ee, f, w);
+                s.push(&x, &[0, 1, 2].map(|j| (obj[f][j] - a[j]) as f32));
+            }
+        }
+    }
+    s
+}
+
+/// Maximal runs of frames where `v` is `Some`.
+fn runs(v: &[Option<[f64; 3]>]) -> Vec<std::ops::Range<usize>> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for (f, x) in v.iter().chain(std::iter::once(&None)).enumerate() {
+        match (x.is_some(), start) {
+            (true, None) => start = Some(f),
+            (false, Some(s)) => {
+                out.push(s..f);
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+/// A trained network with its input and output normalisation.
+pub struct Trained {
+    /// The network.
+    pub net: SeqRegressor,
+    /// Its configuration.
+    pub config: SeqRegressorConfig,
+    /// Input normalisation (per time-step feature).
+    pub input: Normalizer,
+    /// Output normalisation.
+    pub output: Normalizer,
+}
+
+impl Trained {
+    /// Predicts the denormalised outputs of raw samples.
+    pub fn predict(&self, raw: &Samples, device: &Device) -> Result<Vec<f32>> {
+        let mut s = raw.clone();
+        self.input.apply(&mut s.x);
+        let mut out = crate::nn::train::predict(&self.net, &s, 1024, device)?;
+        self.output.invert(&mut out);
+        Ok(out)
+    }
+}
+
+/// Errors per method, per keypoint (or `object`) and axis.
+pub type MethodMetrics = BTreeMap<String, BTreeMap<String, XyzMetrics>>;
+
+/// Fills the test tracks' missed keypoints with every method and scores them.
+pub fn score_keypoints(
+    tracks: &[Track],
+    cfg: &InfillConfig,
+    causal: Option<&Trained>,
+    offline: Option<&Trained>,
+    device: &Device,
+) -> Result<MethodMetrics> {
+    let w = cfg.window;
+    let mut pairs: BTreeMap<String, Vec<Vec<([f64; 3], [f64; 3])>>> = BTreeMap::new();
+    let mut push = |method: &str, k: usize, p: [f64; 3], t: [f64; 3]| {
+        pairs.entry(method.to_string()).or_insert_with(|| vec![Vec::new(); 4])[k].push((p, t));
+    };
+    for t in tracks {
+        let series: Vec<Vec<Option<[f64; 3]>>> = (0..4).map(|k| keypoint_series(t, k)).collect();
+        let is_scored = |k: usize, f: usize| f >= w && f + w < t.len() && scored(&series[k], f);
+        for k in 0..4 {
+            for f in 0..t.len() {
+                if is_scored(k, f) {
+                    for b in Baseline::ALL {
+                        if let Some(p) = fill(b, &series[k], f) {
+                            push(b.name(), k, p, t.keypoints_true[f][k]);
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(model) = causal {
+            // Frame by frame: the known values are detections, or the model's own fills.
+            let mut known: Vec<Known> = Vec::with_capacity(t.len());
+            for f in 0..t.len() {
+                let seen = t.keypoints_seen[f];
+                let mut frame: Known = std::array::from_fn(|k| match seen[k] {
+                    Some(p) => (p, false),
+                    None => (known.last().map_or([0.0; 3], |prev: &Known| prev[k].0), true),
+                });
+                if f >= w && seen.iter().any(|p| p.is_none()) {
+                    let a = anchors(&known, f);
+                    let mut one = Samples::new(w, KP_FEATURES, KP_VALUES);
+                    one.push(&causal_features(&known, f, w, &a), &[0.0; KP_VALUES]);
+                    let out = model.predict(&one, device)?;
+                    for k in 0..4 {
+                        if seen[k].is_none() {
+                            let p = [0, 1, 2].map(|j| a[k][j] + out[3 * k + j] as f64);
+                            frame[k] = (p, true);
+                            if is_scored(k, f) {
+                                push("lstm", k, p, t.keypoints_true[f][k]);
+                            }
+                        }
+                    }
+                }
+                known.push(frame);
+            }
+        }
+        if let Some(model) = offline {
+            let values: Vec<[[f64; 3]; 4]> =
+                t.keypoints_seen.iter().map(|f| f.map(|p| p.unwrap_or([0.0; 3]))).collect();
+            let mask: Vec<[bool; 4]> = t.keypoints_seen.iter().map(|f| f.map(|p| p.is_none())).collect();
+            let known = interpolated(&values, &mask);
+            let mut batch = Samples::new(2 * w, KP_FEATURES, KP_VALUES);
+            let mut at = Vec::new();
+            for f in w..t.len().saturating_sub(w) {
+                if (0..4).any(|k| is_scored(k, f)) {
+                    let a: [[f64; 3]; 4] = std::array::from_fn(|k| known[f][k].0);
+                    batch.push(&offline_features(&known, f, w, &a), &[0.0; KP_VALUES]);
+                    at.push((f, a));
+                }
+            }
+            if !batch.is_empty() {
+                let out = model.predict(&batch, device)?;
+                for (i, (f, a)) in at.iter().enumerate() {
+                    for k in 0..4 {
+                        if is_scored(k, *f) {
+                            let p = [0, 1, 2].map(|j| a[k][j] + out[i * KP_VALUES + 3 * k + j] as f64);
+                            push("lstm_offline", k, p, t.keypoints_true[*f][k]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let mut out = MethodMetrics::new();
+    for (method, per_kp) in pairs {
+        let mut m = BTreeMap::new();
+        for (k, (name, _)) in INFILL_KEYPOINTS.iter().enumerate() {
+            if let Some(x) = xyz_metrics(&per_kp[k]) {
+                m.insert(name.to_string(), x);
+            }
+        }
+        out.insert(method, m);
+    }
+    Ok(out)
+}
+
+/// Fills the test tracks' missing object positions (where the truth is known) with the object
+/// model (frame by frame, fed back) and the baselines, and scores them.
+pub fn score_objects(
+    tracks: &[Track],
+    cfg: &InfillConfig,
+    model: Option<&Trained>,
+    device: &Device,
+) -> Result<BTreeMap<String, XyzMetrics>> {
+    let w = cfg.window;
+    let mut pairs: BTreeMap<String, Vec<([f64; 3], [f64; 3])>> = BTreeMap::new();
+    for t in tracks {
+        let seen = &t.object_seen;
+        // The end effector as perceived, gaps held (the model's input).
+        let mut ee = Vec::with_capacity(t.len());
+        for f in 0..t.len() {
+            let prev = ee.last().copied().unwrap_or(t.ee_true[0]);
+            ee.push(t.ee_seen[f].unwrap_or(prev));
+        }
+        let mut known: Vec<[f64; 3]> = Vec::with_capacity(t.len());
+        for f in 0..t.len() {
+            let scored_here = f >= w && f + 1 < t.len() && scored(seen, f) && t.object_true[f].is_some();
+            let value = match seen[f] {
+                Some(p) => p,
+                None if f >= w && known.len() >= w => match model {
+                    Some(m) => {
+                        let (x, a) = object_features(&known, &ee, f, w);
+                        let mut one = Samples::new(w, 9, 3);
+                        one.push(&x, &[0.0; 3]);
+                        let out = m.predict(&one, device)?;
+                        let p = [0, 1, 2].map(|j| a[j] + out[j] as f64);
+                        if scored_here {
+                            pairs.entry("lstm".into()).or_default().push((p, t.object_true[f].expect("checked")));
+                        }
+                        p
+                    }
+                    None => known[f - 1],
+                },
+                None => known.last().copied().unwrap_or([0.0; 3]),
+            };
+            if scored_here {
+                for b in Baseline::ALL {
+                    if let Some(p) = fill(b, seen, f) {
+                        pairs.entry(b.name().into()).or_default().push((p, t.object_true[f].expect("checked")));
+                    }
+                }
+            }
+            known.push(value);
+        }
+    }
+    Ok(pairs.into_iter().filter_map(|(m, p)| Some((m, xyz_metrics(&p)?))).collect())
+}

@@ -1,0 +1,268 @@
+//! A seeded supervised training loop: Adam, minibatches shuffled from the run's seed and the
+//! epoch, early stopping on the validation loss, and checkpoints (weights, optimiser state,
+//! the best weights, the loop's state) that `resume` continues from to the same weights as an
+//! uninterrupted run.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand::seq::SliceRandom;
+use serde::{Deserialize, Serialize};
+use virl_env::fsio::{Existing, read_text, write_atomic};
+
+use super::{Samples, SeqRegressor, SeqRegressorConfig};
+use crate::{Error, Result};
+
+/// Settings of a training run.
+#[derive(Config, Debug)]
+pub struct TrainConfig {
+    /// Adam's learning rate (the paper's 1e-3).
+    #[config(default = 1e-3)]
+    pub learning_rate: f64,
+    /// Samples per minibatch.
+    #[config(default = 256)]
+    pub batch_size: usize,
+    /// Most epochs.
+    #[config(default = 60)]
+    pub max_epochs: usize,
+    /// Epochs without a better validation loss before stopping.
+    #[config(default = 8)]
+    pub patience: usize,
+}
+
+impl TrainConfig {
+    /// Checks every value, naming it.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0 && self.learning_rate <= 1.0) {
+            return Err(Error::invalid("learning_rate", format!("{:?}: must be in (0, 1]", self.learning_rate)));
+        }
+        if self.batch_size == 0 || self.batch_size > 1 << 20 {
+            return Err(Error::invalid("batch_size", format!("{}: must be in 1..=1048576", self.batch_size)));
+        }
+        if self.max_epochs == 0 || self.max_epochs > 100_000 {
+            return Err(Error::invalid("max_epochs", format!("{}: must be in 1..=100000", self.max_epochs)));
+        }
+        Ok(())
+    }
+}
+
+/// What a training run did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrainReport {
+    /// Epochs run.
+    pub epochs: usize,
+    /// The epoch whose weights were kept (best validation loss), 1-based.
+    pub best_epoch: usize,
+    /// Its validation loss (MSE on normalised targets).
+    pub best_validation_loss: f64,
+    /// Training loss per epoch.
+    pub train_loss: Vec<f64>,
+    /// Validation loss per epoch.
+    pub validation_loss: Vec<f64>,
+    /// Wall time of the epochs run in this process, s.
+    pub seconds: f64,
+    /// Training samples per second (forward and backward), in this process.
+    pub train_samples_per_second: f64,
+}
+
+/// The loop's state between epochs, saved with each checkpoint.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct LoopState {
+    report: TrainReport,
+    stalled: usize,
+    stopped: bool,
+}
+
+/// Where a run keeps its checkpoint: `latest.bpk` (weights), `optimizer.bpk`, `best.bpk` and
+/// `state.json`, in a folder.
+pub struct Checkpoint {
+    dir: PathBuf,
+}
+
+impl Checkpoint {
+    /// A checkpoint folder (created when first written).
+    pub fn new(dir: &Path) -> Checkpoint {
+        Checkpoint { dir: dir.to_path_buf() }
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+
+    /// Whether a checkpoint is there.
+    pub fn exists(&self) -> bool {
+        self.path("state.json").is_file()
+    }
+
+    fn save(
+        &self,
+        model: &SeqRegressor,
+        best: &SeqRegressor,
+        optim: &ModuleOptimizer,
+        state: &LoopState,
+    ) -> Result<()> {
+        std::fs::create_dir_all(&self.dir).map_err(|e| Error::file(&self.dir, format!("cannot create: {e}")))?;
+        // Each file is written beside its final name and renamed; state.json last, so a
+        // checkpoint that is read is complete.
+        let save = |name: &str, f: &dyn Fn(&Path) -> std::result::Result<(), String>| -> Result<()> {
+            let final_path = self.path(name);
+            let tmp = virl_env::fsio::temp_sibling(&final_path, "tmp");
+            f(&tmp).map_err(|e| {
+                let _ = std::fs::remove_file(&tmp);
+                Error::file(&final_path, format!("cannot write: {e}"))
+            })?;
+            std::fs::rename(&tmp, &final_path).map_err(|e| Error::file(&final_path, format!("cannot write: {e}")))
+        };
+        save("latest.bpk", &|p| model.clone().save_file(p).map_err(|e| format!("{e:?}")))?;
+        save("best.bpk", &|p| best.clone().save_file(p).map_err(|e| format!("{e:?}")))?;
+        save("optimizer.bpk", &|p| optim.save(p).map_err(|e| format!("{e:?}")))?;
+        let text = serde_json::to_vec_pretty(state).expect("the loop state serialises");
+        Ok(write_atomic(&self.path("state.json"), &text, Existing::Replace)?)
+    }
+
+    fn load(
+        &self,
+        config: &SeqRegressorConfig,
+        device: &Device,
+        optim: ModuleOptimizer,
+    ) -> Result<(SeqRegressor, SeqRegressor, ModuleOptimizer, LoopState)> {
+        let state_path = self.path("state.json");
+        let state: LoopState = serde_json::from_str(&read_text(&state_path, 64 << 20)?)
+            .map_err(|e| Error::file(&state_path, format!("not a checkpoint state: {e}")))?;
+        let latest = load_weights(config, device, &self.path("latest.bpk"))?;
+        let best = load_weights(config, device, &self.path("best.bpk"))?;
+        let optim_path = self.path("optimizer.bpk");
+        let optim =
+            optim.load(&optim_path).map_err(|e| Error::file(&optim_path, format!("not an optimiser state: {e:?}")))?;
+        Ok((latest, best, optim, state))
+    }
+}
+
+/// A network of `config` with the weights of the burnpack file `path`; a missing, truncated or
+/// edited file, or weights of another shape, is an error naming the file.
+pub fn load_weights(config: &SeqRegressorConfig, device: &Device, path: &Path) -> Result<SeqRegressor> {
+    if !path.is_file() {
+        return Err(Error::file(path, "missing (or not a regular file)"));
+    }
+    config.init_seeded(0, device).try_load_file(path).map_err(|e| {
+        Error::file(path, format!("cannot load the weights (truncated, edited, or of another network): {e:?}"))
+    })
+}
+
+fn mse(pred: Tensor<2>, target: Tensor<2>) -> Tensor<1> {
+    (pred - target).powi_scalar(2).mean()
+}
+
+fn scalar(t: Tensor<1>) -> f64 {
+    t.into_scalar::<f32>() as f64
+}
+
+/// Mean loss over samples, in minibatches, without gradients.
+pub fn evaluate(model: &SeqRegressor, data: &Samples, batch: usize, device: &Device) -> f64 {
+    if data.is_empty() {
+        return f64::NAN;
+    }
+    let idx: Vec<usize> = (0..data.len()).collect();
+    let mut sum = 0.0;
+    for chunk in idx.chunks(batch.max(1)) {
+        let loss = mse(model.forward(data.x_tensor(chunk, device)), data.y_tensor(chunk, device)).detach();
+        sum += scalar(loss) * chunk.len() as f64;
+    }
+    sum / data.len() as f64
+}
+
+/// Predictions for every sample, in minibatches. # Shapes: `[n × d_output]` row-major.
+pub fn predict(model: &SeqRegressor, data: &Samples, batch: usize, device: &Device) -> Result<Vec<f32>> {
+    let idx: Vec<usize> = (0..data.len()).collect();
+    let mut out = Vec::with_capacity(data.len() * data.d_output);
+    for chunk in idx.chunks(batch.max(1)) {
+        out.extend(super::to_vec(model.forward(data.x_tensor(chunk, device)).detach())?);
+    }
+    Ok(out)
+}
+
+/// Trains `model` (built from `net` on `device`) on `train`, keeping the weights of the best
+/// validation epoch. With a checkpoint, every epoch is saved there; with `resume`, the run
+/// continues from it. `on_epoch(epoch, train_loss, validation_loss)` reports progress.
+#[allow(clippy::too_many_arguments)]
+pub fn fit(
+    net: &SeqRegressorConfig,
+    train: &Samples,
+    validation: &Samples,
+    cfg: &TrainConfig,
+    seed: u64,
+    device: &Device,
+    checkpoint: Option<&Checkpoint>,
+    resume: bool,
+    mut on_epoch: impl FnMut(usize, f64, f64),
+) -> Result<(SeqRegressor, TrainReport)> {
+    cfg.validate()?;
+    if train.is_empty() || validation.is_empty() {
+        return Err(Error::invalid(
+            "data",
+            format!("{} training and {} validation samples: need some of each", train.len(), validation.len()),
+        ));
+    }
+    let adam = || AdamConfig::new().init();
+    let (mut model, mut best, mut optim, mut state) = match checkpoint {
+        Some(c) if resume => {
+            if !c.exists() {
+                return Err(Error::file(&c.dir, "--resume: no checkpoint here (state.json missing)"));
+            }
+            c.load(net, device, adam())?
+        }
+        _ => {
+            let m = net.init_seeded(seed, device);
+            let state = LoopState { report: TrainReport::default(), stalled: 0, stopped: false };
+            (m.clone(), m, adam(), state)
+        }
+    };
+    if state.report.best_epoch == 0 {
+        state.report.best_validation_loss = f64::INFINITY;
+    }
+    let start = Instant::now();
+    let mut trained = 0usize;
+    let first = state.report.epochs;
+    for epoch in first..cfg.max_epochs {
+        if state.stopped || virl_env::fsio::interrupted() {
+            break;
+        }
+        let mut order: Vec<usize> = (0..train.len()).collect();
+        order.shuffle(&mut StdRng::seed_from_u64(seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)));
+        let mut total = 0.0;
+        for chunk in order.chunks(cfg.batch_size) {
+            let loss = mse(model.forward(train.x_tensor(chunk, device)), train.y_tensor(chunk, device));
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            total += scalar(loss.detach()) * chunk.len() as f64;
+            model = optim.step(cfg.learning_rate, model, grads);
+            trained += chunk.len();
+        }
+        let train_loss = total / train.len() as f64;
+        let val_loss = evaluate(&model, validation, cfg.batch_size, device);
+        let r = &mut state.report;
+        r.epochs = epoch + 1;
+        r.train_loss.push(train_loss);
+        r.validation_loss.push(val_loss);
+        if val_loss < r.best_validation_loss {
+            r.best_validation_loss = val_loss;
+            r.best_epoch = epoch + 1;
+            best = model.clone();
+            state.stalled = 0;
+        } else {
+            state.stalled += 1;
+            state.stopped = state.stalled >= cfg.patience;
+        }
+        if let Some(c) = checkpoint {
+            c.save(&model, &best, &optim, &state)?;
+        }
+        on_epoch(epoch + 1, train_loss, val_loss);
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    state.report.seconds = seconds;
+    state.report.train_samples_per_second = if seconds > 0.0 { trained as f64 / seconds } else { 0.0 };
+    Ok((best, state.report))
+}

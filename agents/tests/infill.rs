@@ -1,0 +1,141 @@
+//! The learning foundation and the in-fill networks: save and load, resume, seeds, and that the
+//! LSTM learns what holding the last value cannot.
+
+use std::f64::consts::PI;
+
+use virl_agents::infill::run::{RunConfig, load_net, train_all};
+use virl_agents::nn::train::{Checkpoint, TrainConfig, fit, load_weights, predict};
+use virl_agents::nn::{Samples, SeqRegressorConfig, device};
+use virl_env::fsio::Existing;
+
+/// Smooth 1-D motions (sums of sines): predict the next value from the previous 8.
+fn sines(n: usize, phase: f64) -> Samples {
+    let mut s = Samples::new(8, 1, 1);
+    for i in 0..n {
+        let (a, w, p) = (0.5 + 0.1 * (i % 5) as f64, 0.3 + 0.05 * (i % 7) as f64, phase + i as f64 * 0.37);
+        let v = |t: f64| a * (w * t + p).sin() + 0.2 * (2.3 * w * t + 2.0 * p).cos();
+        let x: Vec<f32> = (0..8).map(|t| v(t as f64) as f32).collect();
+        s.push(&x, &[v(8.0) as f32]);
+    }
+    s
+}
+
+fn small_net() -> SeqRegressorConfig {
+    SeqRegressorConfig::new(1, 1).with_hidden1(16).with_hidden2(16).with_fc1(32).with_fc2(16)
+}
+
+fn quick(epochs: usize) -> TrainConfig {
+    TrainConfig::new().with_max_epochs(epochs).with_patience(100).with_batch_size(64).with_learning_rate(3e-3)
+}
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn the_lstm_beats_holding_the_last_value_on_held_out_motions() {
+    let (train, val, test) = (sines(600, 0.0), sines(100, 11.0), sines(200, 23.0));
+    let dev = device(1);
+    let (model, report) = fit(&small_net(), &train, &val, &quick(25), 1, &dev, None, false, |_, _, _| {}).unwrap();
+    assert!(report.best_validation_loss.is_finite());
+    let pred = predict(&model, &test, 256, &dev).unwrap();
+    let lstm: f64 =
+        pred.iter().zip(&test.y).map(|(p, y)| (*p as f64 - *y as f64).powi(2)).sum::<f64>() / test.len() as f64;
+    let hold: f64 =
+        (0..test.len()).map(|i| (test.x[i * 8 + 7] as f64 - test.y[i] as f64).powi(2)).sum::<f64>() / test.len() as f64;
+    assert!(lstm < 0.5 * hold, "LSTM MSE {lstm:.5} vs hold {hold:.5}");
+    let _ = PI;
+}
+
+#[test]
+fn same_seed_same_weights_other_seed_other_weights() {
+    let (train, val) = (sines(200, 0.0), sines(50, 5.0));
+    let run = |seed: u64| {
+        let dev = device(seed);
+        let (m, _) = fit(&small_net(), &train, &val, &quick(2), seed, &dev, None, false, |_, _, _| {}).unwrap();
+        bits(&predict(&m, &val, 64, &dev).unwrap())
+    };
+    assert_eq!(run(3), run(3));
+    assert_ne!(run(3), run(4));
+}
+
+#[test]
+fn resuming_from_a_checkpoint_gives_the_uninterrupted_weights() {
+    let (train, val) = (sines(200, 0.0), sines(50, 5.0));
+    let dir = tempfile::tempdir().unwrap();
+    let full = {
+        let dev = device(7);
+        let (m, r) = fit(&small_net(), &train, &val, &quick(4), 7, &dev, None, false, |_, _, _| {}).unwrap();
+        (bits(&predict(&m, &val, 64, &dev).unwrap()), r.validation_loss)
+    };
+    let ck = Checkpoint::new(&dir.path().join("ck"));
+    let dev = device(7);
+    fit(&small_net(), &train, &val, &quick(2), 7, &dev, Some(&ck), false, |_, _, _| {}).unwrap();
+    // A new process would start here: a fresh device, the checkpoint on disk.
+    let dev = device(99);
+    let (m, r) = fit(&small_net(), &train, &val, &quick(4), 7, &dev, Some(&ck), true, |_, _, _| {}).unwrap();
+    assert_eq!(r.epochs, 4);
+    assert_eq!(r.validation_loss, full.1);
+    assert_eq!(bits(&predict(&m, &val, 64, &dev).unwrap()), full.0);
+}
+
+#[test]
+fn saved_networks_load_bit_identical_and_bad_files_are_named() {
+    let (train, val) = (sines(100, 0.0), sines(30, 5.0));
+    let dev = device(2);
+    let (m, _) = fit(&small_net(), &train, &val, &quick(1), 2, &dev, None, false, |_, _, _| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("net.bpk");
+    burn::module::Module::save_file(m.clone(), &path).unwrap();
+    let back = load_weights(&small_net(), &dev, &path).unwrap();
+    assert_eq!(bits(&predict(&back, &val, 64, &dev).unwrap()), bits(&predict(&m, &val, 64, &dev).unwrap()));
+    // Truncated.
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+    let e = load_weights(&small_net(), &dev, &path).unwrap_err().to_string();
+    assert!(e.contains("net.bpk"), "{e}");
+    // Weights of another network.
+    std::fs::write(&path, &bytes).unwrap();
+    let e = load_weights(&small_net().with_hidden1(8), &dev, &path).unwrap_err().to_string();
+    assert!(e.contains("net.bpk"), "{e}");
+    // Missing.
+    let e = load_weights(&small_net(), &dev, &dir.path().join("none.bpk")).unwrap_err().to_string();
+    assert!(e.contains("none.bpk"), "{e}");
+}
+
+#[test]
+fn the_infill_run_trains_scores_and_saves_the_three_networks() {
+    let root = tempfile::tempdir().unwrap();
+    let demos = root.path().join("demos");
+    let mut spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
+    spec.apply_override("objects.count=1").unwrap();
+    virl_env::demos::write_demos(
+        &spec,
+        &virl_env::expert::subjects()[0],
+        0,
+        6,
+        &demos,
+        &virl_env::perception::NoiseModel::default(),
+        Existing::Refuse,
+        |_| {},
+        |_, _| Ok(()),
+    )
+    .unwrap();
+    let tracks = virl_agents::infill::data::load_tracks(&demos).unwrap();
+    let cfg = RunConfig { max_epochs: 2, ..RunConfig::quick() };
+    let split = virl_agents::infill::data::split(tracks, &cfg.split, 0).unwrap();
+    let dev = device(0);
+    let out = root.path().join("model");
+    let report = train_all(&split, &cfg, 0, &out, Existing::Refuse, false, &dev, |_, _, _| {}).unwrap();
+    for m in ["hold", "constant_velocity", "linear", "lstm", "lstm_offline"] {
+        assert!(report.keypoints.contains_key(m), "{m} missing: {:?}", report.keypoints.keys());
+    }
+    let e = train_all(&split, &cfg, 0, &out, Existing::Refuse, false, &dev, |_, _, _| {}).unwrap_err().to_string();
+    assert!(e.contains("--force"), "{e}");
+    for name in ["keypoints", "keypoints_offline", "objects"] {
+        load_net(&out, name, &dev).unwrap();
+    }
+    std::fs::write(out.join("objects.json"), b"{}").unwrap();
+    let e = load_net(&out, "objects", &dev).err().unwrap().to_string();
+    assert!(e.contains("objects.json"), "{e}");
+}
