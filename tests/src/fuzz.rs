@@ -180,9 +180,11 @@ fn mutate_json(rng: &mut StdRng, input: &[u8]) -> Vec<u8> {
             }
             8 => match node.clone() {
                 Value::Array(a) if !a.is_empty() => {
-                    // Many copies of one element.
+                    // Many copies of one element (as many as fit under the input cap).
                     let e = a[0].clone();
-                    Value::Array(vec![e; rng.random_range(2..2000)])
+                    let size = serde_json::to_vec(&e).map_or(MAX_INPUT, |b| b.len().max(1));
+                    let most = (MAX_INPUT / size).clamp(2, 2000);
+                    Value::Array(vec![e; rng.random_range(2..=most)])
                 }
                 other => other,
             },
@@ -204,8 +206,29 @@ fn mutate_json(rng: &mut StdRng, input: &[u8]) -> Vec<u8> {
             _ => Value::String("x".repeat(rng.random_range(1..100_000))),
         };
     }
-    let bytes = serde_json::to_vec(&v).expect("a JSON value serialises");
+    // Copies of copies grow without bound: serialise only up to the input cap.
+    let mut out = Limited(Vec::new());
+    if serde_json::to_writer(&mut out, &v).is_err() {
+        return mutate_bytes(rng, input);
+    }
+    let bytes = out.0;
     if rng.random_range(0..8) == 0 { mutate_bytes(rng, &bytes) } else { bytes }
+}
+
+/// A writer that fails past [`MAX_INPUT`] bytes.
+struct Limited(Vec<u8>);
+
+impl std::io::Write for Limited {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.0.len() + buf.len() > MAX_INPUT {
+            return Err(std::io::Error::other("over the input cap"));
+        }
+        self.0.extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 /// Demonstration mutations: JSON mutations, half of them with the hash made to match again, so
@@ -506,6 +529,9 @@ pub fn fuzz(name: &str, cases: usize, budget: Duration, seed: u64, track: bool) 
     let mut n = 0;
     // The case being run, on disk, so a run that dies (an abort, the OOM killer) names it.
     let current = repo(&format!("target/fuzz-current-{name}"));
+    if track {
+        let _ = std::fs::create_dir_all(repo("target"));
+    }
     while n < cases && start.elapsed() < budget {
         let base = pool[rng.random_range(0..pool.len())].clone();
         let input = (t.mutate)(&mut rng, &base);

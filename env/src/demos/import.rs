@@ -84,6 +84,9 @@ fn deproject_imported(camera: &Camera, p: &ImportedPoint) -> Option<[f64; 3]> {
     (p.confidence >= MIN_CONFIDENCE).then(|| arr(&camera.deproject(&Pixel { u: p.u, v: p.v, z: p.depth })))
 }
 
+/// The farthest a deprojected point may be from the world origin, per axis, m.
+const MAX_WORLD_M: f64 = 1000.0;
+
 /// Converts a real recording through the same deprojection path into a demonstration.
 pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
     let file = path.display().to_string();
@@ -101,8 +104,8 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
     }
     let q = rec.camera_rotation_xyzw;
     let quat = nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]);
-    if quat.norm().is_nan()
-        || quat.norm() <= 1e-9
+    // A norm that overflows to ∞ would normalise to a zero quaternion.
+    if !(quat.norm().is_finite() && quat.norm() > 1e-9)
         || rec.camera_translation.iter().chain(q.iter()).any(|v| !v.is_finite())
     {
         return Err(invalid("camera_rotation_xyzw".into(), "not a finite, non-zero quaternion".into()));
@@ -142,6 +145,11 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
                 && (0.0..=1.0).contains(&p.confidence))
             {
                 return Err(invalid(what, format!("{p:?}: needs finite u, v, depth > 0 and confidence in [0, 1]")));
+            }
+            // What is deprojected must be a place in the world (and its means stay finite).
+            let w = camera.deproject(&Pixel { u: p.u, v: p.v, z: p.depth });
+            if !w.iter().all(|v| v.is_finite() && v.abs() <= MAX_WORLD_M) {
+                return Err(invalid(what, format!("{p:?} deprojects to {w:?}, beyond {MAX_WORLD_M} m")));
             }
             Ok(())
         };
