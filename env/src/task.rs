@@ -485,10 +485,10 @@ impl TaskEnv {
         self.task_snapshot().is_some_and(|now| crate::reward::success(&self.progress, &now))
     }
 
-    fn info(&self, events: Vec<String>, clipped: bool) -> StepInfo {
+    fn info(&self, events: Vec<String>, clipped: bool, success: bool) -> StepInfo {
         let scene = self.scene.as_ref().expect("reset");
         StepInfo {
-            success: self.success(),
+            success,
             dealt_with: self.progress.dealt_with(),
             objects: scene.objects().len(),
             action_clipped: clipped,
@@ -644,7 +644,9 @@ impl Env for TaskEnv {
         let truncated = !terminated && self.steps >= self.config.horizon;
         self.done = terminated || truncated;
         let obs = self.observe();
-        let mut info = self.info(events, clipped);
+        // The snapshot the reward was computed from also decides success (computed once a step).
+        let success = crate::reward::success(&self.progress, &now);
+        let mut info = self.info(events, clipped, success);
         info.failure = failure;
         Ok(Step { obs, reward, terminated, truncated, info })
     }
