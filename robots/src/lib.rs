@@ -23,6 +23,7 @@ pub mod ik;
 mod kinematics;
 pub mod model;
 mod robot;
+pub mod symbolic;
 mod to_urdf;
 pub mod urdf;
 
