@@ -7,6 +7,7 @@
 //! - [`nn`]: burn building blocks: the CPU device, sequence regressors, the seeded training loop
 //!   with checkpoints.
 //! - [`infill`]: the keypoint and object in-fill LSTMs, baselines, metrics.
+//! - [`mapper`]: the neuro-symbolic mapper: restricted-FK network, IK through it.
 //! - [`planning`]: RRT and RRT-Connect in joint space, simplification, time parameterisation.
 //! - [`Error`]: what failed and where (the `virl` binary, in `src/bin/virl/`, adds context).
 
@@ -16,6 +17,7 @@ pub mod bench;
 pub mod error;
 pub mod infill;
 pub mod inspect;
+pub mod mapper;
 pub mod nn;
 pub mod planning;
 pub mod plot;

@@ -362,3 +362,62 @@ fn train_trpo_keeps_its_steps_within_the_kl_bound() {
     std::fs::write(&cfg, r#"{"target_kl": 0}"#).unwrap();
     fails(&["train", "trpo", "--task", "pendulum", "--out", o, "--config", c, "--force"], &["target_kl"]);
 }
+
+#[test]
+fn the_mapper_networks_train_from_the_command_line_and_the_ik_reaches_its_targets() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let cfg = dir.path().join("fk.json");
+    std::fs::write(&cfg, r#"{"max_epochs": 12}"#).unwrap();
+    let models = dir.path().join("models");
+    for robot in ["sawyer", "lbr_iisy"] {
+        let data = dir.path().join(format!("{robot}.json"));
+        let d = json(&["fk-data", "--robot", robot, "--samples", "20000", "--seed", "1", "--out", &s(&data), "--json"]);
+        assert_eq!(d["samples"], 20000);
+        let v = json(&[
+            "train",
+            "fk",
+            "--data",
+            &s(&data),
+            "--out",
+            &s(&models.join(robot)),
+            "--config",
+            &s(&cfg),
+            "--json",
+        ]);
+        let mean = v["test"]["mean_mm"].as_f64().unwrap();
+        assert!(mean > 0.0 && mean < 120.0 && v["test"]["samples"] == 2000, "{v}");
+        assert!(models.join(robot).join("fk_loss.png").is_file());
+        fails(&["train", "fk", "--data", &s(&data), "--out", &s(&models.join(robot))], &["--force"]);
+    }
+    // Even a coarse network lands every reachable target within 1 cm, after the true-FK check.
+    let b = json(&["bench", "ik", "--models", &s(&models), "--targets", "30", "--paths", "5", "--json"]);
+    for robot in ["sawyer", "lbr_iisy"] {
+        for m in ["gradient_ik", "fast_ik"] {
+            let r = &b["robots"][robot][m];
+            assert_eq!(r["converged_fraction"], 1.0, "{robot} {m}: {r}");
+            assert!(r["us_per_iteration"].as_f64().unwrap() > 0.0 && r["targets"] == 30, "{r}");
+        }
+    }
+    // The human IK, from a small demonstration folder.
+    let demos = dir.path().join("demos");
+    json(&["demos", "--task", "onion", "--episodes", "6", "--seed", "0", "--out", &s(&demos), "--json"]);
+    std::fs::write(&cfg, r#"{"max_epochs": 8}"#).unwrap();
+    let h = json(&[
+        "train",
+        "human-ik",
+        "--demos",
+        &s(&demos),
+        "--out",
+        &s(&dir.path().join("h")),
+        "--config",
+        &s(&cfg),
+        "--json",
+    ]);
+    for k in 0..3 {
+        let e = h["test"]["truth"][k]["mean_mm"].as_f64().unwrap();
+        assert!(e > 0.0 && e < 300.0, "{h}");
+    }
+    let yaw = h["angles_deg"]["hip_yaw"].as_array().unwrap();
+    assert!(yaw.iter().all(|a| a.as_f64().unwrap().abs() <= 90.0), "{h}");
+}

@@ -420,6 +420,41 @@ fn infill_cases(dir: &Path) -> Vec<Case> {
     v
 }
 
+/// The mapper's commands: bad numbers, robots, data files, configs and model folders.
+fn mapper_cases(dir: &Path) -> Vec<Case> {
+    let mut v = Vec::new();
+    let d = dir.join("mapper");
+    std::fs::create_dir_all(d.join("empty_models/sawyer")).unwrap();
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let (out, data) = (s(&d.join("out")), d.join("fk.json"));
+    let made = run(&["fk-data", "--robot", "sawyer", "--samples", "3", "--out", &s(&data)].map(String::from));
+    assert_eq!(made.code, Some(0), "fk-data: {}", made.stderr);
+    for bad in ["0", "-1", "abc", "99999999", ""] {
+        v.push(case(&["fk-data", "--robot", "sawyer", "--samples", bad, "--out", &out], &["--samples"]));
+        v.push(case(&["bench", "ik", "--targets", bad, "--models", &s(&d.join("empty_models"))], &["--targets"]));
+    }
+    for bad in ["human_arm", "r2d2", ""] {
+        v.push(case(&["fk-data", "--robot", bad, "--out", &out], &["--robot"]));
+    }
+    v.push(case(&["fk-data", "--robot", "sawyer", "--samples", "3", "--out", &s(&data)], &["fk.json", "--force"]));
+    v.push(case(&["train", "fk", "--out", &out], &["--data"]));
+    v.push(case(&["train", "fk", "--data", &s(&d.join("missing.json")), "--out", &out], &["missing.json"]));
+    let valid = std::fs::read(&data).unwrap();
+    for (p, _) in bad_files(&d, "json", &valid, "sawyer") {
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        v.push(case(&["train", "fk", "--data", &s(&p), "--out", &out], &[&name]));
+    }
+    for (field, value) in [("max_epochs", "0"), ("validation", "0.9"), ("hidden", "[]"), ("no_such", "1")] {
+        let p = d.join(format!("fk_config_{field}.json"));
+        std::fs::write(&p, format!("{{\"{field}\": {value}}}")).unwrap();
+        v.push(case(&["train", "fk", "--data", &s(&data), "--out", &out, "--config", &s(&p)], &[field]));
+    }
+    v.push(case(&["bench", "ik", "--models", &s(&d.join("empty_models"))], &["sawyer", "fk.json"]));
+    v.push(case(&["train", "human-ik", "--out", &out], &["--demos"]));
+    v.push(case(&["train", "human-ik", "--demos", &s(&d.join("missing")), "--out", &out], &["missing", "index.json"]));
+    v
+}
+
 #[test]
 fn hostile_inputs_get_clear_errors_in_bounded_time() {
     let dir = tempfile::tempdir().unwrap();
@@ -428,6 +463,7 @@ fn hostile_inputs_get_clear_errors_in_bounded_time() {
     cases.extend(file_cases(dir.path()));
     cases.extend(validate_cases(dir.path()));
     cases.extend(infill_cases(dir.path()));
+    cases.extend(mapper_cases(dir.path()));
     // The tests run from the workspace member's folder; the README's paths are the repository's.
     std::env::set_current_dir(repo("")).unwrap();
     assert!(cases.len() >= 200, "only {} cases", cases.len());

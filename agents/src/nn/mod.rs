@@ -316,6 +316,11 @@ impl MlpConfig {
 }
 
 impl Mlp {
+    /// The layers, input first (ReLU between them).
+    pub fn layers(&self) -> &[Linear] {
+        &self.layers
+    }
+
     /// # Shapes
     /// `[batch, d_input]` → `[batch, d_output]`.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {

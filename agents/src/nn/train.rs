@@ -14,7 +14,7 @@ use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 use virl_env::fsio::{Existing, read_text, write_atomic};
 
-use super::{Samples, SeqRegressor, SeqRegressorConfig};
+use super::{Mlp, MlpConfig, Samples, SeqRegressor, SeqRegressorConfig};
 use crate::{Error, Result};
 
 /// Settings of a training run.
@@ -47,6 +47,48 @@ impl TrainConfig {
             return Err(Error::invalid("max_epochs", format!("{}: must be in 1..=100000", self.max_epochs)));
         }
         Ok(())
+    }
+}
+
+/// A network the loop trains: samples' inputs `[batch, time, d_input]` → `[batch, d_output]`.
+pub trait Regressor: Module + Clone {
+    /// The prediction for a batch of samples.
+    fn regress(&self, x: Tensor<3>) -> Tensor<2>;
+}
+
+/// The settings a [`Regressor`] is built from.
+pub trait RegressorConfig {
+    /// The network built.
+    type Net: Regressor;
+    /// The network with initial weights from `seed`.
+    fn init_net(&self, seed: u64, device: &Device) -> Self::Net;
+}
+
+impl Regressor for SeqRegressor {
+    fn regress(&self, x: Tensor<3>) -> Tensor<2> {
+        self.forward(x)
+    }
+}
+
+impl RegressorConfig for SeqRegressorConfig {
+    type Net = SeqRegressor;
+    fn init_net(&self, seed: u64, device: &Device) -> SeqRegressor {
+        self.init_seeded(seed, device)
+    }
+}
+
+impl Regressor for Mlp {
+    /// A window's frames side by side: `[batch, time × d_input]`.
+    fn regress(&self, x: Tensor<3>) -> Tensor<2> {
+        let [b, t, d] = x.dims();
+        self.forward(x.reshape([b, t * d]))
+    }
+}
+
+impl RegressorConfig for MlpConfig {
+    type Net = Mlp;
+    fn init_net(&self, seed: u64, device: &Device) -> Mlp {
+        self.init_seeded(seed, device)
     }
 }
 
@@ -98,13 +140,7 @@ impl Checkpoint {
         self.path("state.json").is_file()
     }
 
-    fn save(
-        &self,
-        model: &SeqRegressor,
-        best: &SeqRegressor,
-        optim: &ModuleOptimizer,
-        state: &LoopState,
-    ) -> Result<()> {
+    fn save<N: Regressor>(&self, model: &N, best: &N, optim: &ModuleOptimizer, state: &LoopState) -> Result<()> {
         std::fs::create_dir_all(&self.dir).map_err(|e| Error::file(&self.dir, format!("cannot create: {e}")))?;
         // Each file is written beside its final name and renamed; state.json last, so a
         // checkpoint that is read is complete.
@@ -124,12 +160,12 @@ impl Checkpoint {
         Ok(write_atomic(&self.path("state.json"), &text, Existing::Replace)?)
     }
 
-    fn load(
+    fn load<C: RegressorConfig>(
         &self,
-        config: &SeqRegressorConfig,
+        config: &C,
         device: &Device,
         optim: ModuleOptimizer,
-    ) -> Result<(SeqRegressor, SeqRegressor, ModuleOptimizer, LoopState)> {
+    ) -> Result<(C::Net, C::Net, ModuleOptimizer, LoopState)> {
         let state_path = self.path("state.json");
         let state: LoopState = serde_json::from_str(&read_text(&state_path, 64 << 20)?)
             .map_err(|e| Error::file(&state_path, format!("not a checkpoint state: {e}")))?;
@@ -144,11 +180,11 @@ impl Checkpoint {
 
 /// A network of `config` with the weights of the burnpack file `path`; a missing, truncated or
 /// edited file, or weights of another shape, is an error naming the file.
-pub fn load_weights(config: &SeqRegressorConfig, device: &Device, path: &Path) -> Result<SeqRegressor> {
+pub fn load_weights<C: RegressorConfig>(config: &C, device: &Device, path: &Path) -> Result<C::Net> {
     if !path.is_file() {
         return Err(Error::file(path, "missing (or not a regular file)"));
     }
-    config.init_seeded(0, device).try_load_file(path).map_err(|e| {
+    config.init_net(0, device).try_load_file(path).map_err(|e| {
         Error::file(path, format!("cannot load the weights (truncated, edited, or of another network): {e:?}"))
     })
 }
@@ -162,7 +198,7 @@ fn scalar(t: Tensor<1>) -> f64 {
 }
 
 /// Mean loss over samples, in minibatches, without gradients.
-pub fn evaluate(model: &SeqRegressor, data: &Samples, batch: usize, device: &Device) -> f64 {
+pub fn evaluate<N: Regressor>(model: &N, data: &Samples, batch: usize, device: &Device) -> f64 {
     if data.is_empty() {
         return f64::NAN;
     }
@@ -171,19 +207,19 @@ pub fn evaluate(model: &SeqRegressor, data: &Samples, batch: usize, device: &Dev
     let idx: Vec<usize> = (0..data.len()).collect();
     let mut sum = 0.0;
     for chunk in idx.chunks(batch.max(1)) {
-        let loss = mse(model.forward(data.x_tensor(chunk, device)), data.y_tensor(chunk, device));
+        let loss = mse(model.regress(data.x_tensor(chunk, device)), data.y_tensor(chunk, device));
         sum += scalar(loss) * chunk.len() as f64;
     }
     sum / data.len() as f64
 }
 
 /// Predictions for every sample, in minibatches. # Shapes: `[n × d_output]` row-major.
-pub fn predict(model: &SeqRegressor, data: &Samples, batch: usize, device: &Device) -> Result<Vec<f32>> {
+pub fn predict<N: Regressor>(model: &N, data: &Samples, batch: usize, device: &Device) -> Result<Vec<f32>> {
     let (model, device) = (model.valid(), &device.clone().without_autodiff());
     let idx: Vec<usize> = (0..data.len()).collect();
     let mut out = Vec::with_capacity(data.len() * data.d_output);
     for chunk in idx.chunks(batch.max(1)) {
-        out.extend(super::to_vec(model.forward(data.x_tensor(chunk, device)))?);
+        out.extend(super::to_vec(model.regress(data.x_tensor(chunk, device)))?);
     }
     Ok(out)
 }
@@ -192,8 +228,8 @@ pub fn predict(model: &SeqRegressor, data: &Samples, batch: usize, device: &Devi
 /// validation epoch. With a checkpoint, every epoch is saved there; with `resume`, the run
 /// continues from it. `on_epoch(epoch, train_loss, validation_loss)` reports progress.
 #[allow(clippy::too_many_arguments)]
-pub fn fit(
-    net: &SeqRegressorConfig,
+pub fn fit<C: RegressorConfig>(
+    net: &C,
     train: &Samples,
     validation: &Samples,
     cfg: &TrainConfig,
@@ -202,15 +238,15 @@ pub fn fit(
     checkpoint: Option<&Checkpoint>,
     resume: bool,
     on_epoch: impl FnMut(usize, f64, f64),
-) -> Result<(SeqRegressor, TrainReport)> {
+) -> Result<(C::Net, TrainReport)> {
     fit_from(net, None, train, validation, cfg, seed, device, checkpoint, resume, on_epoch)
 }
 
 /// [`fit`], starting from the weights of `init` instead of the seed's (fine-tuning).
 #[allow(clippy::too_many_arguments)]
-pub fn fit_from(
-    net: &SeqRegressorConfig,
-    init: Option<&SeqRegressor>,
+pub fn fit_from<C: RegressorConfig>(
+    net: &C,
+    init: Option<&C::Net>,
     train: &Samples,
     validation: &Samples,
     cfg: &TrainConfig,
@@ -219,7 +255,7 @@ pub fn fit_from(
     checkpoint: Option<&Checkpoint>,
     resume: bool,
     mut on_epoch: impl FnMut(usize, f64, f64),
-) -> Result<(SeqRegressor, TrainReport)> {
+) -> Result<(C::Net, TrainReport)> {
     cfg.validate()?;
     if train.is_empty() || validation.is_empty() {
         return Err(Error::invalid(
@@ -236,7 +272,7 @@ pub fn fit_from(
             c.load(net, device, adam())?
         }
         _ => {
-            let m = init.cloned().unwrap_or_else(|| net.init_seeded(seed, device));
+            let m = init.cloned().unwrap_or_else(|| net.init_net(seed, device));
             let state = LoopState { report: TrainReport::default(), stalled: 0, stopped: false };
             (m.clone(), m, adam(), state)
         }
@@ -255,7 +291,7 @@ pub fn fit_from(
         order.shuffle(&mut StdRng::seed_from_u64(seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)));
         let mut total = 0.0;
         for chunk in order.chunks(cfg.batch_size) {
-            let loss = mse(model.forward(train.x_tensor(chunk, device)), train.y_tensor(chunk, device));
+            let loss = mse(model.regress(train.x_tensor(chunk, device)), train.y_tensor(chunk, device));
             let grads = GradientsParams::from_grads(loss.backward(), &model);
             total += scalar(loss.detach()) * chunk.len() as f64;
             model = optim.step(cfg.learning_rate, model, grads);

@@ -37,6 +37,9 @@ enum BenchWhat {
         #[arg(long, default_value_t = 1, allow_hyphen_values = true)]
         threads: usize,
     },
+    /// The mapper's IK through the FK network: the paper's gradient IK and the fast variant, on
+    /// reachable targets of the Sawyer and the iisy.
+    Ik(crate::mapper::BenchIkArgs),
     /// RRT-Connect and RRT on the queries of a chain-of-spheres problem file.
     Planners {
         /// The problem file (the format of the OMPL anchor's ompl_problem.json).
@@ -74,6 +77,7 @@ pub fn bench(args: BenchArgs) -> Result<Report> {
             value["load_average"] = json!({"before": load_before, "after": load_average()});
             Ok(Report::new(value, learn_text))
         }
+        Some(BenchWhat::Ik(a)) => crate::mapper::bench_ik_cmd(a),
         Some(BenchWhat::Planners { problem, queries, time_limit, resolution, seed }) => {
             let value = virl_agents::bench::bench_planners(&problem, queries, time_limit, resolution, seed)?;
             Ok(Report::new(value, planners_text))

@@ -2,14 +2,15 @@
 //! library crates that returns a [`Report`]; `main` prints it once, as text or (`--json`) as one
 //! JSON object on stdout. Errors go to stderr with a non-zero exit code.
 //!
-//! One module per command family: `robots` (robots, fk), `scene` (scene, check-env), `demos`,
-//! `inspect`, `bench`; `args` holds the arguments they share.
+//! One module per command family: `robots` (robots, fk), `mapper` (fk-data, train fk, bench ik),
+//! `scene` (scene, check-env), `demos`, `inspect`, `bench`; `args` holds the arguments they share.
 
 mod args;
 mod bench;
 mod demos;
 mod infill;
 mod inspect;
+mod mapper;
 mod robots;
 mod scene;
 mod trace;
@@ -39,6 +40,8 @@ enum Command {
     Robots(robots::RobotsArgs),
     /// End-effector position of a robot at a joint configuration, in its base frame (m).
     Fk(robots::FkArgs),
+    /// Sample the forward kinematics of a robot's four mapped joints (data for `virl train fk`).
+    FkData(mapper::FkDataArgs),
     /// Simulate a scene with a scripted pick-and-place, optionally recording it for Rerun.
     Scene(scene::SceneArgs),
     /// Run the environment checker (Gymnasium's env_checker checks, plus bad-action handling).
@@ -53,7 +56,7 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Step a task from a given state with given actions (pendulum: Gymnasium's Pendulum-v1).
     Trace(trace::TraceArgs),
-    /// Learn a policy: PPO on Pendulum-v1, behaviour cloning from demonstrations.
+    /// Learn: PPO, TRPO and AIRL on Pendulum-v1, behaviour cloning from demonstrations, the mapper's FK network.
     Train(train::TrainArgs),
     /// LBA of a learned policy on held-out demonstrations.
     Eval(train::EvalArgs),
@@ -113,6 +116,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Robots(a) => robots::robots(a),
         Command::Fk(a) => robots::fk(a),
+        Command::FkData(a) => mapper::fk_data(a),
         Command::Scene(a) => scene::scene(a),
         Command::CheckEnv(a) => scene::check_env(a),
         Command::Demos(a) => demos::demos(a),

@@ -23,6 +23,10 @@ pub enum Algo {
     Airl,
     /// Behaviour cloning from perceived demonstrations.
     Bc,
+    /// The mapper's restricted forward-kinematics network, from `virl fk-data` samples.
+    Fk,
+    /// The mapper's human-joint IK network (wrist → hip, shoulder, elbow), from demonstrations.
+    HumanIk,
 }
 
 /// Tasks `virl train` runs on.
@@ -40,31 +44,34 @@ pub enum TrainTask {
 #[derive(Args, Debug)]
 pub struct TrainArgs {
     /// The learner.
-    algo: Algo,
-    /// The task.
+    pub algo: Algo,
+    /// The task (every learner but fk).
     #[arg(long)]
-    task: TrainTask,
+    pub task: Option<TrainTask>,
     /// Environment steps (whole rollouts: rounded up to a multiple of n_steps).
     #[arg(long, default_value_t = 49_152, allow_hyphen_values = true)]
     timesteps: usize,
     /// Seed of the initial weights, the environment and the sampling.
     #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
-    seed: u64,
+    pub seed: u64,
     /// CPU threads.
     #[arg(long, allow_hyphen_values = true)]
-    threads: Option<usize>,
+    pub threads: Option<usize>,
     /// A JSON file of PPO settings (fields of SB3's PPO: learning_rate, n_steps, batch_size, …).
     #[arg(long)]
-    config: Option<PathBuf>,
+    pub config: Option<PathBuf>,
     /// Demonstrations to learn from (bc; fill them with `virl infill apply` first).
     #[arg(long)]
-    demos: Option<PathBuf>,
+    pub demos: Option<PathBuf>,
+    /// FK samples to learn from (fk; written by `virl fk-data`).
+    #[arg(long)]
+    data: Option<PathBuf>,
     /// The folder to write (policy.bpk, and train.json or bc.json).
     #[arg(long)]
-    out: PathBuf,
+    pub out: PathBuf,
     /// Replace a model in --out.
     #[arg(long)]
-    force: bool,
+    pub force: bool,
 }
 
 /// A JSON settings file; an unknown field or a bad value is an error naming the file and field.
@@ -129,16 +136,26 @@ fn setup<C: serde::de::DeserializeOwned + Default>(
 
 /// Runs `virl train`.
 pub fn train(args: TrainArgs) -> Result<Report> {
-    match (args.algo, args.task) {
+    if let Algo::Fk = args.algo {
+        return crate::mapper::train_fk(args.data, args.out, args.config, args.seed, args.threads, args.force);
+    }
+    if let Algo::HumanIk = args.algo {
+        return crate::mapper::train_human_ik(args);
+    }
+    let Some(task) = args.task else {
+        bail!("--task: which task to learn (pendulum, onion or pour)");
+    };
+    match (args.algo, task) {
         (Algo::Ppo, TrainTask::Pendulum) => {}
         (Algo::Trpo, TrainTask::Pendulum) => return train_trpo(args),
         (Algo::Airl, TrainTask::Pendulum) => return train_airl(args),
         (Algo::Airl, _) => bail!("--task: airl runs on pendulum so far (the task environments come next)"),
-        (Algo::Bc, TrainTask::Onion | TrainTask::Pour) => return train_bc(args),
+        (Algo::Bc, TrainTask::Onion | TrainTask::Pour) => return train_bc(args, task),
         (Algo::Ppo | Algo::Trpo, _) => {
             bail!("--task: ppo and trpo run on pendulum (the task environments come with AIRL)")
         }
         (Algo::Bc, _) => bail!("--task: bc learns onion or pour from demonstrations"),
+        (Algo::Fk | Algo::HumanIk, _) => unreachable!("handled above"),
     }
     let (cfg, summary) = setup(&args, PpoConfig::validate)?;
     let device = virl_agents::nn::device(args.seed);
@@ -183,7 +200,7 @@ pub fn train(args: TrainArgs) -> Result<Report> {
     }))
 }
 
-fn train_bc(args: TrainArgs) -> Result<Report> {
+fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
     use virl_agents::rl::bc::{Baselines, BcConfig, BcFile, load_pairs, save, train_bc};
     if let Some(k) = args.threads {
         virl_agents::nn::set_threads(k)?;
@@ -196,7 +213,7 @@ fn train_bc(args: TrainArgs) -> Result<Report> {
     if args.out.join("bc.json").exists() && !args.force {
         bail!("{}: holds a trained model; pass --force to replace it", args.out.display());
     }
-    let task = match args.task {
+    let task = match task {
         TrainTask::Onion => "onion",
         _ => "pour",
     };

@@ -1,0 +1,308 @@
+//! `virl fk-data`, `virl train fk` and `virl bench ik`: the mapper's forward-kinematics network
+//! and the IK through it.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+use clap::{Args, ValueEnum};
+use serde_json::{Value, json};
+use virl_agents::mapper::bench::{bench_ik, targets};
+use virl_agents::mapper::fk::{FkModel, FkTrainConfig, generate, read_data, train, write_data};
+use virl_agents::mapper::ik::{FastIkConfig, GradientIkConfig};
+use virl_env::fsio::Existing;
+
+use crate::Report;
+use crate::args::progress_bar;
+
+/// The mapped robots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ArmName {
+    /// Rethink Sawyer (onion sorting).
+    Sawyer,
+    /// KUKA LBR iisy (pouring).
+    #[value(name = "lbr_iisy")]
+    LbrIisy,
+}
+
+impl ArmName {
+    fn name(self) -> &'static str {
+        match self {
+            ArmName::Sawyer => "sawyer",
+            ArmName::LbrIisy => "lbr_iisy",
+        }
+    }
+}
+
+/// `virl fk-data`.
+#[derive(Args, Debug)]
+pub struct FkDataArgs {
+    /// The robot.
+    #[arg(long)]
+    robot: ArmName,
+    /// Samples to draw.
+    #[arg(long, default_value_t = 200_000, allow_hyphen_values = true)]
+    samples: usize,
+    /// Seed of the joint values.
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
+    seed: u64,
+    /// The file to write (JSON).
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace an existing file.
+    #[arg(long)]
+    force: bool,
+}
+
+/// Runs `virl fk-data`.
+pub fn fk_data(args: FkDataArgs) -> Result<Report> {
+    let existing = if args.force { Existing::Replace } else { Existing::Refuse };
+    if !args.force && std::fs::symlink_metadata(&args.out).is_ok() {
+        bail!("{}: already exists (pass --force to replace it)", args.out.display());
+    }
+    let pb = progress_bar(args.samples as u64, "fk-data");
+    let data = generate(args.robot.name(), args.samples, args.seed, |d| pb.set_position(d as u64))?;
+    pb.finish_and_clear();
+    write_data(&args.out, &data, existing)?;
+    let value = json!({"robot": data.robot, "samples": data.samples.len(), "seed": data.seed,
+        "joints": data.joints, "link": data.link, "frame": data.frame, "out": args.out.display().to_string()});
+    Ok(Report::new(value, |v: &Value| {
+        format!(
+            "{} FK samples of the {} ({} in the {} frame; joints {}) in {}",
+            v["samples"],
+            v["robot"].as_str().unwrap_or(""),
+            v["link"].as_str().unwrap_or(""),
+            v["frame"].as_str().unwrap_or(""),
+            v["joints"]
+                .as_array()
+                .map(|a| a.iter().filter_map(|j| j.as_str()).collect::<Vec<_>>().join(", "))
+                .unwrap_or_default(),
+            v["out"].as_str().unwrap_or("")
+        )
+    }))
+}
+
+fn read_config<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = virl_env::fsio::read_text(path, 1 << 20)?;
+    let de = &mut serde_json::Deserializer::from_str(&text);
+    serde_path_to_error::deserialize(de)
+        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.path(), e.inner()))
+}
+
+fn fk_summary(m: &FkModel, dir: &Path) -> Value {
+    let f = &m.file;
+    json!({"algo": "fk", "robot": f.robot, "joints": f.joints, "samples": f.test.samples * 10,
+        "test": f.test, "validation": f.validation_error, "epochs": f.report.epochs, "best_epoch": f.report.best_epoch,
+        "train_samples_per_second": f.report.train_samples_per_second, "seconds": f.report.seconds,
+        "out": dir.display().to_string()})
+}
+
+/// Runs `virl train fk`.
+pub fn train_fk(
+    data: Option<PathBuf>,
+    out: PathBuf,
+    config: Option<PathBuf>,
+    seed: u64,
+    threads: Option<usize>,
+    force: bool,
+) -> Result<Report> {
+    if let Some(k) = threads {
+        virl_agents::nn::set_threads(k)?;
+    }
+    let Some(data_path) = data else { bail!("--data: fk learns from a file of `virl fk-data`") };
+    if out.join("fk.json").exists() && !force {
+        bail!("{}: holds a trained model; pass --force to replace it", out.display());
+    }
+    let cfg: FkTrainConfig = match &config {
+        Some(p) => read_config(p)?,
+        None => FkTrainConfig::default(),
+    };
+    cfg.validate()?;
+    let data = read_data(&data_path)?;
+    let device = virl_agents::nn::device(seed);
+    let pb = progress_bar(cfg.max_epochs as u64, "train fk");
+    let trained = train(&data, &data_path, &cfg, seed, &out, &device, |e, _t, v| {
+        pb.set_position(e as u64);
+        pb.set_message(format!("validation {v:.2e}"));
+    })?;
+    pb.finish_and_clear();
+    let mut value = fk_summary(&trained.model, &trained.dir);
+    value["samples"] = json!(data.samples.len());
+    Ok(Report::new(value, |v: &Value| {
+        let t = &v["test"];
+        format!(
+            "fk of the {}: {} epochs (best {}); held-out error mean {:.1} mm, p95 {:.1} mm, max {:.1} mm over {} samples; model in {}",
+            v["robot"].as_str().unwrap_or(""),
+            v["epochs"],
+            v["best_epoch"],
+            t["mean_mm"].as_f64().unwrap_or(f64::NAN),
+            t["p95_mm"].as_f64().unwrap_or(f64::NAN),
+            t["max_mm"].as_f64().unwrap_or(f64::NAN),
+            t["samples"],
+            v["out"].as_str().unwrap_or("")
+        )
+    }))
+}
+
+/// Options of `virl bench ik`.
+#[derive(Args, Debug)]
+pub struct BenchIkArgs {
+    /// A folder with `sawyer/` and `lbr_iisy/` FK models (`virl train fk`); without it, each
+    /// robot's network is trained first (setup, not measured).
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// Targets per robot.
+    #[arg(long, default_value_t = 120, allow_hyphen_values = true)]
+    targets: usize,
+    /// Joint-space paths the targets lie on (the fast IK warm-starts along a path).
+    #[arg(long, default_value_t = 10, allow_hyphen_values = true)]
+    paths: usize,
+    /// Seed of the targets (and of the networks trained without --models).
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
+    seed: u64,
+    /// FK samples per robot when training without --models.
+    #[arg(long, default_value_t = 100_000, allow_hyphen_values = true)]
+    samples: usize,
+}
+
+fn model_for(robot: &str, args: &BenchIkArgs, device: &burn::prelude::Device, scratch: &Path) -> Result<FkModel> {
+    if let Some(dir) = &args.models {
+        let m = FkModel::load(&dir.join(robot), device)?;
+        return Ok(m);
+    }
+    let pb = progress_bar(args.samples as u64, &format!("{robot} data"));
+    let data = generate(robot, args.samples, args.seed, |d| pb.set_position(d as u64))?;
+    pb.finish_and_clear();
+    let path = scratch.join(format!("{robot}_fk_data.json"));
+    write_data(&path, &data, Existing::Replace)?;
+    let cfg = FkTrainConfig::default();
+    let pb = progress_bar(cfg.max_epochs as u64, &format!("{robot} fk"));
+    let t = train(&data, &path, &cfg, args.seed, &scratch.join(robot), device, |e, _, _| pb.set_position(e as u64))?;
+    pb.finish_and_clear();
+    Ok(t.model)
+}
+
+/// Runs `virl bench ik`.
+pub fn bench_ik_cmd(args: BenchIkArgs) -> Result<Report> {
+    if args.targets == 0 || args.targets > 100_000 {
+        bail!("--targets: {}: must be in 1..=100000", args.targets);
+    }
+    if args.paths == 0 || args.paths > args.targets {
+        bail!("--paths: {}: must be in 1..=--targets ({})", args.paths, args.targets);
+    }
+    if args.models.is_none() && (args.samples < 1000 || args.samples > 5_000_000) {
+        bail!("--samples: {}: must be in 1000..=5000000", args.samples);
+    }
+    if args.targets < 100 {
+        crate::warn("fewer than 100 targets per robot");
+    }
+    let device = virl_agents::nn::device(args.seed);
+    let scratch = tempfile_dir()?;
+    let mut robots = serde_json::Map::new();
+    for robot in ["sawyer", "lbr_iisy"] {
+        let model = model_for(robot, &args, &device, scratch.path())?;
+        let t = targets(&model, args.targets, args.paths, args.seed)?;
+        let pb = progress_bar(2 * t.len() as u64, &format!("{robot} ik"));
+        let r = bench_ik(&model, &t, &GradientIkConfig::default(), &FastIkConfig::default(), |d| {
+            pb.set_position(d as u64)
+        })?;
+        pb.finish_and_clear();
+        robots.insert(
+            robot.into(),
+            json!({"gradient_ik": r.gradient_ik, "fast_ik": r.fast_ik, "fk_test_error": model.file.test}),
+        );
+    }
+    let load = virl_agents::bench::load_average();
+    let value = json!({"robots": robots, "threads": 1, "load_average": load,
+        "gradient_ik": robots["sawyer"]["gradient_ik"], "fast_ik": robots["sawyer"]["fast_ik"]});
+    Ok(Report::new(value, |v: &Value| {
+        let mut s = String::new();
+        for robot in ["sawyer", "lbr_iisy"] {
+            for m in ["gradient_ik", "fast_ik"] {
+                let r = &v["robots"][robot][m];
+                s += &format!(
+                    "{robot} {m}: {:.2} µs/iteration, median {:.3} ms/target, {:.0} % within 1 cm (true FK; {:.0} % by the network alone), median {} iterations, true error median {:.2} mm, max {:.2} mm\n",
+                    r["us_per_iteration"].as_f64().unwrap_or(f64::NAN),
+                    r["ms_per_target_median"].as_f64().unwrap_or(f64::NAN),
+                    100.0 * r["converged_fraction"].as_f64().unwrap_or(0.0),
+                    100.0 * r["net_converged_fraction"].as_f64().unwrap_or(0.0),
+                    r["iterations_median"],
+                    r["true_error_mm_median"].as_f64().unwrap_or(f64::NAN),
+                    r["true_error_mm_max"].as_f64().unwrap_or(f64::NAN),
+                );
+            }
+        }
+        s
+    }))
+}
+
+/// A scratch folder removed when dropped.
+struct ScratchDir(PathBuf);
+
+impl ScratchDir {
+    fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for ScratchDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn tempfile_dir() -> Result<ScratchDir> {
+    let dir = std::env::temp_dir().join(format!("virl-bench-ik-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", dir.display()))?;
+    Ok(ScratchDir(dir))
+}
+
+/// Runs `virl train human-ik`.
+pub fn train_human_ik(args: crate::train::TrainArgs) -> Result<Report> {
+    use virl_agents::mapper::human::{HumanIkConfig, train_human_ik};
+    if let Some(k) = args.threads {
+        virl_agents::nn::set_threads(k)?;
+    }
+    let Some(demos) = &args.demos else { bail!("--demos: human-ik learns from a demonstration folder") };
+    if args.out.join("human_ik.json").exists() && !args.force {
+        bail!("{}: holds a trained model; pass --force to replace it", args.out.display());
+    }
+    let cfg: HumanIkConfig = match &args.config {
+        Some(p) => read_config(p)?,
+        None => HumanIkConfig::default(),
+    };
+    cfg.validate()?;
+    let device = virl_agents::nn::device(args.seed);
+    let pb = progress_bar(cfg.max_epochs as u64, "human-ik");
+    let m = train_human_ik(demos, &cfg, args.seed, &args.out, &device, |e, _, v| {
+        pb.set_position(e as u64);
+        pb.set_message(format!("validation {v:.2e}"));
+    })?;
+    pb.finish_and_clear();
+    let f = &m.file;
+    let value = json!({"algo": "human_ik", "demos": f.demos, "test_episodes": f.test_episodes.len(),
+        "epochs": f.report.epochs, "best_epoch": f.report.best_epoch, "test": f.test, "angles_deg": f.angles_deg,
+        "out": args.out.display().to_string()});
+    Ok(Report::new(value, |v: &Value| {
+        let mut s = format!(
+            "human IK: {} epochs (best {}), {} test episodes; held-out error (mean / p95 mm, against the perceived keypoints | the true ones):\n",
+            v["epochs"], v["best_epoch"], v["test_episodes"]
+        );
+        for (k, name) in ["hip", "shoulder", "elbow"].iter().enumerate() {
+            let (p, t) = (&v["test"]["perceived"][k], &v["test"]["truth"][k]);
+            s += &format!(
+                "  {name:<9} {:.1} / {:.1} | {:.1} / {:.1}\n",
+                p["mean_mm"].as_f64().unwrap_or(f64::NAN),
+                p["p95_mm"].as_f64().unwrap_or(f64::NAN),
+                t["mean_mm"].as_f64().unwrap_or(f64::NAN),
+                t["p95_mm"].as_f64().unwrap_or(f64::NAN)
+            );
+        }
+        if let Some(a) = v["angles_deg"].as_object() {
+            for (name, q) in a {
+                s += &format!("  {name:<19} 5/50/95 %: {q}°\n");
+            }
+        }
+        s += &format!("model in {}", v["out"].as_str().unwrap_or(""));
+        s
+    }))
+}
