@@ -173,3 +173,24 @@ fn human_angles_read_a_posture() {
     let a = human_angles(&s, &[-0.1, -0.2, 1.12], &[-0.15, -0.2, 0.88], &[-0.16, -0.2, 0.8]);
     assert!(close(a[0], 0.0) && a[1] < 0.0, "{a:?}");
 }
+
+#[test]
+fn arm_rollouts_through_the_mapper_and_the_dls_ik_are_measured_and_reproducible() {
+    use virl_agents::mapper::controller::MapperController;
+    use virl_agents::mapper::rollout::rollout;
+    use virl_scenes::{SceneKind, SceneSpec};
+    let spec = SceneSpec::defaults(SceneKind::Onion);
+    let dls = || Box::new(virl_env::DlsIkController::default());
+    let a = rollout(&spec, dls(), 1, 1000, |_| {}).unwrap();
+    let b = rollout(&spec, dls(), 1, 1000, |_| {}).unwrap();
+    assert_eq!(format!("{a:?}"), format!("{b:?}"), "same seed, same rollout");
+    assert!(a.objects >= 1 && a.objects_total == 4 && a.episodes == 1, "{a:?}");
+    assert!(a.time_s.mean > 0.0 && a.jerkiness_deg.mean > 0.0 && a.displacement_m.mean > 0.0, "{a:?}");
+    let dir = tempfile::tempdir().unwrap();
+    let model = quick_model(dir.path(), 0);
+    let m = rollout(&spec, Box::new(MapperController::new(model.clone(), None)), 1, 1000, |_| {}).unwrap();
+    let again = rollout(&spec, Box::new(MapperController::new(model, None)), 1, 1000, |_| {}).unwrap();
+    assert_eq!(format!("{m:?}"), format!("{again:?}"));
+    assert!(m.objects >= 1 && m.jerkiness_deg.mean > 0.0, "{m:?}");
+    assert!(rollout(&spec, dls(), 0, 0, |_| {}).is_err());
+}

@@ -451,6 +451,10 @@ fn mapper_cases(dir: &Path) -> Vec<Case> {
     }
     v.push(case(&["bench", "ik", "--models", &s(&d.join("empty_models"))], &["sawyer", "fk.json"]));
     v.push(case(&["train", "human-ik", "--out", &out], &["--demos"]));
+    v.push(case(&["rollout", "--task", "onion"], &["--fk"]));
+    v.push(case(&["rollout", "--task", "onion", "--fk", &s(&d.join("empty_models/sawyer"))], &["fk.json"]));
+    v.push(case(&["rollout", "--task", "pour", "--controller", "dls", "--episodes", "0"], &["--episodes"]));
+    v.push(case(&["rollout", "--task", "onion", "--controller", "rrt"], &["--controller"]));
     v.push(case(&["train", "human-ik", "--demos", &s(&d.join("missing")), "--out", &out], &["missing", "index.json"]));
     v
 }

@@ -183,6 +183,25 @@ pub struct HumanIkFile {
     pub test: HumanIkErrors,
     /// The demonstrator's arm angles over the test frames: 5th, 50th and 95th percentiles, deg.
     pub angles_deg: std::collections::BTreeMap<String, [f64; 3]>,
+    /// The mean hand point (index–thumb midpoint) less the wrist over the training frames,
+    /// world, m: the wrist for a hand target is the target less this.
+    pub hand_offset: [f64; 3],
+}
+
+/// The mean of hand − wrist over the tracks' frames where both are perceived.
+fn hand_offset(tracks: &[Track]) -> [f64; 3] {
+    let (mut sum, mut n) = ([0.0; 3], 0usize);
+    for t in tracks {
+        for (kp, ee) in t.keypoints_seen.iter().zip(&t.ee_seen) {
+            if let (Some(w), Some(h)) = (kp[3], ee) {
+                for k in 0..3 {
+                    sum[k] += h[k] - w[k];
+                }
+                n += 1;
+            }
+        }
+    }
+    sum.map(|v| if n > 0 { v / n as f64 } else { 0.0 })
 }
 
 /// The 5th, 50th and 95th percentiles of each arm angle over the tracks' perceived frames, deg.
@@ -317,6 +336,7 @@ pub fn train_human_ik(
         report,
         test,
         angles_deg: angle_percentiles(&parts.test),
+        hand_offset: hand_offset(&parts.train),
     };
     write_atomic(
         &out.join("human_ik.json"),

@@ -4,11 +4,11 @@
 //!   (λ = 0.0005, θ0 the mapped human angles), learning rate 0.01 × 0.9 every 1000 iterations,
 //!   the gradient's norm clipped to 1, θ kept within the joint limits, at most 10 000
 //!   iterations, stopping when the network's error is below 1 cm.
-//! - [`fast_ik`]: Levenberg–Marquardt on the same network with its analytic Jacobian, warm
-//!   started (from the previous step's solution in a rollout), minimising
-//!   ‖p̂(θ) − p‖² + w‖θ − θ0‖² with a small w (default 1e-4 m²/rad²: a radian from the human's
-//!   angles weighs as much as a centimetre of error), which, like λ above, only chooses among
-//!   the arm's redundant solutions.
+//! - [`fast_ik`]: damped least squares (Levenberg–Marquardt) on the same network with its
+//!   analytic Jacobian, warm started (from the previous step's solution in a rollout); each step
+//!   also moves the posture half-way towards θ0 in the null space of the tool position (at most
+//!   0.2 rad), so that, like λ above, θ0 only chooses among the arm's redundant solutions and
+//!   never holds the tool off its target.
 //!   If Levenberg–Marquardt stalls (a local minimum, a joint limit) above 1 cm, it is run again
 //!   from θ0, and then the gradient IK takes over; the benchmark reports how often.
 //! - [`refine`]: both end by checking the true FK (the robot model) and, if the error is 1 cm or
@@ -65,15 +65,23 @@ pub struct FastIkConfig {
     pub max_iterations: usize,
     /// Stop below this network error, m (the gradient IK's).
     pub tolerance_m: f64,
-    /// Initial Levenberg–Marquardt damping, m².
+    /// Initial damping of the least-squares step, m².
     pub damping: f64,
-    /// w, the weight of ‖θ − θ0‖², m²/rad².
-    pub prior_weight: f64,
+    /// Share of the way to θ0 taken per iteration in the null space of the tool position.
+    pub posture_gain: f64,
+    /// Most iterations of the gradient IK when it takes over.
+    pub fallback_iterations: usize,
 }
 
 impl Default for FastIkConfig {
     fn default() -> Self {
-        FastIkConfig { max_iterations: 100, tolerance_m: 0.01, damping: 1e-4, prior_weight: 1e-4 }
+        FastIkConfig {
+            max_iterations: 100,
+            tolerance_m: 0.01,
+            damping: 1e-4,
+            posture_gain: 0.5,
+            fallback_iterations: 10_000,
+        }
     }
 }
 
@@ -172,25 +180,43 @@ fn blocked(theta: &[f64; 4], step: &Vector4<f64>, limits: &[(f64, f64); 4]) -> [
     b
 }
 
-/// Solves `(H + (w + μ) I) s = −g` with the blocked joints held (their rows and columns cut).
-fn damped_step(h: &Matrix4<f64>, g: &Vector4<f64>, damping: f64, held: &[bool; 4]) -> Option<Vector4<f64>> {
-    let mut a = *h + Matrix4::identity() * damping;
-    let mut b = -*g;
-    for k in 0..4 {
-        if held[k] {
-            for c in 0..4 {
-                a[(k, c)] = 0.0;
-                a[(c, k)] = 0.0;
-            }
-            a[(k, k)] = 1.0;
-            b[k] = 0.0;
+/// A damped least-squares step towards the target, `−Jᵀ (J Jᵀ + μ I)⁻¹ r`, plus `gain (θ0 − θ)`
+/// projected into the null space of `J` (a posture change that leaves the tool in place, to
+/// first order); joints in `held` do not move.
+fn posture_step(
+    j: &nalgebra::Matrix3x4<f64>,
+    r: &Vector3<f64>,
+    to_theta0: &Vector4<f64>,
+    gain: f64,
+    mu: f64,
+    held: &[bool; 4],
+) -> Option<Vector4<f64>> {
+    let mut jf = *j;
+    for (k, h) in held.iter().enumerate() {
+        if *h {
+            jf.set_column(k, &Vector3::zeros());
         }
     }
-    a.lu().solve(&b)
+    let inv = (jf * jf.transpose() + Matrix3::identity() * mu).try_inverse()?;
+    let pinv = jf.transpose() * inv;
+    let null = Matrix4::identity() - pinv * jf;
+    let mut posture = null * (gain * to_theta0);
+    let n = posture.norm();
+    if n > 0.2 {
+        posture *= 0.2 / n;
+    }
+    let mut step = -(pinv * r) + posture;
+    for (k, h) in held.iter().enumerate() {
+        if *h {
+            step[k] = 0.0;
+        }
+    }
+    Some(step)
 }
 
-/// Levenberg–Marquardt through the network with its analytic Jacobian, from `start`, pulled
-/// gently towards θ0; joints at a limit that a step pushes outwards are held for that step.
+/// Levenberg–Marquardt through the network with its analytic Jacobian, from `start`, the posture
+/// drawn towards θ0 in the null space of the tool position; joints at a limit that a step pushes
+/// outwards are held for that step.
 fn lm(
     model: &FkModel,
     target: &[f64; 3],
@@ -202,38 +228,36 @@ fn lm(
     let limits = model.map.mapped_limits();
     let mut theta = *start;
     clamp(&mut theta, &limits);
-    let w = cfg.prior_weight;
-    let cost = |p: &[f64; 3], th: &[f64; 4]| -> f64 {
-        dist(p, target).powi(2) + w * th.iter().zip(theta0).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
-    };
     let mut p = model.predict(&theta, scratch);
-    let mut c = cost(&p, &theta);
+    let mut err = dist(&p, target);
     let mut mu = cfg.damping;
     let mut it = 0;
-    while it < cfg.max_iterations && dist(&p, target) >= cfg.tolerance_m {
+    while it < cfg.max_iterations && err >= cfg.tolerance_m {
         it += 1;
         let j = nalgebra::Matrix3x4::from_row_slice(&model.net.jacobian(scratch));
         let r = Vector3::new(p[0] - target[0], p[1] - target[1], p[2] - target[2]);
-        let d = Vector4::from_iterator(theta.iter().zip(theta0).map(|(a, b)| a - b));
-        let h: Matrix4<f64> = j.transpose() * j;
-        let g: Vector4<f64> = j.transpose() * r + w * d;
+        let d = Vector4::from_iterator(theta0.iter().zip(&theta).map(|(a, b)| a - b));
         let mut accepted = false;
         for _ in 0..16 {
-            let Some(free) = damped_step(&h, &g, w + mu, &[false; 4]) else {
+            let Some(free) = posture_step(&j, &r, &d, cfg.posture_gain, mu, &[false; 4]) else {
                 mu *= 10.0;
                 continue;
             };
             let held = blocked(&theta, &free, &limits);
-            let step = if held.iter().any(|b| *b) { damped_step(&h, &g, w + mu, &held).unwrap_or(free) } else { free };
+            let step = if held.iter().any(|b| *b) {
+                posture_step(&j, &r, &d, cfg.posture_gain, mu, &held).unwrap_or(free)
+            } else {
+                free
+            };
             let mut cand = theta;
             for k in 0..4 {
                 cand[k] += step[k];
             }
             clamp(&mut cand, &limits);
             let pc = model.predict(&cand, scratch);
-            let cc = cost(&pc, &cand);
-            if cc < c {
-                (theta, c) = (cand, cc);
+            let ec = dist(&pc, target);
+            if ec < err {
+                (theta, err) = (cand, ec);
                 mu = (mu * 0.3).max(1e-9);
                 accepted = true;
                 break;
@@ -246,7 +270,7 @@ fn lm(
             break;
         }
     }
-    (theta, it, dist(&p, target))
+    (theta, it, err)
 }
 
 /// The fast IK: Levenberg–Marquardt from `start` (the warm start); if the network's error is
@@ -270,7 +294,11 @@ pub fn fast_ik(
     if err2 < cfg.tolerance_m {
         return Ok((theta2, it + it2, err2, 1));
     }
-    let g = GradientIkConfig { tolerance_m: cfg.tolerance_m, ..GradientIkConfig::default() };
+    let g = GradientIkConfig {
+        tolerance_m: cfg.tolerance_m,
+        max_iterations: cfg.fallback_iterations,
+        ..GradientIkConfig::default()
+    };
     let (theta3, it3, err3) = gradient_ik(model, target, theta0, &g, scratch)?;
     let best =
         [(theta, err), (theta2, err2), (theta3, err3)].into_iter().min_by(|a, b| a.1.total_cmp(&b.1)).expect("three");

@@ -42,6 +42,8 @@ enum Command {
     Fk(robots::FkArgs),
     /// Sample the forward kinematics of a robot's four mapped joints (data for `virl train fk`).
     FkData(mapper::FkDataArgs),
+    /// Run a task in arm mode through the mapper and the DLS IK, with per-object time, jerkiness and displacement.
+    Rollout(mapper::RolloutArgs),
     /// Simulate a scene with a scripted pick-and-place, optionally recording it for Rerun.
     Scene(scene::SceneArgs),
     /// Run the environment checker (Gymnasium's env_checker checks, plus bad-action handling).
@@ -117,6 +119,7 @@ fn main() -> ExitCode {
         Command::Robots(a) => robots::robots(a),
         Command::Fk(a) => robots::fk(a),
         Command::FkData(a) => mapper::fk_data(a),
+        Command::Rollout(a) => mapper::rollout_cmd(a),
         Command::Scene(a) => scene::scene(a),
         Command::CheckEnv(a) => scene::check_env(a),
         Command::Demos(a) => demos::demos(a),

@@ -306,3 +306,115 @@ pub fn train_human_ik(args: crate::train::TrainArgs) -> Result<Report> {
         s
     }))
 }
+
+/// Arm controllers `virl rollout` runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ControllerName {
+    /// The neuro-symbolic mapper (needs --fk; --human-ik for the human-like θ0).
+    Mapper,
+    /// Damped least squares on the full chain (the environments' default).
+    Dls,
+}
+
+/// `virl rollout`.
+#[derive(Args, Debug)]
+pub struct RolloutArgs {
+    /// The task.
+    #[arg(long)]
+    task: crate::args::Task,
+    /// The arm controller(s), comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "mapper,dls")]
+    controller: Vec<ControllerName>,
+    /// Episodes per controller.
+    #[arg(long, default_value_t = 5, allow_hyphen_values = true)]
+    episodes: usize,
+    /// Seed of the first episode.
+    #[arg(long, default_value_t = 1000, allow_hyphen_values = true)]
+    seed: u64,
+    /// The robot's FK network folder (`virl train fk`), for the mapper.
+    #[arg(long)]
+    fk: Option<PathBuf>,
+    /// A human-IK network folder (`virl train human-ik`), for the mapper's θ0.
+    #[arg(long)]
+    human_ik: Option<PathBuf>,
+    /// Scene settings.
+    #[command(flatten)]
+    scene: crate::args::SceneSettings,
+}
+
+/// Runs `virl rollout`.
+pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
+    use virl_agents::mapper::controller::MapperController;
+    use virl_agents::mapper::human::HumanIk;
+    use virl_agents::mapper::rollout::rollout;
+    let kind: virl_scenes::SceneKind = args.task.into();
+    let spec = args.scene.build(kind)?;
+    let device = virl_agents::nn::device(0);
+    let mut out = serde_json::Map::new();
+    for c in &args.controller {
+        let (name, controller): (&str, Box<dyn virl_env::ArmController + Send>) = match c {
+            ControllerName::Dls => ("dls", Box::new(virl_env::DlsIkController::default())),
+            ControllerName::Mapper => {
+                let Some(fk_dir) = &args.fk else {
+                    bail!("--fk: the mapper needs the robot's FK network (virl train fk)")
+                };
+                let fk = FkModel::load(fk_dir, &device)?;
+                let robot = virl_scenes::scene_robot(kind).name();
+                if fk.robot.name() != robot {
+                    bail!(
+                        "--fk: {}: a network of the {}, but the {} task runs the {robot}",
+                        fk_dir.display(),
+                        fk.robot.name(),
+                        kind.name()
+                    );
+                }
+                let human = match &args.human_ik {
+                    Some(d) => {
+                        let h = HumanIk::load(d, &device)?;
+                        let off = h.file.hand_offset;
+                        Some((h, off))
+                    }
+                    None => None,
+                };
+                ("mapper", Box::new(MapperController::new(fk, human)))
+            }
+        };
+        let pb = progress_bar(args.episodes as u64, &format!("{name} rollouts"));
+        let m = rollout(&spec, controller, args.episodes, args.seed, |d| pb.set_position(d as u64))?;
+        pb.finish_and_clear();
+        out.insert(name.into(), serde_json::to_value(&m)?);
+    }
+    let value = json!({"task": kind.name(), "policy": "expert", "episodes": args.episodes, "seed": args.seed, "controllers": out});
+    Ok(Report::new(value, |v: &Value| {
+        let mut s = format!(
+            "{} in arm mode, the expert acting, {} episodes from seed {}:\n",
+            v["task"].as_str().unwrap_or(""),
+            v["episodes"],
+            v["seed"]
+        );
+        if let Some(cs) = v["controllers"].as_object() {
+            for (name, m) in cs {
+                let ms = |k: &str| {
+                    format!(
+                        "{:.2} ± {:.2}",
+                        m[k]["mean"].as_f64().unwrap_or(f64::NAN),
+                        m[k]["std"].as_f64().unwrap_or(f64::NAN)
+                    )
+                };
+                s += &format!(
+                    "  {name:<7} per object: time {} s, jerkiness {}°, displacement {} m; {} of {} objects dealt with; success {:.0} %{}\n",
+                    ms("time_s"),
+                    ms("jerkiness_deg"),
+                    ms("displacement_m"),
+                    m["objects"],
+                    m["objects_total"],
+                    100.0 * m["success_rate"].as_f64().unwrap_or(0.0),
+                    m["liquid_right_fraction"]
+                        .as_f64()
+                        .map_or(String::new(), |l| format!(", liquid right {:.0} %", 100.0 * l))
+                );
+            }
+        }
+        s
+    }))
+}

@@ -1,0 +1,137 @@
+//! Arm rollouts: a policy's end-effector actions executed in arm mode through an arm controller
+//! (the mapper or the DLS IK), with the paper's per-object metrics.
+//!
+//! Per object dealt with (placed, rightly or not), over the steps from the previous object's
+//! placement (or the episode's start) to its own: time (s), jerkiness (the paper's: Σ over the
+//! 100 ms control steps of Σ over joints of |Δθ|, degrees) and the tool's path length (m). Per
+//! controller: their mean and standard deviation, the share of episodes the task succeeds in
+//! (every object in its right place; for pouring, also the liquid), and for pouring the mean
+//! share of each bottle's liquid that ended in the right container.
+//!
+//! The policy so far is the simulated human expert acting on the arm's state (its Δxyz per step,
+//! as it acts on the hand in hand mode): the same action stream for both controllers, so the
+//! comparison is of the controllers.
+
+use serde::Serialize;
+use virl_env::expert::{HumanExpert, subjects};
+use virl_env::{ArmController, Env, TaskConfig, TaskEnv};
+use virl_scenes::{EffectorMode, SceneSpec};
+
+use crate::{Error, Result};
+
+/// Mean and standard deviation.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct MeanStd {
+    /// Mean.
+    pub mean: f64,
+    /// Standard deviation (population).
+    pub std: f64,
+}
+
+impl MeanStd {
+    /// Of a sample (NaN when empty).
+    pub fn of(v: &[f64]) -> MeanStd {
+        if v.is_empty() {
+            return MeanStd { mean: f64::NAN, std: f64::NAN };
+        }
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        MeanStd { mean, std: (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt() }
+    }
+}
+
+/// One controller's results.
+#[derive(Clone, Debug, Serialize)]
+pub struct ControllerMetrics {
+    /// Time per object, s.
+    pub time_s: MeanStd,
+    /// Jerkiness per object, degrees.
+    pub jerkiness_deg: MeanStd,
+    /// Tool path length per object, m.
+    pub displacement_m: MeanStd,
+    /// Objects dealt with, over all episodes.
+    pub objects: usize,
+    /// Objects in the scenes, over all episodes.
+    pub objects_total: usize,
+    /// Share of episodes the task succeeded in.
+    pub success_rate: f64,
+    /// Pouring: mean share of a bottle's liquid in its right container.
+    pub liquid_right_fraction: Option<f64>,
+    /// Episodes.
+    pub episodes: usize,
+}
+
+/// Runs `episodes` episodes (seeds `seed`, `seed + 1`, …) of the task of `spec` in arm mode
+/// with `controller`, the expert acting; `progress(done)` counts episodes.
+pub fn rollout(
+    spec: &SceneSpec,
+    controller: Box<dyn ArmController + Send>,
+    episodes: usize,
+    seed: u64,
+    mut progress: impl FnMut(usize),
+) -> Result<ControllerMetrics> {
+    if episodes == 0 || episodes > 10_000 {
+        return Err(Error::invalid("--episodes", format!("{episodes}: must be in 1..=10000")));
+    }
+    let config = TaskConfig { early_termination: true, ..TaskConfig::default() };
+    let mut env = TaskEnv::new(spec.clone(), EffectorMode::Arm, config)?.with_controller(controller);
+    let (mut times, mut jerks, mut paths) = (vec![], vec![], vec![]);
+    let (mut objects, mut total, mut successes) = (0usize, 0usize, 0usize);
+    let mut liquid = vec![];
+    for e in 0..episodes {
+        env.reset(Some(seed + e as u64))?;
+        let mut expert = HumanExpert::new(subjects()[0].clone());
+        let scene = env.scene().expect("reset");
+        let mut last_q = scene.arm_joints().unwrap_or_default();
+        let mut last_p = scene.tcp_pose().translation.vector;
+        let (mut t, mut jerk, mut path) = (0.0, 0.0, 0.0);
+        let mut dealt = 0usize;
+        loop {
+            if virl_env::fsio::interrupted() {
+                return Err(Error::invalid("rollout", "interrupted"));
+            }
+            let (a, _) = expert.act(&env);
+            let step = env.step(&a)?;
+            let scene = env.scene().expect("reset");
+            let q = scene.arm_joints().unwrap_or_default();
+            let p = scene.tcp_pose().translation.vector;
+            jerk += q.iter().zip(&last_q).map(|(a, b)| (a - b).abs().to_degrees()).sum::<f64>();
+            path += (p - last_p).norm();
+            t += env.config().control_period;
+            (last_q, last_p) = (q, p);
+            if step.info.dealt_with > dealt {
+                // Objects placed in the same step share its segment.
+                let k = (step.info.dealt_with - dealt) as f64;
+                for _ in dealt..step.info.dealt_with {
+                    times.push(t / k);
+                    jerks.push(jerk / k);
+                    paths.push(path / k);
+                }
+                dealt = step.info.dealt_with;
+                (t, jerk, path) = (0.0, 0.0, 0.0);
+            }
+            if step.terminated || step.truncated {
+                objects += dealt;
+                total += step.info.objects;
+                successes += usize::from(step.info.success);
+                for (right, _) in &env.progress().poured {
+                    if spec.kind == virl_scenes::SceneKind::Pour {
+                        liquid.push(*right);
+                    }
+                }
+                break;
+            }
+        }
+        progress(e + 1);
+    }
+    Ok(ControllerMetrics {
+        time_s: MeanStd::of(&times),
+        jerkiness_deg: MeanStd::of(&jerks),
+        displacement_m: MeanStd::of(&paths),
+        objects,
+        objects_total: total,
+        success_rate: successes as f64 / episodes as f64,
+        liquid_right_fraction: (!liquid.is_empty()).then(|| liquid.iter().sum::<f64>() / liquid.len() as f64),
+        episodes,
+    })
+}
