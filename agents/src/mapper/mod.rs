@@ -7,6 +7,7 @@
 //! - [`human`]: the human arm angles from keypoints; the human-joint IK network.
 //! - [`ik`]: the paper's gradient IK through the network, a fast Levenberg–Marquardt variant,
 //!   and the true-FK check and refinement.
+//! - [`metrics`]: SPARC, LDLJ and DTW.
 //! - [`rollout`]: arm rollouts through the mapper or the DLS IK, with the per-object metrics.
 //! - [`bench`]: both IKs on the same reachable targets.
 //! - [`controller`]: the mapper as an arm controller of the task environments.
@@ -18,4 +19,5 @@ pub mod dense;
 pub mod fk;
 pub mod human;
 pub mod ik;
+pub mod metrics;
 pub mod rollout;

@@ -8,6 +8,11 @@
 //! (every object in its right place; for pouring, also the liquid), and for pouring the mean
 //! share of each bottle's liquid that ended in the right container.
 //!
+//! Also per object: SPARC of the tool's speed and LDLJ of its path (both from the 100 ms samples,
+//! so SPARC's spectrum ends at the 5 Hz Nyquist frequency), and the DTW distance between the
+//! tool's path and the human's hand path for the same object (the expert in hand mode, the same
+//! seed, the same segmentation; objects the human did not get to are left out).
+//!
 //! The policy so far is the simulated human expert acting on the arm's state (its Δxyz per step,
 //! as it acts on the hand in hand mode): the same action stream for both controllers, so the
 //! comparison is of the controllers.
@@ -17,7 +22,12 @@ use virl_env::expert::{HumanExpert, subjects};
 use virl_env::{ArmController, Env, TaskConfig, TaskEnv};
 use virl_scenes::{EffectorMode, SceneSpec};
 
+use super::metrics::{dtw, ldlj, sparc};
 use crate::{Error, Result};
+
+fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
 
 /// Mean and standard deviation.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -49,6 +59,13 @@ pub struct ControllerMetrics {
     pub jerkiness_deg: MeanStd,
     /// Tool path length per object, m.
     pub displacement_m: MeanStd,
+    /// SPARC of the tool's speed per object (closer to 0 is smoother).
+    pub sparc: MeanStd,
+    /// LDLJ of the tool's path per object (higher is smoother).
+    pub ldlj: MeanStd,
+    /// DTW distance per object between the tool's path and the human's hand path for the same
+    /// object of the same episode (the expert in hand mode), m.
+    pub dtw_m: MeanStd,
     /// Objects dealt with, over all episodes.
     pub objects: usize,
     /// Objects in the scenes, over all episodes.
@@ -59,6 +76,34 @@ pub struct ControllerMetrics {
     pub liquid_right_fraction: Option<f64>,
     /// Episodes.
     pub episodes: usize,
+}
+
+/// The tool path of each object dealt with in an episode of `env` with the expert acting: the
+/// positions from the previous placement (or the start) to the object's own.
+fn object_paths(env: &mut TaskEnv, seed: u64) -> Result<Vec<Vec<[f64; 3]>>> {
+    env.reset(Some(seed))?;
+    let mut expert = HumanExpert::new(subjects()[0].clone());
+    let p = |env: &TaskEnv| {
+        let v = env.scene().expect("reset").tcp_pose().translation.vector;
+        [v.x, v.y, v.z]
+    };
+    let mut seg = vec![p(env)];
+    let (mut out, mut dealt) = (Vec::new(), 0usize);
+    loop {
+        let (a, _) = expert.act(env);
+        let step = env.step(&a)?;
+        seg.push(p(env));
+        if step.info.dealt_with > dealt {
+            for _ in dealt..step.info.dealt_with {
+                out.push(seg.clone());
+            }
+            dealt = step.info.dealt_with;
+            seg = vec![p(env)];
+        }
+        if step.terminated || step.truncated {
+            return Ok(out);
+        }
+    }
 }
 
 /// Runs `episodes` episodes (seeds `seed`, `seed + 1`, …) of the task of `spec` in arm mode
@@ -74,17 +119,22 @@ pub fn rollout(
         return Err(Error::invalid("--episodes", format!("{episodes}: must be in 1..=10000")));
     }
     let config = TaskConfig { early_termination: true, ..TaskConfig::default() };
+    let mut hand = TaskEnv::new(spec.clone(), EffectorMode::Hand, config.clone())?;
+    let dt = config.control_period;
     let mut env = TaskEnv::new(spec.clone(), EffectorMode::Arm, config)?.with_controller(controller);
     let (mut times, mut jerks, mut paths) = (vec![], vec![], vec![]);
+    let (mut sparcs, mut ldljs, mut dtws) = (vec![], vec![], vec![]);
     let (mut objects, mut total, mut successes) = (0usize, 0usize, 0usize);
     let mut liquid = vec![];
     for e in 0..episodes {
+        let human = object_paths(&mut hand, seed + e as u64)?;
         env.reset(Some(seed + e as u64))?;
         let mut expert = HumanExpert::new(subjects()[0].clone());
         let scene = env.scene().expect("reset");
         let mut last_q = scene.arm_joints().unwrap_or_default();
         let mut last_p = scene.tcp_pose().translation.vector;
         let (mut t, mut jerk, mut path) = (0.0, 0.0, 0.0);
+        let mut seg = vec![[last_p.x, last_p.y, last_p.z]];
         let mut dealt = 0usize;
         loop {
             if virl_env::fsio::interrupted() {
@@ -99,16 +149,29 @@ pub fn rollout(
             path += (p - last_p).norm();
             t += env.config().control_period;
             (last_q, last_p) = (q, p);
+            seg.push([p.x, p.y, p.z]);
             if step.info.dealt_with > dealt {
                 // Objects placed in the same step share its segment.
                 let k = (step.info.dealt_with - dealt) as f64;
-                for _ in dealt..step.info.dealt_with {
+                let speed: Vec<f64> = seg.windows(2).map(|w| dist(&w[0], &w[1]) / dt).collect();
+                let (s, l) = (sparc(&speed, dt), ldlj(&seg, dt));
+                for object in dealt..step.info.dealt_with {
                     times.push(t / k);
                     jerks.push(jerk / k);
                     paths.push(path / k);
+                    if s.is_finite() {
+                        sparcs.push(s);
+                    }
+                    if l.is_finite() {
+                        ldljs.push(l);
+                    }
+                    if let Some(h) = human.get(object) {
+                        dtws.push(dtw(&seg, h));
+                    }
                 }
                 dealt = step.info.dealt_with;
                 (t, jerk, path) = (0.0, 0.0, 0.0);
+                seg = vec![[p.x, p.y, p.z]];
             }
             if step.terminated || step.truncated {
                 objects += dealt;
@@ -128,6 +191,9 @@ pub fn rollout(
         time_s: MeanStd::of(&times),
         jerkiness_deg: MeanStd::of(&jerks),
         displacement_m: MeanStd::of(&paths),
+        sparc: MeanStd::of(&sparcs),
+        ldlj: MeanStd::of(&ldljs),
+        dtw_m: MeanStd::of(&dtws),
         objects,
         objects_total: total,
         success_rate: successes as f64 / episodes as f64,

@@ -402,10 +402,13 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
                     )
                 };
                 s += &format!(
-                    "  {name:<7} per object: time {} s, jerkiness {}°, displacement {} m; {} of {} objects dealt with; success {:.0} %{}\n",
+                    "  {name:<7} per object: time {} s, jerkiness {}°, displacement {} m, SPARC {}, LDLJ {}, DTW {} m; {} of {} objects dealt with; success {:.0} %{}\n",
                     ms("time_s"),
                     ms("jerkiness_deg"),
                     ms("displacement_m"),
+                    ms("sparc"),
+                    ms("ldlj"),
+                    ms("dtw_m"),
                     m["objects"],
                     m["objects_total"],
                     100.0 * m["success_rate"].as_f64().unwrap_or(0.0),
