@@ -280,13 +280,7 @@ fn save_net(
     output: &Normalizer,
     report: &TrainReport,
 ) -> Result<()> {
-    let weights = out.join(format!("{name}.bpk"));
-    let tmp = virl_env::fsio::temp_sibling(&weights, "tmp");
-    model.clone().save_file(&tmp).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::file(&weights, format!("cannot write: {e:?}"))
-    })?;
-    std::fs::rename(&tmp, &weights).map_err(|e| Error::file(&weights, format!("cannot write: {e}")))?;
+    crate::nn::train::save_weights(model, &out.join(format!("{name}.bpk")))?;
     let file = NetFile {
         config: serde_json::from_str(&config.to_string()).expect("a burn config is JSON"),
         input: input.clone(),

@@ -17,7 +17,7 @@ use virl_robots::symbolic::SymbolicMap;
 use virl_robots::{Builtin, Robot};
 
 use super::dense::{DenseNet, Scratch};
-use crate::nn::train::{TrainConfig, TrainReport, fit, load_weights, predict};
+use crate::nn::train::{TrainConfig, TrainReport, fit, load_weights, mlp_settings, predict, save_weights};
 use crate::nn::{MlpConfig, Normalizer, Samples};
 use crate::{Error, Result};
 
@@ -199,23 +199,16 @@ impl Default for FkTrainConfig {
 impl FkTrainConfig {
     /// Checks every value, naming it.
     pub fn validate(&self) -> Result<()> {
-        if self.hidden.is_empty() || self.hidden.iter().any(|h| *h == 0 || *h > 4096) {
-            return Err(Error::invalid("hidden", format!("{:?}: one or more widths in 1..=4096", self.hidden)));
-        }
         for (name, v) in [("validation", self.validation), ("test", self.test)] {
             if !(v > 0.0 && v < 0.5) {
                 return Err(Error::invalid(name, format!("{v}: must be in (0, 0.5)")));
             }
         }
-        self.train().validate()
+        self.train().map(|_| ())
     }
 
-    fn train(&self) -> TrainConfig {
-        TrainConfig::new()
-            .with_learning_rate(self.learning_rate)
-            .with_batch_size(self.batch_size)
-            .with_max_epochs(self.max_epochs)
-            .with_patience(self.patience)
+    fn train(&self) -> Result<TrainConfig> {
+        mlp_settings(&self.hidden, self.learning_rate, self.batch_size, self.max_epochs, self.patience)
     }
 
     fn net(&self) -> MlpConfig {
@@ -406,20 +399,14 @@ pub fn train(
         samples(&val_rows, &input, &output),
         samples(&test_rows, &input, &output),
     );
-    let (net, report) = fit(&cfg.net(), &train_s, &val_s, &cfg.train(), seed, device, None, false, on_epoch)?;
+    let (net, report) = fit(&cfg.net(), &train_s, &val_s, &cfg.train()?, seed, device, None, false, on_epoch)?;
     if virl_env::fsio::interrupted() {
         return Err(Error::invalid("train fk", "interrupted; nothing was written"));
     }
     let test = ErrorStats::of(&position_errors(&predict(&net, &test_s, 4096, device)?, &test_rows, &output));
     let validation_error = ErrorStats::of(&position_errors(&predict(&net, &val_s, 4096, device)?, &val_rows, &output));
     std::fs::create_dir_all(out).map_err(|e| Error::file(out, format!("cannot create: {e}")))?;
-    let weights = out.join("fk.bpk");
-    let tmp = virl_env::fsio::temp_sibling(&weights, "tmp");
-    net.clone().save_file(&tmp).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::file(&weights, format!("cannot write: {e:?}"))
-    })?;
-    std::fs::rename(&tmp, &weights).map_err(|e| Error::file(&weights, format!("cannot write: {e}")))?;
+    save_weights(&net, &out.join("fk.bpk"))?;
     let bytes = std::fs::read(data_path).map_err(|e| Error::file(data_path, format!("cannot read: {e}")))?;
     let file = FkModelFile {
         format: MODEL_FORMAT.into(),

@@ -22,7 +22,7 @@ use virl_env::fsio::{Existing, read_text, write_atomic};
 use super::dense::{DenseNet, Scratch};
 use super::fk::ErrorStats;
 use crate::infill::data::{SplitConfig, Track, load_tracks, split};
-use crate::nn::train::{TrainConfig, TrainReport, fit, load_weights, predict};
+use crate::nn::train::{TrainConfig, TrainReport, fit, load_weights, mlp_settings, predict, save_weights};
 use crate::nn::{MlpConfig, Normalizer, Samples};
 use crate::{Error, Result};
 
@@ -92,23 +92,16 @@ impl Default for HumanIkConfig {
 impl HumanIkConfig {
     /// Checks every value, naming it.
     pub fn validate(&self) -> Result<()> {
-        if self.hidden.is_empty() || self.hidden.iter().any(|h| *h == 0 || *h > 4096) {
-            return Err(Error::invalid("hidden", format!("{:?}: one or more widths in 1..=4096", self.hidden)));
-        }
         for (name, v) in [("split.validation", self.split.validation), ("split.test", self.split.test)] {
             if !(v > 0.0 && v < 0.5) {
                 return Err(Error::invalid(name, format!("{v}: must be in (0, 0.5)")));
             }
         }
-        self.train().validate()
+        self.train().map(|_| ())
     }
 
-    fn train(&self) -> TrainConfig {
-        TrainConfig::new()
-            .with_learning_rate(self.learning_rate)
-            .with_batch_size(self.batch_size)
-            .with_max_epochs(self.max_epochs)
-            .with_patience(self.patience)
+    fn train(&self) -> Result<TrainConfig> {
+        mlp_settings(&self.hidden, self.learning_rate, self.batch_size, self.max_epochs, self.patience)
     }
 
     fn net(&self) -> MlpConfig {
@@ -311,19 +304,13 @@ pub fn train_human_ik(
     let output = Normalizer::fit(&flat_y, 9);
     let (s_tr, s_va, s_te) =
         (samples(&tr, &input, &output), samples(&va, &input, &output), samples(&te, &input, &output));
-    let (net, report) = fit(&cfg.net(), &s_tr, &s_va, &cfg.train(), seed, device, None, false, on_epoch)?;
+    let (net, report) = fit(&cfg.net(), &s_tr, &s_va, &cfg.train()?, seed, device, None, false, on_epoch)?;
     if virl_env::fsio::interrupted() {
         return Err(Error::invalid("train human-ik", "interrupted; nothing was written"));
     }
     let test = errors(&predict(&net, &s_te, 4096, device)?, &te, &output);
     std::fs::create_dir_all(out).map_err(|e| Error::file(out, format!("cannot create: {e}")))?;
-    let weights = out.join("human_ik.bpk");
-    let tmp = virl_env::fsio::temp_sibling(&weights, "tmp");
-    net.clone().save_file(&tmp).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::file(&weights, format!("cannot write: {e:?}"))
-    })?;
-    std::fs::rename(&tmp, &weights).map_err(|e| Error::file(&weights, format!("cannot write: {e}")))?;
+    save_weights(&net, &out.join("human_ik.bpk"))?;
     let file = HumanIkFile {
         format: "virl-human-ik".into(),
         version: 1,

@@ -34,6 +34,26 @@ pub struct TrainConfig {
     pub patience: usize,
 }
 
+/// The loop's settings for an MLP of `hidden` widths, checked (the widths, then the loop's).
+pub fn mlp_settings(
+    hidden: &[usize],
+    learning_rate: f64,
+    batch_size: usize,
+    max_epochs: usize,
+    patience: usize,
+) -> Result<TrainConfig> {
+    if hidden.is_empty() || hidden.iter().any(|h| *h == 0 || *h > 4096) {
+        return Err(Error::invalid("hidden", format!("{hidden:?}: one or more widths in 1..=4096")));
+    }
+    let t = TrainConfig::new()
+        .with_learning_rate(learning_rate)
+        .with_batch_size(batch_size)
+        .with_max_epochs(max_epochs)
+        .with_patience(patience);
+    t.validate()?;
+    Ok(t)
+}
+
 impl TrainConfig {
     /// Checks every value, naming it.
     pub fn validate(&self) -> Result<()> {
@@ -176,6 +196,17 @@ impl Checkpoint {
             optim.load(&optim_path).map_err(|e| Error::file(&optim_path, format!("not an optimiser state: {e:?}")))?;
         Ok((latest, best, optim, state))
     }
+}
+
+/// Writes a module's weights to the burnpack file `path`: beside it first, then renamed, so a
+/// file that exists is whole.
+pub fn save_weights<M: Module + Clone>(model: &M, path: &Path) -> Result<()> {
+    let tmp = virl_env::fsio::temp_sibling(path, "tmp");
+    model.clone().save_file(&tmp).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::file(path, format!("cannot write: {e:?}"))
+    })?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::file(path, format!("cannot write: {e}")))
 }
 
 /// A network of `config` with the weights of the burnpack file `path`; a missing, truncated or

@@ -318,15 +318,9 @@ pub struct BcFile {
 
 /// Saves a policy into `dir` (`policy.bpk`, `bc.json`), each file written beside and renamed.
 pub fn save(dir: &Path, policy: &BcPolicy, file: &BcFile) -> Result<()> {
-    use virl_env::fsio::{Existing, temp_sibling, write_atomic};
+    use virl_env::fsio::{Existing, write_atomic};
     std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, format!("cannot create: {e}")))?;
-    let weights = dir.join("policy.bpk");
-    let tmp = temp_sibling(&weights, "tmp");
-    burn::module::Module::save_file(policy.net.clone(), &tmp).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::file(&weights, format!("cannot write: {e:?}"))
-    })?;
-    std::fs::rename(&tmp, &weights).map_err(|e| Error::file(&weights, format!("cannot write: {e}")))?;
+    crate::nn::train::save_weights(&policy.net, &dir.join("policy.bpk"))?;
     let text = serde_json::to_vec_pretty(file).expect("serialises");
     Ok(write_atomic(&dir.join("bc.json"), &text, Existing::Replace)?)
 }

@@ -167,13 +167,7 @@ pub fn train(args: TrainArgs) -> Result<Report> {
     let snap = model.snapshot()?;
     let episodes = 10;
     let eval = evaluate(&mut Pendulum::new(), &snap, episodes, 1000)?;
-    let weights = args.out.join("policy.bpk");
-    let tmp = virl_env::fsio::temp_sibling(&weights, "tmp");
-    burn::module::Module::save_file(model, &tmp).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        anyhow::anyhow!("{}: cannot write: {e:?}", weights.display())
-    })?;
-    std::fs::rename(&tmp, &weights)?;
+    virl_agents::nn::train::save_weights(&model, &args.out.join("policy.bpk"))?;
     let value = json!({
         "algo": "ppo",
         "task": "pendulum",
