@@ -341,6 +341,27 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
         assert!((0.0..=1.0).contains(&x), "{k}: {e}");
     }
     assert_eq!(e["episodes"], 2);
+    // With the previous action as a Markov extra: a 13-number input, saved and reloaded as such.
+    let prev = dir.path().join("bc_prev");
+    std::fs::write(&cfg, r#"{"max_epochs": 5, "previous_action": true}"#).unwrap();
+    json(&[
+        "train",
+        "bc",
+        "--task",
+        "onion",
+        "--demos",
+        &s(&train),
+        "--out",
+        &s(&prev),
+        "--config",
+        &s(&cfg),
+        "--json",
+    ]);
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(prev.join("bc.json")).unwrap()).unwrap();
+    assert_eq!(saved["input"]["mean"].as_array().unwrap().len(), 13);
+    let ep = json(&["eval", "--model", &s(&prev), "--demos", &s(&test), "--json"]);
+    assert!((0.0..=1.0).contains(&ep["lba"].as_f64().unwrap()) && ep["steps"] == e["steps"], "{ep}");
     // A corrupt policy file is named.
     std::fs::write(model.join("policy.bpk"), b"not weights").unwrap();
     fails(&["eval", "--model", &s(&model), "--demos", &s(&test)], &["policy.bpk"]);

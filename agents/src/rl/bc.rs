@@ -64,18 +64,48 @@ pub struct Pairs {
     pub true_actions: Vec<Option<[f64; 3]>>,
     /// The expert's true states at those steps.
     pub true_states: Vec<Option<[f64; STATE_DIM]>>,
+    /// The last perceived action before each step (zeros at the start).
+    pub prev_actions: Vec<[f64; 3]>,
+    /// The expert's true action at the step before (zeros at the start).
+    pub prev_true_actions: Vec<[f64; 3]>,
 }
 
 impl Pairs {
     fn extend(&mut self, d: &Demonstration) {
+        let (mut prev, mut prev_true) = ([0.0; 3], [0.0; 3]);
         for s in &d.steps {
             if let (Some(ee), Some(a)) = (s.s.ee, s.a) {
                 self.states.push(perceived_features(ee, s.s.object, label_code(s)));
                 self.actions.push(a);
                 self.true_actions.push(s.a_star);
                 self.true_states.push(s.s_star.as_ref().and_then(|v| true_features(&d.task, v)));
+                self.prev_actions.push(prev);
+                self.prev_true_actions.push(prev_true);
             }
+            if let Some(a) = s.a {
+                prev = a;
+            }
+            prev_true = s.a_star.unwrap_or([0.0; 3]);
         }
+    }
+
+    /// The policy's input at pair `i`: the perceived state, and with `previous_action` the last
+    /// perceived action.
+    fn input(&self, i: usize, previous_action: bool) -> Vec<f64> {
+        let mut x = self.states[i].to_vec();
+        if previous_action {
+            x.extend(self.prev_actions[i]);
+        }
+        x
+    }
+
+    /// The input at the expert's true state (with its previous true action), if known.
+    fn true_input(&self, i: usize, previous_action: bool) -> Option<Vec<f64>> {
+        let mut x = self.true_states[i]?.to_vec();
+        if previous_action {
+            x.extend(self.prev_true_actions[i]);
+        }
+        Some(x)
     }
 
     /// Number of pairs.
@@ -108,6 +138,8 @@ fn merge(parts: &[Pairs]) -> Pairs {
         all.actions.extend(&p.actions);
         all.true_actions.extend(&p.true_actions);
         all.true_states.extend(&p.true_states);
+        all.prev_actions.extend(&p.prev_actions);
+        all.prev_true_actions.extend(&p.prev_true_actions);
     }
     all
 }
@@ -128,6 +160,9 @@ pub struct BcConfig {
     pub validation: f64,
     /// Hidden widths of the policy network.
     pub hidden: Vec<usize>,
+    /// A Markov extra beyond the paper's state: the last perceived action (the motion's
+    /// velocity, which a minimum-jerk reach's next step depends on). Off by default.
+    pub previous_action: bool,
 }
 
 impl Default for BcConfig {
@@ -139,6 +174,7 @@ impl Default for BcConfig {
             patience: 15,
             validation: 0.15,
             hidden: vec![64, 64],
+            previous_action: false,
         }
     }
 }
@@ -153,11 +189,18 @@ pub struct BcPolicy {
     pub input: Normalizer,
     /// Action normalisation.
     pub output: Normalizer,
+    /// Whether the input has the previous action after the state.
+    pub previous_action: bool,
+}
+
+/// The policy's input size.
+pub fn input_dim(previous_action: bool) -> usize {
+    STATE_DIM + if previous_action { 3 } else { 0 }
 }
 
 impl BcPolicy {
-    /// The policy's action at a state.
-    pub fn act(&self, x: &[f64; STATE_DIM]) -> [f64; 3] {
+    /// The policy's action at an input (the state, and the previous action if it takes one).
+    pub fn act(&self, x: &[f64]) -> [f64; 3] {
         let mut v: Vec<f32> = x.iter().map(|v| *v as f32).collect();
         self.input.apply(&mut v);
         let mut m: Vec<f32> =
@@ -183,17 +226,18 @@ pub fn train_bc(episodes: &[Pairs], cfg: &BcConfig, seed: u64, device: &Device) 
     if train.is_empty() || val.is_empty() {
         return Err(Error::invalid("demos", "no perceived (state, action) pairs to learn from"));
     }
-    let flat = |v: &[[f64; STATE_DIM]]| v.iter().flatten().map(|x| *x as f32).collect::<Vec<f32>>();
+    let dim = input_dim(cfg.previous_action);
+    let flat =
+        |p: &Pairs| (0..p.len()).flat_map(|i| p.input(i, cfg.previous_action)).map(|x| x as f32).collect::<Vec<f32>>();
     let flat3 = |v: &[[f64; 3]]| v.iter().flatten().map(|x| *x as f32).collect::<Vec<f32>>();
-    let (mut xt, mut yt, mut xv, mut yv) =
-        (flat(&train.states), flat3(&train.actions), flat(&val.states), flat3(&val.actions));
-    let input = Normalizer::fit(&xt, STATE_DIM);
+    let (mut xt, mut yt, mut xv, mut yv) = (flat(&train), flat3(&train.actions), flat(&val), flat3(&val.actions));
+    let input = Normalizer::fit(&xt, dim);
     let output = Normalizer::fit(&yt, 3);
     input.apply(&mut xt);
     input.apply(&mut xv);
     output.apply(&mut yt);
     output.apply(&mut yv);
-    let net_cfg = ActorCriticConfig::new(STATE_DIM, 3).with_hidden(cfg.hidden.clone());
+    let net_cfg = ActorCriticConfig::new(dim, 3).with_hidden(cfg.hidden.clone());
     let mut net = net_cfg.init_seeded(seed, device);
     let mut best = net.clone();
     let mut optim = AdamConfig::new().init();
@@ -208,11 +252,11 @@ pub fn train_bc(episodes: &[Pairs], cfg: &BcConfig, seed: u64, device: &Device) 
     for _ in 0..cfg.max_epochs {
         idx.shuffle(&mut shuffle);
         for chunk in idx.chunks(cfg.batch_size.max(1)) {
-            let loss = (net.mean(rows(&xt, chunk, STATE_DIM)) - rows(&yt, chunk, 3)).powi_scalar(2).mean();
+            let loss = (net.mean(rows(&xt, chunk, dim)) - rows(&yt, chunk, 3)).powi_scalar(2).mean();
             let grads = GradientsParams::from_grads(loss.backward(), &net);
             net = optim.step(cfg.learning_rate, net, grads);
         }
-        let v = (net.mean(rows(&xv, &val_idx, STATE_DIM)) - rows(&yv, &val_idx, 3)).powi_scalar(2).mean();
+        let v = (net.mean(rows(&xv, &val_idx, dim)) - rows(&yv, &val_idx, 3)).powi_scalar(2).mean();
         let v = v.into_scalar::<f32>() as f64;
         curve.push(v);
         if v < best_loss {
@@ -225,7 +269,7 @@ pub fn train_bc(episodes: &[Pairs], cfg: &BcConfig, seed: u64, device: &Device) 
         }
     }
     let snapshot = best.snapshot()?;
-    Ok((BcPolicy { net: best, snapshot, input, output }, curve))
+    Ok((BcPolicy { net: best, snapshot, input, output, previous_action: cfg.previous_action }, curve))
 }
 
 /// LBA of a policy on held-out pairs, with its baselines.
@@ -276,10 +320,11 @@ pub fn evaluate(policy: &BcPolicy, episodes: &[Pairs], baselines: &Baselines, se
         return Err(Error::invalid("demos", "no steps with the expert's true action to evaluate against"));
     }
     let expert: Vec<[f64; 3]> = keep.iter().map(|&i| test.true_actions[i].expect("kept")).collect();
-    let acted: Vec<[f64; 3]> = keep.iter().map(|&i| policy.act(&test.states[i])).collect();
+    let prev = policy.previous_action;
+    let acted: Vec<[f64; 3]> = keep.iter().map(|&i| policy.act(&test.input(i, prev))).collect();
     let a = agreement(&acted, &expert, DEADBAND).expect("non-empty");
     let true_pairs: Vec<([f64; 3], [f64; 3])> =
-        keep.iter().filter_map(|&i| Some((policy.act(test.true_states[i].as_ref()?), test.true_actions[i]?))).collect();
+        keep.iter().filter_map(|&i| Some((policy.act(&test.true_input(i, prev)?), test.true_actions[i]?))).collect();
     let lba_true_state = (!true_pairs.is_empty()).then(|| {
         let (p, e): (Vec<_>, Vec<_>) = true_pairs.into_iter().unzip();
         agreement(&p, &e, DEADBAND).expect("non-empty").lba
@@ -330,14 +375,15 @@ pub fn load(dir: &Path, device: &Device) -> Result<(BcPolicy, BcFile)> {
     let meta = dir.join("bc.json");
     let file: BcFile = serde_json::from_str(&virl_env::fsio::read_text(&meta, 64 << 20)?)
         .map_err(|e| Error::file(&meta, format!("not a policy file: {e}")))?;
-    if file.input.mean.len() != STATE_DIM || file.output.mean.len() != 3 {
+    let dim = input_dim(file.config.previous_action);
+    if file.input.mean.len() != dim || file.output.mean.len() != 3 {
         return Err(Error::file(&meta, "the normalisation does not fit the policy's states and actions"));
     }
     let weights = dir.join("policy.bpk");
     if !weights.is_file() {
         return Err(Error::file(&weights, "missing (or not a regular file)"));
     }
-    let net = ActorCriticConfig::new(STATE_DIM, 3)
+    let net = ActorCriticConfig::new(dim, 3)
         .with_hidden(file.config.hidden.clone())
         .init_seeded(0, device)
         .try_load_file(&weights)
@@ -345,5 +391,6 @@ pub fn load(dir: &Path, device: &Device) -> Result<(BcPolicy, BcFile)> {
             Error::file(&weights, format!("cannot load the weights (truncated, edited, or of another network): {e:?}"))
         })?;
     let snapshot = net.snapshot()?;
-    Ok((BcPolicy { net, snapshot, input: file.input.clone(), output: file.output.clone() }, file))
+    let previous_action = file.config.previous_action;
+    Ok((BcPolicy { net, snapshot, input: file.input.clone(), output: file.output.clone(), previous_action }, file))
 }
