@@ -147,7 +147,7 @@ impl Tally {
         self.per_target_ms.push(total_s * 1e3);
         self.iters.push(it as f64);
         self.errors.push(true_err * 1e3);
-        self.from0.push(theta.iter().zip(theta0).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt());
+        self.from0.push(crate::planning::distance(theta, theta0));
         self.converged += usize::from(true_err < tol);
         self.net_converged += usize::from(net_err < tol);
         self.refined += usize::from(refine_it > 0);

@@ -150,7 +150,7 @@ pub fn read_data(path: &Path) -> Result<FkData> {
     }
     for (k, row) in data.samples.iter().take(16).enumerate() {
         let p = true_fk(&robot, &map, &[row[0], row[1], row[2], row[3]])?;
-        let e = ((p[0] - row[4]).powi(2) + (p[1] - row[5]).powi(2) + (p[2] - row[6]).powi(2)).sqrt();
+        let e = crate::planning::distance(&p, &row[4..]);
         if e > 1e-6 {
             return Err(bad(format!(
                 "sample {k}: the position is {:.1} mm from the {} model's FK (another robot or model?)",
@@ -319,13 +319,7 @@ impl FkModel {
                 format!("joints {:?} differ from the map's {:?}", file.joints, map.mapped_names()),
             ));
         }
-        let norm_ok = |n: &Normalizer, d: usize| {
-            n.mean.len() == d
-                && n.std.len() == d
-                && n.mean.iter().chain(&n.std).all(|v| v.is_finite())
-                && n.std.iter().all(|s| *s > 0.0)
-        };
-        if !norm_ok(&file.input, 4) || !norm_ok(&file.output, 3) {
+        if !file.input.fits(4) || !file.output.fits(3) {
             return Err(Error::file(&meta, "input/output normalisation: wrong sizes, or not finite and positive"));
         }
         let mlp = load_weights(&file.config.net(), &device.clone().without_autodiff(), &dir.join("fk.bpk"))?;

@@ -251,11 +251,8 @@ impl HumanIk {
             ));
         }
         file.config.validate().map_err(|e| Error::file(&meta, format!("config: {e}")))?;
-        let ok = |n: &Normalizer, d: usize| {
-            n.mean.len() == d && n.std.len() == d && n.std.iter().all(|s| s.is_finite() && *s > 0.0)
-        };
-        if !ok(&file.input, 3) || !ok(&file.output, 9) {
-            return Err(Error::file(&meta, "input/output normalisation: wrong sizes, or not positive"));
+        if !file.input.fits(3) || !file.output.fits(9) {
+            return Err(Error::file(&meta, "input/output normalisation: wrong sizes, or not finite and positive"));
         }
         let mlp = load_weights(&file.config.net(), &device.clone().without_autodiff(), &dir.join("human_ik.bpk"))?;
         let net = DenseNet::from_linears(mlp.layers(), &file.input, &file.output)?;

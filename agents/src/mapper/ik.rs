@@ -21,6 +21,7 @@ use virl_robots::symbolic::SymbolicMap;
 
 use super::dense::Scratch;
 use super::fk::FkModel;
+use crate::planning::distance;
 use crate::{Error, Result};
 
 /// Settings of [`gradient_ik`] (the paper's values by default).
@@ -108,10 +109,6 @@ fn clamp(theta: &mut [f64; 4], limits: &[(f64, f64); 4]) {
     }
 }
 
-fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
-
 fn check(target: &[f64; 3], theta0: &[f64; 4]) -> Result<()> {
     if target.iter().chain(theta0).any(|v| !v.is_finite()) {
         return Err(Error::invalid("ik", format!("target {target:?} and θ0 {theta0:?} must be finite")));
@@ -138,7 +135,7 @@ pub fn gradient_ik(
     let mut it = 0;
     while it < cfg.max_iterations {
         let p = model.predict(&theta, scratch);
-        err = dist(&p, target);
+        err = distance(&p, target);
         if err < cfg.tolerance_m {
             break;
         }
@@ -166,7 +163,7 @@ pub fn gradient_ik(
         clamp(&mut theta, &limits);
     }
     if it == cfg.max_iterations {
-        err = dist(&model.predict(&theta, scratch), target);
+        err = distance(&model.predict(&theta, scratch), target);
     }
     Ok((theta, it, err))
 }
@@ -229,7 +226,7 @@ fn lm(
     let mut theta = *start;
     clamp(&mut theta, &limits);
     let mut p = model.predict(&theta, scratch);
-    let mut err = dist(&p, target);
+    let mut err = distance(&p, target);
     let mut mu = cfg.damping;
     let mut it = 0;
     while it < cfg.max_iterations && err >= cfg.tolerance_m {
@@ -255,7 +252,7 @@ fn lm(
             }
             clamp(&mut cand, &limits);
             let pc = model.predict(&cand, scratch);
-            let ec = dist(&pc, target);
+            let ec = distance(&pc, target);
             if ec < err {
                 (theta, err) = (cand, ec);
                 mu = (mu * 0.3).max(1e-9);
@@ -336,7 +333,7 @@ pub fn refine(
     let limits = map.mapped_limits();
     let mut theta = *theta;
     let (mut p, mut j) = true_fk_jacobian(robot, map, &theta)?;
-    let mut err = dist(&p, target);
+    let mut err = distance(&p, target);
     let mut mu = 1e-4;
     let mut it = 0;
     while err >= tolerance_m && it < max_iterations {
@@ -367,7 +364,7 @@ pub fn refine(
         }
         clamp(&mut cand, &limits);
         let (pc, jc) = true_fk_jacobian(robot, map, &cand)?;
-        let ec = dist(&pc, target);
+        let ec = distance(&pc, target);
         if ec < err {
             (theta, p, j, err) = (cand, pc, jc, ec);
             mu = (mu * 0.3).max(1e-10);

@@ -10,6 +10,8 @@
 //! - [`dtw`]: dynamic time warping between two paths: the mean distance between matched points
 //!   along the cheapest monotone matching, m.
 
+use crate::planning::distance;
+
 /// Spectral arc length of `speed` sampled every `dt` seconds (NaN for fewer than 4 samples or
 /// a motionless profile).
 pub fn sparc(speed: &[f64], dt: f64) -> f64 {
@@ -58,7 +60,7 @@ pub fn ldlj(path: &[[f64; 3]], dt: f64) -> f64 {
     if n < 5 || !(dt > 0.0) {
         return f64::NAN;
     }
-    let length: f64 = path.windows(2).map(|w| dist(&w[0], &w[1])).sum();
+    let length: f64 = path.windows(2).map(|w| distance(&w[0], &w[1])).sum();
     if length <= 0.0 {
         return f64::NAN;
     }
@@ -76,10 +78,6 @@ pub fn ldlj(path: &[[f64; 3]], dt: f64) -> f64 {
     if dlj > 0.0 { -dlj.ln() } else { f64::NAN }
 }
 
-fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
-
 /// Dynamic-time-warping distance between two paths: the mean point distance along the cheapest
 /// monotone matching (NaN if either is empty).
 pub fn dtw(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
@@ -95,7 +93,7 @@ pub fn dtw(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
     for i in 1..=n {
         cur[0] = inf;
         for j in 1..=m {
-            let d = dist(&a[i - 1], &b[j - 1]);
+            let d = distance(&a[i - 1], &b[j - 1]);
             let best = [prev[j - 1], prev[j], cur[j - 1]]
                 .into_iter()
                 .min_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)))
@@ -122,7 +120,7 @@ mod tests {
     }
 
     fn speeds(path: &[[f64; 3]], dt: f64) -> Vec<f64> {
-        path.windows(2).map(|w| dist(&w[0], &w[1]) / dt).collect()
+        path.windows(2).map(|w| distance(&w[0], &w[1]) / dt).collect()
     }
 
     #[test]

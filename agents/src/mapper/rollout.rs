@@ -23,11 +23,8 @@ use virl_env::{ArmController, Env, TaskConfig, TaskEnv};
 use virl_scenes::{EffectorMode, SceneSpec};
 
 use super::metrics::{dtw, ldlj, sparc};
+use crate::planning::distance;
 use crate::{Error, Result};
-
-fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
 
 /// Mean and standard deviation.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -153,7 +150,7 @@ pub fn rollout(
             if step.info.dealt_with > dealt {
                 // Objects placed in the same step share its segment.
                 let k = (step.info.dealt_with - dealt) as f64;
-                let speed: Vec<f64> = seg.windows(2).map(|w| dist(&w[0], &w[1]) / dt).collect();
+                let speed: Vec<f64> = seg.windows(2).map(|w| distance(&w[0], &w[1]) / dt).collect();
                 let (s, l) = (sparc(&speed, dt), ldlj(&seg, dt));
                 for object in dealt..step.info.dealt_with {
                     times.push(t / k);

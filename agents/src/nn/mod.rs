@@ -77,6 +77,15 @@ impl Normalizer {
         Normalizer { mean, std: var.into_iter().map(|v| v.sqrt().max(1e-6)).collect() }
     }
 
+    /// Whether it has `dim` features with finite means and finite, positive deviations (a
+    /// normalisation read from a file is checked with this before use).
+    pub fn fits(&self, dim: usize) -> bool {
+        self.mean.len() == dim
+            && self.std.len() == dim
+            && self.mean.iter().all(|v| v.is_finite())
+            && self.std.iter().all(|s| s.is_finite() && *s > 0.0)
+    }
+
     /// Normalises rows in place.
     pub fn apply(&self, data: &mut [f32]) {
         let dim = self.mean.len();

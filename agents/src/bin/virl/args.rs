@@ -93,6 +93,14 @@ impl OutputArgs {
 /// A progress bar on stderr (hidden when stderr is not a terminal).
 pub use virl_agents::bench::progress_bar;
 
+/// A JSON settings file; an unknown field or a bad value is an error naming the file and field.
+pub fn read_config<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Result<T> {
+    let text = virl_env::fsio::read_text(path, 1 << 20)?;
+    let de = &mut serde_json::Deserializer::from_str(&text);
+    serde_path_to_error::deserialize(de)
+        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.path(), e.inner()))
+}
+
 /// Parses `a,b,c` into finite numbers; an error names the option and the bad item.
 pub fn parse_numbers(option: &str, text: &str) -> Result<Vec<f64>> {
     text.split(',')

@@ -12,7 +12,7 @@ use virl_agents::mapper::ik::{FastIkConfig, GradientIkConfig};
 use virl_env::fsio::Existing;
 
 use crate::Report;
-use crate::args::progress_bar;
+use crate::args::{progress_bar, read_config};
 
 /// The mapped robots.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -79,13 +79,6 @@ pub fn fk_data(args: FkDataArgs) -> Result<Report> {
             v["out"].as_str().unwrap_or("")
         )
     }))
-}
-
-fn read_config<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = virl_env::fsio::read_text(path, 1 << 20)?;
-    let de = &mut serde_json::Deserializer::from_str(&text);
-    serde_path_to_error::deserialize(de)
-        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.path(), e.inner()))
 }
 
 fn fk_summary(m: &FkModel, dir: &Path) -> Value {

@@ -10,7 +10,7 @@ use virl_env::fsio::{Existing, write_atomic};
 use virl_env::pendulum::Pendulum;
 
 use crate::Report;
-use crate::args::progress_bar;
+use crate::args::{progress_bar, read_config};
 
 /// Learners `virl train` runs.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -72,14 +72,6 @@ pub struct TrainArgs {
     /// Replace a model in --out.
     #[arg(long)]
     pub force: bool,
-}
-
-/// A JSON settings file; an unknown field or a bad value is an error naming the file and field.
-fn read_config<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Result<T> {
-    let text = virl_env::fsio::read_text(path, 1 << 20)?;
-    let de = &mut serde_json::Deserializer::from_str(&text);
-    serde_path_to_error::deserialize(de)
-        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.path(), e.inner()))
 }
 
 /// Checks `--timesteps` and `--out`, and sets the threads.
