@@ -125,6 +125,25 @@ fn a_quick_fk_network_learns_the_sawyer_and_the_ik_reaches_every_target() {
     assert!(
         solve(&model, &Method::Fast(FastIkConfig::default()), &[f64::NAN, 0.0, 0.0], &[0.0; 4], None, &mut s).is_err()
     );
+    // The wrist holding the tool pointing down (pitch −π/2): the position within 1 cm of the
+    // true FK, and the pitch the map's relation gives equals the true tool axis's.
+    use virl_agents::mapper::ik::{PitchLock, pitch_locked_ik};
+    let tool = model.map.tool_pitch.clone().expect("the Sawyer's map states its tool pitch");
+    let lock = PitchLock::new(&tool, -std::f64::consts::FRAC_PI_2);
+    let truth = [0.3, -0.6, 1.4, 0.0];
+    let mut posed = truth;
+    lock.apply(&mut posed);
+    let target = true_fk(&model.robot, &model.map, &posed).unwrap();
+    let start = [0.0, -0.4, 1.0, 0.0];
+    let (theta, _, err) = pitch_locked_ik(&model, &target, &lock, &start, &FastIkConfig::default(), &mut s).unwrap();
+    let p = true_fk(&model.robot, &model.map, &theta).unwrap();
+    let e = ((p[0] - target[0]).powi(2) + (p[1] - target[1]).powi(2) + (p[2] - target[2]).powi(2)).sqrt();
+    assert!(e < 0.01 && (e - err).abs() < 1e-12, "{theta:?}: {e}");
+    assert!((tool.pitch(&theta) + std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{theta:?}");
+    let q = model.map.with_mapped(&theta);
+    let poses = model.robot.link_poses(&q).unwrap();
+    let z = (poses[model.robot.base_link()].inverse() * poses[model.robot.ee_link()]).rotation * nalgebra::Vector3::z();
+    assert!(z.z < -0.999, "the tool points down: {z:?}");
 }
 
 #[test]

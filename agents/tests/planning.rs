@@ -251,3 +251,25 @@ fn rrt_connect_plans_the_sawyer_around_the_onion_line() {
         assert!(valid_at_resolution(&checker, &path, cfg.resolution * space.extent()));
     }
 }
+
+#[test]
+fn the_planning_baselines_drive_the_arm_reproducibly() {
+    use virl_agents::mapper::rollout::rollout;
+    use virl_agents::planning::controller::{PlannerController, PlannerKind};
+    use virl_scenes::{SceneKind, SceneSpec};
+    let spec = SceneSpec::defaults(SceneKind::Onion);
+    for kind in [PlannerKind::Rrt, PlannerKind::RrtConnect] {
+        let run =
+            || rollout(&spec, Box::new(PlannerController::new(kind, &spec, 1).unwrap()), 1, 1000, |_| {}).unwrap();
+        let (a, b) = (run(), run());
+        assert_eq!(format!("{a:?}"), format!("{b:?}"), "{}: same seed, same rollout", kind.name());
+        assert_eq!(a.objects, 4, "{}: {a:?}", kind.name());
+        assert!(a.time_s.mean > 0.0 && a.jerkiness_deg.mean > 0.0, "{a:?}");
+    }
+    // A planner built for the onion line refuses the pouring arm.
+    let pour = SceneSpec::defaults(SceneKind::Pour);
+    let e = rollout(&pour, Box::new(PlannerController::new(PlannerKind::Rrt, &spec, 1).unwrap()), 1, 0, |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("sawyer") && e.contains("lbr_iisy"), "{e}");
+}

@@ -1,7 +1,7 @@
 //! Arm controllers: an end-effector target → joint commands.
 
 use nalgebra::{Isometry3, Point3, Vector3};
-use virl_robots::{IkOptions, IkTarget, Orientation, Robot};
+use virl_robots::{IkOptions, IkSolution, IkTarget, Orientation, Robot};
 
 use crate::EnvError;
 
@@ -39,6 +39,33 @@ pub trait ArmController {
     fn name(&self) -> &'static str;
 }
 
+/// The full-chain IK of a TCP target given in the world frame (its position and orientation
+/// constraint; not its `last_joint_offset`), from `start`: damped least squares
+/// ([`Robot::solve_ik`]). The solver returns its best effort when it does not converge (see
+/// [`IkSolution::converged`]); an error means bad input.
+pub fn tcp_ik(
+    robot: &Robot,
+    tcp_link: usize,
+    world_from_root: &Isometry3<f64>,
+    target: &TcpTarget,
+    start: &[f64],
+    options: &IkOptions,
+) -> Result<IkSolution, EnvError> {
+    let root_from_world = world_from_root.inverse();
+    let orientation = match target.orientation {
+        Orientation::Free => Orientation::Free,
+        Orientation::Axis { local, world } => Orientation::Axis { local, world: root_from_world.rotation * world },
+        Orientation::Full(r) => Orientation::Full(root_from_world.rotation * r),
+    };
+    let ik_target = IkTarget {
+        link: tcp_link,
+        point_in_link: Point3::origin(),
+        position: (root_from_world * Point3::from(target.position)).coords,
+        orientation,
+    };
+    Ok(robot.solve_ik(&ik_target, start, options)?)
+}
+
 /// The "standard URDF IK": damped least squares on the full chain from our FK (see
 /// [`virl_robots::ik`]), warm-started from the previous command, joint limits enforced.
 #[derive(Clone, Debug)]
@@ -64,21 +91,9 @@ impl ArmController for DlsIkController {
         q: &[f64],
         target: &TcpTarget,
     ) -> Result<Vec<f64>, EnvError> {
-        let root_from_world = world_from_root.inverse();
-        let orientation = match target.orientation {
-            Orientation::Free => Orientation::Free,
-            Orientation::Axis { local, world } => Orientation::Axis { local, world: root_from_world.rotation * world },
-            Orientation::Full(r) => Orientation::Full(root_from_world.rotation * r),
-        };
-        let ik_target = IkTarget {
-            link: tcp_link,
-            point_in_link: Point3::origin(),
-            position: (root_from_world * Point3::from(target.position)).coords,
-            orientation,
-        };
         let start = self.base.clone().filter(|b| b.len() == q.len()).unwrap_or_else(|| q.to_vec());
         // The solver returns its best effort when it does not converge; an error means bad input.
-        let mut sol = robot.solve_ik(&ik_target, &start, &self.options)?.q;
+        let mut sol = tcp_ik(robot, tcp_link, world_from_root, target, &start, &self.options)?.q;
         self.base = Some(sol.clone());
         if target.last_joint_offset != 0.0 {
             let last = sol.len() - 1;

@@ -258,10 +258,18 @@ impl HumanExpert {
         ([clip(a.x), clip(a.y), clip(a.z)], self.phase)
     }
 
+    /// Where the hand waits before closing on a bottle at `o`: in front of it, on the robot's side.
+    fn standoff(o: &Vector3<f64>) -> Vector3<f64> {
+        o - Vector3::new(0.12, 0.0, 0.0)
+    }
+
     fn plan_next(&mut self, env: &TaskEnv, tcp: Vector3<f64>, held: Option<usize>, max_step: f64) {
         let scene = env.scene().expect("reset");
         let kind = scene.kind;
         let previous = self.phase;
+        // A reach that ended short of its goal (an arm lagging behind the hand's pace) is
+        // done again from where the hand is, not taken as arrived.
+        let arrived = self.reach.as_ref().is_none_or(|r| (tcp - r.to).norm() <= 0.03);
         self.reach = None;
         match held {
             None => {
@@ -283,8 +291,12 @@ impl HumanExpert {
                 }
                 self.target = Some(i);
                 match (previous, kind) {
-                    (ExpertPhase::Reach, SceneKind::Onion) => self.start(ExpertPhase::Grasp, tcp, o, max_step),
-                    (ExpertPhase::Reach, SceneKind::Pour) => self.start(ExpertPhase::Grasp, tcp, o, max_step),
+                    (ExpertPhase::Reach, SceneKind::Onion) if arrived => {
+                        self.start(ExpertPhase::Grasp, tcp, o, max_step)
+                    }
+                    (ExpertPhase::Reach, SceneKind::Pour) if arrived && (tcp - Self::standoff(&o)).norm() <= 0.03 => {
+                        self.start(ExpertPhase::Grasp, tcp, o, max_step)
+                    }
                     (ExpertPhase::Grasp, _) => {
                         // Missed (the object moved): try again from above.
                         self.start(ExpertPhase::Reach, tcp, o + Vector3::new(0.0, 0.0, 0.08), max_step)
@@ -292,9 +304,13 @@ impl HumanExpert {
                     (_, SceneKind::Onion) => {
                         self.start(ExpertPhase::Reach, tcp, o + Vector3::new(0.0, 0.0, 0.08), max_step)
                     }
-                    // Bottles: come in from the robot's side, at the bottle's height.
+                    // Bottles: come in from the robot's side, at the bottle's height; from
+                    // farther away, over the table's containers and bottles first, then down.
                     (_, SceneKind::Pour) => {
-                        self.start(ExpertPhase::Reach, tcp, o - Vector3::new(0.12, 0.0, 0.0), max_step)
+                        let low = Self::standoff(&o);
+                        let high = Vector3::new(low.x, low.y, low.z.max(scene.spec.work_height() + 0.3));
+                        let to = if (tcp.xy() - low.xy()).norm() <= 0.03 { low } else { high };
+                        self.start(ExpertPhase::Reach, tcp, to, max_step)
                     }
                 }
             }
@@ -315,9 +331,19 @@ impl HumanExpert {
                         let good = *scene.region_box(Region::GoodZone).expect("good zone");
                         match label {
                             Label::Blemished => {
+                                // Over the tray high enough to clear its walls and its release
+                                // zone, then down into the bin once above it.
                                 let c = bin.center();
-                                let above = Vector3::new(c.x, c.y, bin.max.z + 0.2);
-                                self.start(ExpertPhase::ToBin, tcp, above, max_step);
+                                let rules = &env.config().rules;
+                                let travel_z = (good.min.z + rules.tray_release_height)
+                                    .max(bin.max.z + rules.bin_release_height)
+                                    + 0.06;
+                                let above_bin = tcp.x >= bin.min.x
+                                    && tcp.x <= bin.max.x
+                                    && tcp.y >= bin.min.y
+                                    && tcp.y <= bin.max.y;
+                                let z = if above_bin { bin.max.z + 0.2 } else { travel_z };
+                                self.start(ExpertPhase::ToBin, tcp, Vector3::new(c.x, c.y, z), max_step);
                             }
                             Label::Unblemished => {
                                 // A free spot in the tray: the quadrant farthest from the onions there.
@@ -362,7 +388,15 @@ impl HumanExpert {
                             let bin = *scene.region_box(Region::Bin).expect("bin");
                             let c = bin.center();
                             let above = Vector3::new(c.x, c.y, bin.max.z + 0.2);
-                            self.start(ExpertPhase::ToBin, tcp, above, max_step);
+                            // From the far container the hand comes round in front of the body
+                            // (between the containers, high over the bottles), not past the chest.
+                            let [blue, black] = [Region::BlueContainer, Region::BlackContainer]
+                                .map(|r| scene.region_box(r).expect("the pour scene has both containers").center());
+                            let front = Vector3::new((blue.x + black.x) / 2.0, (blue.y + black.y) / 2.0, lift_z);
+                            let far_side =
+                                (tcp.y - front.y) * (front.y - c.y) > 0.0 && (tcp.xy() - front.xy()).norm() > 0.05;
+                            let to = if far_side { front } else { above };
+                            self.start(ExpertPhase::ToBin, tcp, to, max_step);
                         }
                     }
                 }

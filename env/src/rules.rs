@@ -19,6 +19,10 @@ pub struct TaskRules {
     /// A held onion is released in the good tray when the TCP is in its footprint and at most
     /// this high above its floor, m (0.12).
     pub tray_release_height: f64,
+    /// A held object is released (in the bin or the tray) only while it moves slower than this,
+    /// m/s (0.25): it is placed or dropped, not thrown (a bin 26 cm wide does not keep an object
+    /// let go at 1 m/s).
+    pub place_speed: f64,
     /// A held onion is inspected when the TCP comes this close to the inspection point, m (0.08).
     pub inspect_radius: f64,
     /// A blemish is seen while its patch faces the camera within acos of this (cos 60° = 0.5).
@@ -55,6 +59,7 @@ impl Default for TaskRules {
             near_ee_radius: 0.2,
             bin_release_height: 0.3,
             tray_release_height: 0.12,
+            place_speed: 0.25,
             inspect_radius: 0.08,
             blemish_view_cos: 0.5,
             routine_steps: 10,
@@ -80,6 +85,7 @@ impl TaskRules {
             ("near_ee_radius", self.near_ee_radius),
             ("bin_release_height", self.bin_release_height),
             ("tray_release_height", self.tray_release_height),
+            ("place_speed", self.place_speed),
             ("inspect_radius", self.inspect_radius),
             ("tilt_angle", self.tilt_angle),
             ("still_step", self.still_step),

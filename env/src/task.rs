@@ -8,20 +8,23 @@
 //!
 //! **Action**: Δxyz of the TCP for one 100 ms control step, each component in
 //! `[-max_step, max_step]` (default 0.1 m: up to 1 m/s per axis, a brisk human reach). Larger values are clipped (`info.action_clipped`);
-//! NaN, ±∞ or a wrong length is an error and leaves the state untouched.
+//! NaN, ±∞ or a wrong length is an error and leaves the state untouched. The action moves a
+//! set-point (the hand's pose in hand mode, the arm controller's target in arm mode); in arm mode
+//! the set-point stays within `max_step` per axis of where the TCP is (anti-windup: an arm that
+//! lags behind its velocity limits is not handed targets it has not caught up with).
 //!
 //! **Rules** (the action is only a displacement, so these are triggered by the state; every
 //! number is a field of [`TaskRules`], default in brackets):
 //! - *grasp*: not holding, and the object of interest within `grasp_radius` (4 cm) of the TCP;
-//! - *onion release*: holding, TCP above the bin (inside its footprint, below its rim + 0.3 m), or
-//!   in the good tray (inside its footprint, below its floor + 0.12 m);
+//! - *onion release*: holding, moving slower than 0.25 m/s, and the TCP above the bin (inside its
+//!   footprint, below its rim + 0.3 m) or in the good tray (inside its footprint, below its floor + 0.12 m);
 //! - *inspect*: holding an onion, TCP within 8 cm of the inspection point in front of the worker's
 //!   eyes (the spec's `inspection.*`): the onion is turned half a revolution about the vertical over 1 s (actions ignored);
 //!   afterwards its true label is known;
 //! - *tilt*: holding a bottle that still holds more than 10 % of its liquid, the hand still, and the
 //!   mouth (once tilted) inside a container's footprint (3 cm from its walls) and above its rim: the bottle tilts 2 rad about the tool axis over 1 s, stays tilted until it is empty (or
 //!   3 s), and tilts back over 1 s (actions ignored meanwhile);
-//! - *bottle release*: holding, TCP above the bin.
+//! - *bottle release*: holding, moving slower than 0.25 m/s, TCP above the bin.
 //!
 //! **Object of interest** (ground truth): the held object; else, among objects not yet dealt with,
 //! the nearest within 20 cm of the TCP; else the one with the lowest world y.
@@ -127,6 +130,8 @@ pub struct TaskEnv {
     last_action_norm: f64,
     /// Sign of the last joint that tilts a held bottle like the hand does (arm mode).
     tilt_sign: f64,
+    /// The object just let go of: not grasped again until the TCP is twice the grasp radius away.
+    released: Option<usize>,
 }
 
 fn grasp_rotation(kind: SceneKind) -> UnitQuaternion<f64> {
@@ -178,6 +183,7 @@ impl TaskEnv {
             episode_seed: 0,
             last_action_norm: 0.0,
             tilt_sign: 1.0,
+            released: None,
         })
     }
 
@@ -334,7 +340,13 @@ impl TaskEnv {
         let tcp = scene.tcp_pose().translation.vector;
         match (scene.held(), self.routine) {
             (None, Routine::Free) => {
+                if let Some(r) = self.released
+                    && (scene.object_pose(r).translation.vector - tcp).norm() > 2.0 * rules.grasp_radius
+                {
+                    self.released = None;
+                }
                 if let Some(i) = ooi
+                    && self.released != Some(i)
                     && (scene.object_pose(i).translation.vector - tcp).norm() <= rules.grasp_radius
                     && let Some(g) = scene.grasp()
                 {
@@ -343,13 +355,16 @@ impl TaskEnv {
             }
             (Some(h), Routine::Free) => {
                 let bin = *scene.region_box(Region::Bin).expect("both scenes have a bin");
-                let over_bin = Self::footprint(&bin, &tcp) && tcp.z <= bin.max.z + rules.bin_release_height;
+                let slow = scene.object_velocity(h).norm() < rules.place_speed;
+                let over_bin = Self::footprint(&bin, &tcp) && tcp.z <= bin.max.z + rules.bin_release_height && slow;
                 match kind {
                     SceneKind::Onion => {
                         let good = *scene.region_box(Region::GoodZone).expect("the onion line has a good tray");
-                        let in_good = Self::footprint(&good, &tcp) && tcp.z <= good.min.z + rules.tray_release_height;
+                        let in_good =
+                            Self::footprint(&good, &tcp) && tcp.z <= good.min.z + rules.tray_release_height && slow;
                         if over_bin || in_good {
                             scene.release();
+                            self.released = Some(h);
                             events.push(format!(
                                 "release {} over the {}",
                                 scene.objects()[h].name,
@@ -366,6 +381,7 @@ impl TaskEnv {
                     SceneKind::Pour => {
                         if over_bin {
                             scene.release();
+                            self.released = Some(h);
                             events.push(format!("release {} over the bin", scene.objects()[h].name));
                         } else {
                             // Where the mouth will be once tilted: the tilt turns the held bottle
@@ -528,6 +544,7 @@ impl Env for TaskEnv {
         self.setpoint = scene.tcp_pose().translation.vector;
         self.routine = Routine::Free;
         self.routine_object = None;
+        self.released = None;
         self.steps = 0;
         self.done = false;
         self.controller.reset();
@@ -586,9 +603,15 @@ impl Env for TaskEnv {
             // The hand stays in the workspace.
             let (lo, hi) = (Vector3::from(self.rules.workspace_min), Vector3::from(self.rules.workspace_max));
             self.setpoint = self.setpoint.zip_zip_map(&lo, &hi, |v, l, h| v.clamp(l, h));
+            if self.mode == EffectorMode::Arm {
+                let tcp = self.scene.as_ref().expect("checked").tcp_pose().translation.vector;
+                let m = self.config.max_step;
+                self.setpoint = tcp + (self.setpoint - tcp).map(|d| d.clamp(-m, m));
+            }
         }
         let angle = self.routine_angle(1);
         let rot = self.tcp_rotation(angle);
+        let ooi = self.object_of_interest();
         let scene = self.scene.as_mut().expect("checked");
         let substeps = (self.config.control_period / scene.dt()).round().max(1.0) as usize;
         let result = match self.mode {
@@ -617,7 +640,30 @@ impl Env for TaskEnv {
                 let world_from_root = arm.world_from_root;
                 let orientation = match self.kind {
                     SceneKind::Onion => Orientation::Axis { local: Vector3::z(), world: -Vector3::z() },
-                    SceneKind::Pour => Orientation::Full(grasp_rotation(self.kind)),
+                    SceneKind::Pour => {
+                        // The tool is kept level with a held bottle upright (tool −x up); it
+                        // also points along +x (the side grasp, the axis the pour tilts about)
+                        // within 25 cm of a bottle on the table to grasp, while pouring, and near a container.
+                        // Elsewhere its heading is free, so the arm can carry a bottle past its
+                        // own base.
+                        let near_container = [Region::BlueContainer, Region::BlackContainer].iter().any(|r| {
+                            scene.region_box(*r).is_some_and(|b| {
+                                let (lo, hi) = (b.min.xy().add_scalar(-0.1), b.max.xy().add_scalar(0.1));
+                                let p = self.setpoint.xy();
+                                p.x >= lo.x && p.x <= hi.x && p.y >= lo.y && p.y <= hi.y
+                            })
+                        });
+                        let near_grasp = scene.held().is_none()
+                            && ooi.is_some_and(|i| {
+                                scene.region_of(i) == Region::Table
+                                    && (scene.object_pose(i).translation.vector.xy() - self.setpoint.xy()).norm() < 0.25
+                            });
+                        if near_grasp || self.routine != Routine::Free || near_container {
+                            Orientation::Full(grasp_rotation(self.kind))
+                        } else {
+                            Orientation::Axis { local: -Vector3::x(), world: Vector3::z() }
+                        }
+                    }
                 };
                 let target =
                     TcpTarget { position: self.setpoint, orientation, last_joint_offset: self.tilt_sign * angle };

@@ -206,8 +206,7 @@ fn the_half_confidence_rule_fires_on_simulated_data() {
     use virl_env::demos::{DEMO_HORIZON, record_episode, summarize};
     use virl_env::expert::subjects;
     use virl_env::perception::ConfidenceModel;
-    let mut spec = SceneSpec::defaults(SceneKind::Onion);
-    spec.apply_override("objects.count=2").unwrap();
+    let spec = SceneSpec::defaults(SceneKind::Onion);
     let demos: Vec<_> = (0..3)
         .map(|seed| record_episode(&spec, &subjects()[0], seed, &NoiseModel::default(), DEMO_HORIZON).unwrap())
         .collect();

@@ -7,6 +7,12 @@
 //! `[fixed]`. The four human angles are those the paper reads from the keypoints: the yaw of the
 //! arm's plane at the hip, the shoulder's elevation, the elbow's flexion and the wrist's flexion.
 //!
+//! An optional `[tool_pitch]` states how the tool's pitch (the elevation of its z axis above
+//! the base's horizontal plane) follows the mapped joints when the fixed ones are at their
+//! values: `pitch = Σ coefficient · joint + offset` (rad). It holds for both shipped arms, whose
+//! fixed joints leave the mapped pitch joints parallel; the mapper uses it to keep the tool level
+//! or pointing down (the task's orientation) with the wrist, as a person keeps a bottle upright.
+//!
 //! Loading checks everything against the robot, and every error names the file, the entry and
 //! the field.
 
@@ -97,6 +103,24 @@ pub struct SymbolicMap {
     pub entries: Vec<MapEntry>,
     /// The robot configuration with every joint at its fixed value (the mapped ones at 0).
     pub fixed: Vec<f64>,
+    /// How the tool's pitch follows the mapped joints, when the file says.
+    pub tool_pitch: Option<ToolPitch>,
+}
+
+/// The tool's pitch as a linear function of the mapped joints: `Σ coefficients[k] θ[k] + offset`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ToolPitch {
+    /// Per mapped joint, in entry order (0 for joints that do not pitch the tool).
+    pub coefficients: [f64; 4],
+    /// rad.
+    pub offset: f64,
+}
+
+impl ToolPitch {
+    /// The tool's pitch at the mapped joints `theta`, rad.
+    pub fn pitch(&self, theta: &[f64; 4]) -> f64 {
+        self.coefficients.iter().zip(theta).map(|(c, t)| c * t).sum::<f64>() + self.offset
+    }
 }
 
 /// A problem with a map file: the file, where in it, and what is wrong.
@@ -119,6 +143,14 @@ struct RawMap {
     fixed: toml::Table,
     #[serde(default)]
     entry: Vec<toml::Table>,
+    tool_pitch: Option<RawToolPitch>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawToolPitch {
+    offset: f64,
+    coefficients: toml::Table,
 }
 
 /// The maps shipped in `robots/maps/`, by robot name.
@@ -272,7 +304,35 @@ impl SymbolicMap {
             let name = &robot.actuated_joints().nth(k).expect("k < dof").name;
             return Err(err("fixed".into(), format!("joint '{name}' is neither mapped nor fixed")));
         }
-        Ok(SymbolicMap { robot: raw.robot, source: source.to_string(), entries, fixed })
+        let tool_pitch = match raw.tool_pitch {
+            None => None,
+            Some(tp) => {
+                if !tp.offset.is_finite() {
+                    return Err(err("tool_pitch: offset".into(), format!("{}: must be finite (rad)", tp.offset)));
+                }
+                let mut coefficients = [0.0; 4];
+                for (name, v) in &tp.coefficients {
+                    let place = format!("tool_pitch: coefficients: {name}");
+                    let k = entries.iter().position(|e| &e.joint == name).ok_or_else(|| {
+                        err(place.clone(), "not a mapped joint (only mapped joints pitch the tool here)".into())
+                    })?;
+                    let v = match v {
+                        toml::Value::Float(x) => *x,
+                        toml::Value::Integer(i) => *i as f64,
+                        v => return Err(err(place, format!("{v}: must be a number"))),
+                    };
+                    if !v.is_finite() {
+                        return Err(err(place, format!("{v}: must be finite")));
+                    }
+                    coefficients[k] = v;
+                }
+                if coefficients.iter().all(|c| *c == 0.0) {
+                    return Err(err("tool_pitch: coefficients".into(), "at least one must be non-zero".into()));
+                }
+                Some(ToolPitch { coefficients, offset: tp.offset })
+            }
+        };
+        Ok(SymbolicMap { robot: raw.robot, source: source.to_string(), entries, fixed, tool_pitch })
     }
 
     /// The robot configuration for human angles (in [`HumanAngle::ALL`] order).

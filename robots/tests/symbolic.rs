@@ -75,6 +75,15 @@ fn bad_maps_name_the_file_entry_and_field() {
         (base.replacen("human = \"wrist_flexion\"", "human = \"hip_yaw\"", 1), "entry 4 (joint 'right_j5'): human"),
         (base.replacen("offset = 0.0", "offset = \"zero\"", 1), "entry 1 (joint 'right_j0'): offset"),
         ("robot = ".to_string(), "maps/bad.toml: file: not a map file"),
+        (base.replacen("right_j5 = -1.0", "right_j2 = -1.0", 1), "tool_pitch: coefficients: right_j2"),
+        (base.replacen("right_j5 = -1.0", "right_j5 = \"down\"", 1), "tool_pitch: coefficients: right_j5"),
+        (base.replacen("[tool_pitch]\noffset = 0.0", "[tool_pitch]\noffset = nan", 1), "tool_pitch: offset"),
+        (
+            base.replacen("right_j1 = -1.0", "right_j1 = 0.0", 1)
+                .replacen("right_j3 = -1.0", "right_j3 = 0.0", 1)
+                .replacen("right_j5 = -1.0", "right_j5 = 0.0", 1),
+            "tool_pitch: coefficients: at least one",
+        ),
     ];
     for (text, want) in cases {
         let e = load(&text);
@@ -98,4 +107,37 @@ fn map_files_are_read_from_disk_with_their_name() {
     assert_eq!(map.source, path.display().to_string());
     let e = SymbolicMap::from_file(&dir.path().join("missing.toml"), &r).unwrap_err().to_string();
     assert!(e.contains("missing.toml"), "{e}");
+}
+
+#[test]
+fn the_tool_pitch_relation_matches_the_forward_kinematics() {
+    // A fixed LCG: the test needs spread, not statistics.
+    let mut state = 7u64;
+    let mut uniform = |lo: f64, hi: f64| {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    for b in [Builtin::Sawyer, Builtin::LbrIisy] {
+        let r = robot(b);
+        let map = SymbolicMap::builtin(&r).unwrap();
+        let tp = map.tool_pitch.clone().expect("the shipped maps state the tool pitch");
+        let limits = map.mapped_limits();
+        for _ in 0..200 {
+            let theta: [f64; 4] = std::array::from_fn(|k| uniform(limits[k].0, limits[k].1));
+            let q = map.with_mapped(&theta);
+            let poses = r.link_poses(&q).unwrap();
+            let z = (poses[r.base_link()].inverse() * poses[r.ee_link()]).rotation * nalgebra::Vector3::z();
+            let pitch = tp.pitch(&theta);
+            // The z axis' elevation: its vertical part is sin(pitch), its horizontal part |cos(pitch)| (to
+            // 1e-4: the URDFs' rounded angles leave the Sawyer's pitch axes parallel to about 1e-5).
+            assert!((z.z - pitch.sin()).abs() < 1e-4, "{}: {theta:?}: z {z:?}, pitch {pitch}", r.name());
+            assert!((z.xy().norm() - pitch.cos().abs()).abs() < 1e-4, "{}: {theta:?}", r.name());
+        }
+        // A wrong sign fails the check somewhere (the test can fail).
+        let wrong = virl_robots::symbolic::ToolPitch { coefficients: tp.coefficients.map(|c| -c), ..tp };
+        let theta = [0.3, 0.4, 0.5, 0.6];
+        let poses = r.link_poses(&map.with_mapped(&theta)).unwrap();
+        let z = (poses[r.base_link()].inverse() * poses[r.ee_link()]).rotation * nalgebra::Vector3::z();
+        assert!((z.z - wrong.pitch(&theta).sin()).abs() > 0.1);
+    }
 }

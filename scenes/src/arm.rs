@@ -4,7 +4,8 @@
 //! `urdf_rs::Robot`, so both sides see the same numbers). Its root is fixed in the world. Every
 //! actuated joint gets an acceleration-based position motor whose force is capped at the joint's
 //! URDF effort limit; commands are joint targets, clamped to the position limits, and the motor
-//! target moves towards the command no faster than the joint's velocity limit (`rapier3d-urdf`
+//! target moves towards the command no faster than the joint's velocity limit, all joints slowed
+//! together when one would exceed it (`rapier3d-urdf`
 //! ignores both limits, so they are enforced here). The arm's links have gravity scale 0: the
 //! controller is taken to compensate gravity exactly, as cobot controllers do. Self-contacts between the arm's own links
 //! are disabled in the physics (the planners check self-collision themselves).
@@ -167,14 +168,24 @@ impl Arm {
         &self.command
     }
 
-    /// Moves the motor targets towards the command by at most the velocity limit × `dt`, and
-    /// writes them to the motors. Called once per physics step, before the step.
+    /// Moves the motor targets towards the command, and writes them to the motors. Called once
+    /// per physics step, before the step.
+    ///
+    /// The motion is synchronised, as a cobot controller's is: when some joint would exceed its
+    /// velocity limit × `dt`, every joint's step is scaled by the same factor, so the targets move
+    /// along the straight line in joint space towards the command (a per-joint clamp would bend
+    /// that line, and with it the tool's path).
     pub fn update_motors(&mut self, dt: f64, world: &mut PhysicsWorld) {
+        let mut scale: f64 = 1.0;
         for (k, joint) in self.robot.actuated_joints().enumerate() {
-            let vmax = joint.limits.expect("limits").velocity;
-            let step = vmax * dt;
-            let delta = (self.command[k] - self.motor_target[k]).clamp(-step, step);
-            self.motor_target[k] += delta;
+            let step = joint.limits.expect("limits").velocity * dt;
+            let delta = (self.command[k] - self.motor_target[k]).abs();
+            if delta > step {
+                scale = scale.min(step / delta);
+            }
+        }
+        for k in 0..self.motor_target.len() {
+            self.motor_target[k] += (self.command[k] - self.motor_target[k]) * scale;
         }
         self.apply_motors(world);
     }

@@ -34,6 +34,8 @@ pub struct ArmCollisionChecker {
     robot: Robot,
     world_from_root: Isometry3<f64>,
     world: PhysicsWorld,
+    /// Fixture names, in the order of the query world's colliders.
+    fixture_names: Vec<(ColliderHandle, String)>,
     shapes: Vec<LinkShape>,
     self_pairs: Vec<(usize, usize)>,
     root_group: usize,
@@ -66,6 +68,7 @@ impl ArmCollisionChecker {
         let robot = Robot::builtin(scene_robot(scene.kind));
         let world_from_root = robot_root_pose(&scene.spec);
         let mut world = PhysicsWorld::new();
+        let mut fixture_names = Vec::new();
         for f in scene.fixtures() {
             let shape = match f.shape {
                 FixtureShape::Box(h) => ColliderBuilder::cuboid(h[0] as f32, h[1] as f32, h[2] as f32),
@@ -77,7 +80,7 @@ impl ArmCollisionChecker {
             };
             let mut c = shape.build();
             c.set_position(to_pose(&f.pose) * *c.position());
-            world.colliders.insert(c);
+            fixture_names.push((world.colliders.insert(c), f.name.clone()));
         }
         world.detect_collisions(&(), &());
         // Rigid groups: a link belongs to the group of its parent when joined by a fixed joint.
@@ -106,6 +109,7 @@ impl ArmCollisionChecker {
             robot,
             world_from_root,
             world,
+            fixture_names,
             shapes,
             self_pairs: Vec::new(),
             root_group: 0,
@@ -198,6 +202,50 @@ impl ArmCollisionChecker {
             let d = query::distance(&poses[i], self.shapes[i].shape.as_ref(), &poses[j], self.shapes[j].shape.as_ref())
                 .map_or(0.0, |d| d.distance as f64);
             best = best.min(d);
+        }
+        best
+    }
+}
+
+/// The closest pair found by [`ArmCollisionChecker::closest`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClosestPair {
+    /// Distance, m (0 when the shapes touch or overlap).
+    pub distance: f64,
+    /// The arm link's name.
+    pub link: String,
+    /// What it is closest to: a fixture's name, or another link's name.
+    pub other: String,
+}
+
+impl ArmCollisionChecker {
+    /// The closest pair of a tested link shape and a fixture or another tested link at `q`,
+    /// by testing every pair (what the arm touches, for diagnostics); `None` when nothing is
+    /// tested.
+    pub fn closest(&self, q: &[f64]) -> Option<ClosestPair> {
+        let poses = self.shape_poses(q);
+        let links = self.robot.links();
+        let mut best: Option<ClosestPair> = None;
+        let mut consider = |d: f64, link: usize, other: &str| {
+            if best.as_ref().is_none_or(|b| d < b.distance) {
+                best = Some(ClosestPair { distance: d, link: links[link].name.clone(), other: other.to_string() });
+            }
+        };
+        for (s, pose) in self.shapes.iter().zip(&poses) {
+            if s.group == self.root_group {
+                continue;
+            }
+            for (h, name) in &self.fixture_names {
+                let c = &self.world.colliders[*h];
+                let d =
+                    query::distance(pose, s.shape.as_ref(), c.position(), c.shape()).map_or(0.0, |d| d.distance as f64);
+                consider(d, s.link, name);
+            }
+        }
+        for &(i, j) in &self.self_pairs {
+            let d = query::distance(&poses[i], self.shapes[i].shape.as_ref(), &poses[j], self.shapes[j].shape.as_ref())
+                .map_or(0.0, |d| d.distance as f64);
+            consider(d, self.shapes[i].link, &links[self.shapes[j].link].name);
         }
         best
     }

@@ -454,7 +454,7 @@ fn mapper_cases(dir: &Path) -> Vec<Case> {
     v.push(case(&["rollout", "--task", "onion"], &["--fk"]));
     v.push(case(&["rollout", "--task", "onion", "--fk", &s(&d.join("empty_models/sawyer"))], &["fk.json"]));
     v.push(case(&["rollout", "--task", "pour", "--controller", "dls", "--episodes", "0"], &["--episodes"]));
-    v.push(case(&["rollout", "--task", "onion", "--controller", "rrt"], &["--controller"]));
+    v.push(case(&["rollout", "--task", "onion", "--controller", "rrt-star"], &["--controller"]));
     v.push(case(&["train", "human-ik", "--demos", &s(&d.join("missing")), "--out", &out], &["missing", "index.json"]));
     v
 }

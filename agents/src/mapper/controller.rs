@@ -6,18 +6,21 @@
 //! and elbow for that wrist, their arm angles, and the symbolic map. Without one, θ0 is the
 //! mapped joints' current command. The four mapped joints move; the others stay at the map's
 //! fixed values, except that the last joint also takes the target's `last_joint_offset` (turning
-//! an onion, tilting a bottle), as the DLS controller does. The target's orientation constraint
-//! is not used: with four joints the tool's pitch follows the posture.
+//! an onion, tilting a bottle), as the DLS controller does. Of the target's orientation the
+//! mapper keeps the tool's pitch (pointing down at the onions; level, a bottle upright), when
+//! the map states how the pitch follows the joints: the wrist holds it
+//! ([`super::ik::pitch_locked_ik`]) and the other three joints reach the position; the heading
+//! follows the arm's yaw. Without a pitch relation, the pitch follows the posture.
 
-use nalgebra::{Isometry3, Point3};
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use virl_env::EnvError;
 use virl_env::controller::{ArmController, TcpTarget};
-use virl_robots::Robot;
+use virl_robots::{Orientation, Robot};
 
 use super::dense::Scratch;
 use super::fk::FkModel;
 use super::human::{HumanIk, human_angles};
-use super::ik::{FastIkConfig, fast_ik, refine};
+use super::ik::{FastIkConfig, PitchLock, fast_ik, pitch_locked_ik, refine};
 
 /// The neuro-symbolic mapper as an [`ArmController`].
 pub struct MapperController {
@@ -57,6 +60,29 @@ impl MapperController {
     }
 }
 
+/// The tool pitch (elevation of its z axis, rad, in the frame `base_from_world` leads to) that an
+/// orientation constraint asks for; `None` when it leaves the pitch free.
+fn wanted_pitch(orientation: &Orientation, base_from_world: &UnitQuaternion<f64>) -> Option<f64> {
+    let z = match *orientation {
+        Orientation::Free => return None,
+        Orientation::Full(r) => base_from_world * (r * Vector3::z()),
+        Orientation::Axis { local, world } => {
+            let w = base_from_world * world;
+            if (local - Vector3::z()).norm() < 1e-9 {
+                w
+            } else if (local + Vector3::z()).norm() < 1e-9 {
+                -w
+            } else if local.z.abs() < 1e-9 && w.xy().norm() < 1e-9 {
+                // A tool axis across z held vertical: the tool's z is level.
+                return Some(0.0);
+            } else {
+                return None;
+            }
+        }
+    };
+    Some(z.z.clamp(-1.0, 1.0).asin())
+}
+
 fn err(e: impl std::fmt::Display) -> EnvError {
     EnvError::BadConfig(format!("mapper: {e}"))
 }
@@ -92,10 +118,25 @@ impl ArmController for MapperController {
         let world = [target.position.x, target.position.y, target.position.z];
         let theta0 = self.theta0(&world).unwrap_or(current);
         let start = self.warm.unwrap_or(current);
-        let (theta, _, _, _) =
-            fast_ik(&self.fk, &p_base, &theta0, &start, &self.cfg, &mut self.scratch).map_err(err)?;
-        let (theta, e, _) =
-            refine(&self.fk.robot, &self.fk.map, &theta, &p_base, self.cfg.tolerance_m, 100).map_err(err)?;
+        let base_from_world = world_from_base.rotation.inverse();
+        let lock = match (&self.fk.map.tool_pitch, wanted_pitch(&target.orientation, &base_from_world)) {
+            (Some(tool), Some(pitch)) => Some(PitchLock::new(tool, pitch)),
+            _ => None,
+        };
+        let (theta, e) = match lock {
+            Some(lock) => {
+                let (theta, _, e) =
+                    pitch_locked_ik(&self.fk, &p_base, &lock, &start, &self.cfg, &mut self.scratch).map_err(err)?;
+                (theta, e)
+            }
+            None => {
+                let (theta, _, _, _) =
+                    fast_ik(&self.fk, &p_base, &theta0, &start, &self.cfg, &mut self.scratch).map_err(err)?;
+                let (theta, e, _) =
+                    refine(&self.fk.robot, &self.fk.map, &theta, &p_base, self.cfg.tolerance_m, 100).map_err(err)?;
+                (theta, e)
+            }
+        };
         self.solves += 1;
         self.misses += usize::from(e >= self.cfg.tolerance_m);
         self.warm = Some(theta);

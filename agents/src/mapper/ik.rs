@@ -13,11 +13,17 @@
 //!   from θ0, and then the gradient IK takes over; the benchmark reports how often.
 //! - [`refine`]: both end by checking the true FK (the robot model) and, if the error is 1 cm or
 //!   more, refining θ with damped Gauss–Newton steps on the true FK until it is below.
+//! - [`pitch_locked_ik`]: when the task fixes the tool's pitch (pointing down at the onions,
+//!   level with a bottle upright) and the map states how the pitch follows the joints
+//!   ([`virl_robots::symbolic::ToolPitch`]), the wrist is given to the pitch and the other three
+//!   mapped joints solve for the position: damped least squares through the network from the
+//!   warm start, then on the true FK until the error is below 1 cm. Three joints for three
+//!   coordinates leave no null space: θ0 then has no say beyond the warm start's branch.
 
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 use virl_robots::Robot;
-use virl_robots::symbolic::SymbolicMap;
+use virl_robots::symbolic::{SymbolicMap, ToolPitch};
 
 use super::dense::Scratch;
 use super::fk::FkModel;
@@ -408,4 +414,138 @@ pub fn solve(
     };
     let (theta, true_error_m, refine_iterations) = refine(&model.robot, &model.map, &theta, target, tol, 100)?;
     Ok(IkOutcome { theta, iterations, net_error_m, true_error_m, refine_iterations, converged: true_error_m < tol })
+}
+
+/// The tool's pitch held by the wrist: the last mapped joint with a non-zero pitch coefficient
+/// takes `θ_w = (pitch − offset − Σ_{k≠w} c_k θ_k) / c_w`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PitchLock {
+    tool: ToolPitch,
+    /// The pitch held, rad.
+    pub pitch: f64,
+    /// Which mapped joint (entry order) holds it.
+    pub wrist: usize,
+}
+
+impl PitchLock {
+    /// A lock at `pitch` (rad) for the map's pitch relation.
+    pub fn new(tool: &ToolPitch, pitch: f64) -> PitchLock {
+        let wrist = (0..4).rev().find(|&k| tool.coefficients[k] != 0.0).expect("a validated map has one");
+        PitchLock { tool: tool.clone(), pitch, wrist }
+    }
+
+    /// Sets the wrist of `theta` for the pitch.
+    pub fn apply(&self, theta: &mut [f64; 4]) {
+        let c = &self.tool.coefficients;
+        let others: f64 = (0..4).filter(|&k| k != self.wrist).map(|k| c[k] * theta[k]).sum();
+        theta[self.wrist] = (self.pitch - self.tool.offset - others) / c[self.wrist];
+    }
+
+    /// dθ / dθ_free: identity on the free joints, the wrist's row following them, its column 0.
+    fn chain(&self) -> Matrix4<f64> {
+        let c = &self.tool.coefficients;
+        let mut s = Matrix4::identity();
+        s[(self.wrist, self.wrist)] = 0.0;
+        for k in (0..4).filter(|&k| k != self.wrist) {
+            s[(self.wrist, k)] = -c[k] / c[self.wrist];
+        }
+        s
+    }
+}
+
+/// One damped least-squares step of the free joints for position residual `r` (p − target),
+/// through the chain of the lock.
+fn locked_step(j: &nalgebra::Matrix3x4<f64>, chain: &Matrix4<f64>, r: &Vector3<f64>, mu: f64) -> Option<Vector4<f64>> {
+    let je = j * chain;
+    let y = (je * je.transpose() + Matrix3::identity() * mu).try_inverse()? * r;
+    Some(chain * (-(je.transpose() * y)))
+}
+
+/// IK with the tool's pitch held by the wrist (see the module notes): through the network from
+/// `start`, then on the true FK. Returns θ, the iterations (both stages) and the true error, m.
+/// When the wrist would leave its limits it is clamped and the pitch is not exact.
+pub fn pitch_locked_ik(
+    model: &FkModel,
+    target: &[f64; 3],
+    lock: &PitchLock,
+    start: &[f64; 4],
+    cfg: &FastIkConfig,
+    scratch: &mut Scratch,
+) -> Result<([f64; 4], usize, f64)> {
+    check(target, start)?;
+    if !lock.pitch.is_finite() {
+        return Err(Error::invalid("pitch", format!("{}: must be finite", lock.pitch)));
+    }
+    let limits = model.map.mapped_limits();
+    let chain = lock.chain();
+    let settle = |t: &mut [f64; 4]| {
+        lock.apply(t);
+        clamp(t, &limits);
+    };
+    let mut theta = *start;
+    settle(&mut theta);
+    let mut iterations = 0;
+    // Through the network.
+    let mut p = model.predict(&theta, scratch);
+    let mut err = distance(&p, target);
+    let mut mu = cfg.damping;
+    while iterations < cfg.max_iterations && err >= cfg.tolerance_m {
+        iterations += 1;
+        let j = nalgebra::Matrix3x4::from_row_slice(&model.net.jacobian(scratch));
+        let r = Vector3::new(p[0] - target[0], p[1] - target[1], p[2] - target[2]);
+        let mut accepted = false;
+        for _ in 0..16 {
+            let Some(step) = locked_step(&j, &chain, &r, mu) else {
+                mu *= 10.0;
+                continue;
+            };
+            let mut cand = theta;
+            for k in 0..4 {
+                cand[k] += step[k];
+            }
+            settle(&mut cand);
+            let ec = distance(&model.predict(&cand, scratch), target);
+            if ec < err {
+                (theta, err) = (cand, ec);
+                mu = (mu * 0.3).max(1e-9);
+                accepted = true;
+                break;
+            }
+            mu *= 10.0;
+        }
+        p = model.predict(&theta, scratch);
+        if !accepted {
+            break;
+        }
+    }
+    // On the true FK.
+    let (mut p, mut j) = true_fk_jacobian(&model.robot, &model.map, &theta)?;
+    let mut err = distance(&p, target);
+    let mut mu = 1e-4;
+    let mut refine_steps = 0;
+    while err >= cfg.tolerance_m && refine_steps < 100 {
+        refine_steps += 1;
+        let r = Vector3::new(p[0] - target[0], p[1] - target[1], p[2] - target[2]);
+        let Some(step) = locked_step(&j, &chain, &r, mu) else {
+            mu *= 10.0;
+            continue;
+        };
+        let mut cand = theta;
+        for k in 0..4 {
+            cand[k] += step[k];
+        }
+        settle(&mut cand);
+        let (pc, jc) = true_fk_jacobian(&model.robot, &model.map, &cand)?;
+        let ec = distance(&pc, target);
+        if ec < err {
+            (theta, p, j, err) = (cand, pc, jc, ec);
+            mu = (mu * 0.3).max(1e-10);
+        } else {
+            mu *= 10.0;
+            if mu > 1e3 {
+                break;
+            }
+        }
+    }
+    Ok((theta, iterations + refine_steps, err))
 }

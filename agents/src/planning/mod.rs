@@ -12,10 +12,13 @@
 //!   start or goal is a [`PlanError`] naming which.
 //! - [`simplify`]: shortcutting and smoothing (the job of OMPL's `simplifySolution`).
 //! - [`time_parameterize`]: timestamps for a path under the joints' velocity limits.
+//! - [`controller`]: RRT (workspace) and RRT-Connect (joint space) as arm controllers of the task
+//!   environments (the paper's baselines in arm rollouts).
 //! - [`chain`]: the analytic chain-of-spheres-against-boxes problem (checker 1); checker 2 is
 //!   [`virl_scenes::collision::ArmCollisionChecker`] (the scene's arm in Rapier).
 
 pub mod chain;
+pub mod controller;
 mod rrt;
 mod simplify;
 

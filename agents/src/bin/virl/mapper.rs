@@ -305,6 +305,10 @@ pub fn train_human_ik(args: crate::train::TrainArgs) -> Result<Report> {
 pub enum ControllerName {
     /// The neuro-symbolic mapper (needs --fk; --human-ik for the human-like θ0).
     Mapper,
+    /// RRT in the workspace, the joints from the full-chain IK (the paper's onion baseline).
+    Rrt,
+    /// RRT-Connect in joint space (the paper's pouring baseline, MoveIt's default).
+    RrtConnect,
     /// Damped least squares on the full chain (the environments' default).
     Dls,
 }
@@ -347,6 +351,11 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
     for c in &args.controller {
         let (name, controller): (&str, Box<dyn virl_env::ArmController + Send>) = match c {
             ControllerName::Dls => ("dls", Box::new(virl_env::DlsIkController::default())),
+            ControllerName::Rrt | ControllerName::RrtConnect => {
+                use virl_agents::planning::controller::{PlannerController, PlannerKind};
+                let k = if *c == ControllerName::Rrt { PlannerKind::Rrt } else { PlannerKind::RrtConnect };
+                (k.name(), Box::new(PlannerController::new(k, &spec, args.seed)?))
+            }
             ControllerName::Mapper => {
                 let Some(fk_dir) = &args.fk else {
                     bail!("--fk: the mapper needs the robot's FK network (virl train fk)")
@@ -387,15 +396,12 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         );
         if let Some(cs) = v["controllers"].as_object() {
             for (name, m) in cs {
-                let ms = |k: &str| {
-                    format!(
-                        "{:.2} ± {:.2}",
-                        m[k]["mean"].as_f64().unwrap_or(f64::NAN),
-                        m[k]["std"].as_f64().unwrap_or(f64::NAN)
-                    )
+                let ms = |k: &str| match (m[k]["mean"].as_f64(), m[k]["std"].as_f64()) {
+                    (Some(a), Some(b)) if a.is_finite() => format!("{a:.2} ± {b:.2}"),
+                    _ => "–".to_string(),
                 };
                 s += &format!(
-                    "  {name:<7} per object: time {} s, jerkiness {}°, displacement {} m, SPARC {}, LDLJ {}, DTW {} m; {} of {} objects dealt with; success {:.0} %{}\n",
+                    "  {name:<11} per object: time {} s, jerkiness {}°, displacement {} m, SPARC {}, LDLJ {}, DTW {} m; {} of {} objects dealt with; success {:.0} %{}\n",
                     ms("time_s"),
                     ms("jerkiness_deg"),
                     ms("displacement_m"),

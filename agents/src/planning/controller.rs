@@ -1,0 +1,287 @@
+//! The planning baselines as arm controllers of the task environments: every control step, the
+//! target's goal configuration from the standard full-chain IK, and a collision-free path to it
+//! from the current command, executed by the joint motors.
+//!
+//! - [`PlannerKind::RrtConnect`], the paper's pouring baseline (MoveIt's default planner):
+//!   RRT-Connect in joint space from the current command to the goal's IK solution.
+//! - [`PlannerKind::Rrt`], the paper's onion baseline: RRT in the workspace (the TCP's position,
+//!   in a box around the start and the goal), each node's joints from the full-chain IK
+//!   warm-started at its parent's, each edge checked in joint space.
+//!
+//! Both check configurations against the scene's fixtures and the arm itself with
+//! [`ArmCollisionChecker`] (clearance 1 cm; the held object is not part of the check), simplify
+//! the path (OMPL's `simplifySolution`; MoveIt does the same before executing), and return the
+//! point of the path the joints reach within one control step at their velocity limits, so
+//! the motors follow the path and never cut a corner of it. Planning again every step follows a
+//! target that moves every step.
+//!
+//! Choices a user should know:
+//! - when the straight joint-space motion to the goal is collision-free it is taken without
+//!   sampling (what a planner converges to in free space after simplification);
+//! - a goal the IK cannot reach or that collides is not planned to: the arm holds its command for
+//!   that step (a planner rejects such a goal); so is a failed plan;
+//! - when the current command itself is in collision (the arm pushed into a fixture), the arm
+//!   moves straight to the goal, as the DLS controller does;
+//! - planning is bounded by iterations, not wall time, so a seed gives the same path on any
+//!   machine; the planners' seed is the controller's seed plus the step count.
+//!
+//! This differs from the paper's set-up, where MoveIt plans once per sub-task (to the grasp,
+//! the inspection, the release) and executes the whole trajectory; here the policy gives a
+//! target every 100 ms and the planner's path is followed towards it.
+
+use std::time::Duration;
+
+use nalgebra::{Isometry3, Vector3};
+use virl_env::controller::{ArmController, DlsIkController, TcpTarget, tcp_ik};
+use virl_env::{CONTROL_PERIOD, EnvError};
+use virl_robots::{IkOptions, Robot};
+use virl_scenes::collision::ArmCollisionChecker;
+use virl_scenes::{EffectorMode, Scene, SceneSpec};
+
+use super::{
+    JointSpace, PlanOutcome, PlannerConfig, StateValidity, motion_valid, robot_joint_space, rrt, rrt_connect, simplify,
+    time_parameterize,
+};
+
+/// Which planner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlannerKind {
+    /// RRT in the workspace, the joints from the full-chain IK.
+    Rrt,
+    /// RRT-Connect in joint space.
+    RrtConnect,
+}
+
+impl PlannerKind {
+    /// The controller's name in metrics (`rrt`, `rrt_connect`).
+    pub fn name(self) -> &'static str {
+        match self {
+            PlannerKind::Rrt => "rrt",
+            PlannerKind::RrtConnect => "rrt_connect",
+        }
+    }
+}
+
+/// Counters of a planning controller since its last reset.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlannerCounters {
+    /// Steps whose straight motion to the goal was free.
+    pub direct: usize,
+    /// Steps that planned and found a path.
+    pub planned: usize,
+    /// Steps that held the command (goal unreachable or colliding, or no path).
+    pub held: usize,
+    /// Steps that started in collision and moved straight.
+    pub stuck: usize,
+}
+
+/// A planning baseline as an [`ArmController`].
+pub struct PlannerController {
+    kind: PlannerKind,
+    checker: ArmCollisionChecker,
+    space: JointSpace,
+    ik: IkOptions,
+    config: PlannerConfig,
+    /// The last goal's IK solution without the last-joint offset (the next IK's warm start).
+    base: Option<Vec<f64>>,
+    steps: u64,
+    seed: u64,
+    /// What the controller did, since the last reset.
+    pub counters: PlannerCounters,
+}
+
+/// The clearance the baselines keep from fixtures and between links, m.
+pub const CLEARANCE_M: f64 = 0.01;
+
+impl PlannerController {
+    /// A baseline for the arm of the scene `spec` describes (its fixtures; the objects move and
+    /// are not obstacles), planning with `seed`.
+    pub fn new(kind: PlannerKind, spec: &SceneSpec, seed: u64) -> crate::Result<PlannerController> {
+        let scene = Scene::new(spec, 0, EffectorMode::Arm)?;
+        let checker = ArmCollisionChecker::for_scene(&scene, CLEARANCE_M);
+        let space = robot_joint_space(checker.robot()).map_err(|e| crate::Error::invalid("planner", e))?;
+        let config = PlannerConfig {
+            time_limit: Duration::from_secs(3600),
+            max_iterations: 3000,
+            seed,
+            ..PlannerConfig::default()
+        };
+        Ok(PlannerController {
+            kind,
+            checker,
+            space,
+            ik: DlsIkController::default().options,
+            config,
+            base: None,
+            steps: 0,
+            seed,
+            counters: PlannerCounters::default(),
+        })
+    }
+
+    fn resolution(&self) -> f64 {
+        self.config.resolution * self.space.extent()
+    }
+
+    /// A joint path from `q` to `goal` (both included), or `None`.
+    fn joint_path(&self, q: &[f64], goal: &[f64], cfg: &PlannerConfig) -> Option<Vec<Vec<f64>>> {
+        match rrt_connect(&self.space, &self.checker, q, goal, cfg) {
+            Ok(PlanOutcome::Solved { path, .. }) => Some(path),
+            _ => None,
+        }
+    }
+
+    /// A workspace RRT from the TCP at `q` to the target's position; the joint path of its nodes.
+    fn workspace_path(
+        &self,
+        robot: &Robot,
+        tcp_link: usize,
+        world_from_root: &Isometry3<f64>,
+        q: &[f64],
+        target: &TcpTarget,
+        cfg: &PlannerConfig,
+    ) -> Option<Vec<Vec<f64>>> {
+        let from = (world_from_root * robot.link_poses_unchecked(q)[tcp_link]).translation.vector;
+        let to = target.position;
+        let lo = from.inf(&to) - Vector3::repeat(0.4);
+        let hi = from.sup(&to) + Vector3::repeat(0.4);
+        let space = JointSpace::new(lo.as_slice().to_vec(), hi.as_slice().to_vec()).ok()?;
+        let nodes =
+            Workspace { robot, tcp_link, world_from_root, target, seed: q, ik: &self.ik, checker: &self.checker };
+        // The workspace is in metres: range and resolution as fractions of its extent.
+        let ws_cfg = PlannerConfig { resolution: (0.01 / space.extent()).max(super::MIN_RESOLUTION), ..cfg.clone() };
+        let points = match rrt(&space, &nodes, from.as_slice(), to.as_slice(), &ws_cfg) {
+            Ok(PlanOutcome::Solved { path, .. }) => path,
+            _ => return None,
+        };
+        // Joints node by node, each warm-started at the previous one; every edge checked.
+        let mut path = vec![q.to_vec()];
+        for p in &points[1..] {
+            let t = TcpTarget { position: Vector3::new(p[0], p[1], p[2]), ..*target };
+            let prev = path.last().expect("starts with q");
+            let s = tcp_ik(robot, tcp_link, world_from_root, &t, prev, &self.ik).ok()?;
+            if !s.converged || !motion_valid(&self.checker, prev, &s.q, self.resolution()) {
+                return None;
+            }
+            path.push(s.q);
+        }
+        Some(path)
+    }
+}
+
+/// Workspace points as states: valid when the IK (from the current command) converges to a
+/// collision-free configuration.
+struct Workspace<'a> {
+    robot: &'a Robot,
+    tcp_link: usize,
+    world_from_root: &'a Isometry3<f64>,
+    target: &'a TcpTarget,
+    seed: &'a [f64],
+    ik: &'a IkOptions,
+    checker: &'a ArmCollisionChecker,
+}
+
+impl StateValidity for Workspace<'_> {
+    fn dof(&self) -> usize {
+        3
+    }
+
+    fn is_valid(&self, p: &[f64]) -> bool {
+        let t = TcpTarget { position: Vector3::new(p[0], p[1], p[2]), ..*self.target };
+        match tcp_ik(self.robot, self.tcp_link, self.world_from_root, &t, self.seed, self.ik) {
+            Ok(s) => s.converged && self.checker.is_free(&s.q),
+            Err(_) => false,
+        }
+    }
+}
+
+/// The point of `path` the joints reach after `seconds` at their velocity limits.
+fn point_at(path: &[Vec<f64>], velocity: &[f64], seconds: f64) -> Vec<f64> {
+    let t = time_parameterize(path, velocity);
+    for i in 1..path.len() {
+        if t[i] >= seconds {
+            let span = t[i] - t[i - 1];
+            let f = if span > 0.0 { (seconds - t[i - 1]) / span } else { 1.0 };
+            return path[i - 1].iter().zip(&path[i]).map(|(a, b)| a + (b - a) * f).collect();
+        }
+    }
+    path.last().expect("a path has points").clone()
+}
+
+impl ArmController for PlannerController {
+    fn joint_command(
+        &mut self,
+        robot: &Robot,
+        tcp_link: usize,
+        world_from_root: &Isometry3<f64>,
+        q: &[f64],
+        target: &TcpTarget,
+    ) -> Result<Vec<f64>, EnvError> {
+        if robot.name() != self.checker.robot().name() {
+            return Err(EnvError::BadConfig(format!(
+                "{}: planned for the {}, the arm is the {}",
+                self.kind.name(),
+                self.checker.robot().name(),
+                robot.name()
+            )));
+        }
+        self.steps += 1;
+        let start = self.base.clone().filter(|b| b.len() == q.len()).unwrap_or_else(|| q.to_vec());
+        let solution = tcp_ik(robot, tcp_link, world_from_root, target, &start, &self.ik)?;
+        let mut goal = solution.q.clone();
+        if target.last_joint_offset != 0.0 {
+            let last = goal.len() - 1;
+            let lim = robot.limits()[last];
+            goal[last] = (goal[last] + target.last_joint_offset).clamp(lim.lower, lim.upper);
+        }
+        if !solution.converged || !self.checker.is_free(&goal) {
+            self.counters.held += 1;
+            return Ok(q.to_vec());
+        }
+        self.base = Some(solution.q);
+        if !self.checker.is_free(q) {
+            self.counters.stuck += 1;
+            return Ok(goal);
+        }
+        let step = self.resolution();
+        let path = if motion_valid(&self.checker, q, &goal, step) {
+            self.counters.direct += 1;
+            vec![q.to_vec(), goal.clone()]
+        } else {
+            let cfg = PlannerConfig { seed: self.seed.wrapping_add(self.steps), ..self.config.clone() };
+            let raw = match self.kind {
+                PlannerKind::RrtConnect => self.joint_path(q, &goal, &cfg),
+                PlannerKind::Rrt => {
+                    // The workspace path ends at the target's IK from the last node: join the goal.
+                    self.workspace_path(robot, tcp_link, world_from_root, q, target, &cfg).and_then(|mut p| {
+                        let last = p.last().expect("starts with q").clone();
+                        if motion_valid(&self.checker, &last, &goal, step) {
+                            p.push(goal.clone());
+                            Some(p)
+                        } else {
+                            None
+                        }
+                    })
+                }
+            };
+            let Some(raw) = raw else {
+                self.counters.held += 1;
+                return Ok(q.to_vec());
+            };
+            self.counters.planned += 1;
+            simplify(&self.checker, &raw, step, cfg.seed, Duration::from_secs(3600))
+        };
+        let velocity: Vec<f64> = robot.limits().iter().map(|l| l.velocity).collect();
+        Ok(point_at(&path, &velocity, CONTROL_PERIOD))
+    }
+
+    fn reset(&mut self) {
+        self.base = None;
+        self.steps = 0;
+        self.counters = PlannerCounters::default();
+    }
+
+    fn name(&self) -> &'static str {
+        self.kind.name()
+    }
+}

@@ -1,0 +1,55 @@
+//! Regression on the tasks in arm mode: the simulated expert's end-effector actions executed
+//! through the arm controllers, on seeds the controllers were not tuned on (2000–2005).
+//!
+//! Symptoms guarded against: an arm that lags behind its targets and winds them up, a release
+//! that throws the object out of the bin or tray, an IK that folds the arm against its limits,
+//! a gripper driven into a fixture. Baseline: every onion sorted by the mapper (a quick FK
+//! network; the IK checks and refines with the true FK) and by the DLS IK; the mapper puts every
+//! bottle in the bin and pours more than half of the liquid into the right containers. A
+//! failure names the controller; replay it with
+//! `virl rollout --task onion --controller mapper,dls --episodes 6 --seed 2000 --fk DIR`.
+
+use virl_agents::mapper::controller::MapperController;
+use virl_agents::mapper::fk::{FkModel, FkTrainConfig, generate, train, write_data};
+use virl_agents::mapper::rollout::{ControllerMetrics, rollout};
+use virl_agents::nn::device;
+use virl_env::fsio::Existing;
+use virl_scenes::{SceneKind, SceneSpec};
+
+const SEED: u64 = 2000;
+const EPISODES: usize = 6;
+
+fn quick_fk(robot: &str, dir: &std::path::Path) -> FkModel {
+    let data = generate(robot, 30_000, 1, |_| {}).unwrap();
+    let path = dir.join("data.json");
+    write_data(&path, &data, Existing::Replace).unwrap();
+    let cfg = FkTrainConfig { max_epochs: 25, patience: 25, ..FkTrainConfig::default() };
+    train(&data, &path, &cfg, 0, &dir.join("model"), &device(0), |_, _, _| {}).unwrap().model
+}
+
+fn run(kind: SceneKind, controller: Box<dyn virl_env::ArmController + Send>) -> ControllerMetrics {
+    rollout(&SceneSpec::defaults(kind), controller, EPISODES, SEED, |_| {}).unwrap()
+}
+
+#[test]
+fn every_onion_is_sorted_in_arm_mode() {
+    let dir = tempfile::tempdir().unwrap();
+    let fk = quick_fk("sawyer", dir.path());
+    let mapper = run(SceneKind::Onion, Box::new(MapperController::new(fk, None)));
+    let dls = run(SceneKind::Onion, Box::new(virl_env::DlsIkController::default()));
+    for (name, m) in [("mapper", &mapper), ("dls", &dls)] {
+        assert_eq!(m.objects, m.objects_total, "{name}: {m:?}");
+        assert_eq!(m.success_rate, 1.0, "{name}: {m:?}");
+        assert!(m.time_s.mean > 0.0 && m.jerkiness_deg.mean > 0.0 && m.displacement_m.mean > 0.0, "{name}: {m:?}");
+    }
+}
+
+#[test]
+fn the_mapper_bins_every_bottle_and_pours_most_of_the_liquid_right() {
+    let dir = tempfile::tempdir().unwrap();
+    let fk = quick_fk("lbr_iisy", dir.path());
+    let m = run(SceneKind::Pour, Box::new(MapperController::new(fk, None)));
+    assert_eq!(m.objects, m.objects_total, "{m:?}");
+    let liquid = m.liquid_right_fraction.expect("pouring measures the liquid");
+    assert!(liquid > 0.5, "{m:?}");
+}
