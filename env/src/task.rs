@@ -132,6 +132,9 @@ pub struct TaskEnv {
     tilt_sign: f64,
     /// The object just let go of: not grasped again until the TCP is twice the grasp radius away.
     released: Option<usize>,
+    /// Arm mode, while pouring: the held bottle's mouth from the TCP and the tool axis when the
+    /// tilt began.
+    pour_frame: Option<(Vector3<f64>, Vector3<f64>)>,
 }
 
 fn grasp_rotation(kind: SceneKind) -> UnitQuaternion<f64> {
@@ -184,6 +187,7 @@ impl TaskEnv {
             last_action_norm: 0.0,
             tilt_sign: 1.0,
             released: None,
+            pour_frame: None,
         })
     }
 
@@ -407,6 +411,10 @@ impl TaskEnv {
                                 0.0
                             };
                             if over_container && fill > rules.empty_fill {
+                                let axis = scene.tcp_pose().rotation * Vector3::z();
+                                let hz = scene.objects()[h].half_extents[2];
+                                self.pour_frame =
+                                    Some(((pose * nalgebra::Point3::new(0.0, 0.0, hz)).coords - tcp, axis));
                                 self.routine = Routine::Tilting(0);
                                 self.routine_object = Some(h);
                                 events.push(format!("tilt {}", scene.objects()[h].name));
@@ -545,6 +553,7 @@ impl Env for TaskEnv {
         self.routine = Routine::Free;
         self.routine_object = None;
         self.released = None;
+        self.pour_frame = None;
         self.steps = 0;
         self.done = false;
         self.controller.reset();
@@ -665,8 +674,18 @@ impl Env for TaskEnv {
                         }
                     }
                 };
-                let target =
-                    TcpTarget { position: self.setpoint, orientation, last_joint_offset: self.tilt_sign * angle };
+                // A tool whose axis is not along +x tilts the bottle about that axis: the TCP
+                // then moves so that the bottle's mouth goes where the hand's tilt about world x
+                // takes it (it pours where the hand's would).
+                let position = match self.pour_frame {
+                    Some((mouth, axis)) if self.routine != Routine::Free => {
+                        let hand = UnitQuaternion::from_euler_angles(angle, 0.0, 0.0) * mouth;
+                        let tool = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle) * mouth;
+                        self.setpoint + (hand - tool)
+                    }
+                    _ => self.setpoint,
+                };
+                let target = TcpTarget { position, orientation, last_joint_offset: self.tilt_sign * angle };
                 self.command =
                     self.controller.joint_command(&robot, tcp_link, &world_from_root, &self.command, &target)?;
                 scene.set_arm_command(&self.command)?;

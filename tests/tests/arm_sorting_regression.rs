@@ -5,8 +5,9 @@
 //! that throws the object out of the bin or tray, an IK that folds the arm against its limits,
 //! a gripper driven into a fixture. Baseline: every onion sorted by the mapper (a quick FK
 //! network; the IK checks and refines with the true FK) and by the DLS IK; the mapper puts every
-//! bottle in the bin and pours more than half of the liquid into the right containers. A
-//! failure names the controller; replay it with
+//! bottle in the bin, pours at least 90 % of the liquid into the right containers, and takes
+//! less time, less jerkiness and a shorter tool path per bottle than RRT-Connect. A failure
+//! names the controller; replay it with
 //! `virl rollout --task onion --controller mapper,dls --episodes 6 --seed 2000 --fk DIR`.
 
 use virl_agents::mapper::controller::MapperController;
@@ -45,11 +46,22 @@ fn every_onion_is_sorted_in_arm_mode() {
 }
 
 #[test]
-fn the_mapper_bins_every_bottle_and_pours_most_of_the_liquid_right() {
+fn the_mapper_pours_right_and_beats_rrt_connect_on_time_jerkiness_and_path() {
+    use virl_agents::planning::controller::{PlannerController, PlannerKind};
     let dir = tempfile::tempdir().unwrap();
     let fk = quick_fk("lbr_iisy", dir.path());
     let m = run(SceneKind::Pour, Box::new(MapperController::new(fk, None)));
     assert_eq!(m.objects, m.objects_total, "{m:?}");
     let liquid = m.liquid_right_fraction.expect("pouring measures the liquid");
-    assert!(liquid > 0.5, "{m:?}");
+    assert!(liquid >= 0.9, "{m:?}");
+    let spec = SceneSpec::defaults(SceneKind::Pour);
+    let b = run(SceneKind::Pour, Box::new(PlannerController::new(PlannerKind::RrtConnect, &spec, SEED).unwrap()));
+    assert!(b.objects >= 1, "{b:?}");
+    for (what, mine, theirs) in [
+        ("time", m.time_s.mean, b.time_s.mean),
+        ("jerkiness", m.jerkiness_deg.mean, b.jerkiness_deg.mean),
+        ("displacement", m.displacement_m.mean, b.displacement_m.mean),
+    ] {
+        assert!(mine < theirs, "{what}: mapper {mine} vs RRT-Connect {theirs}\n{m:?}\n{b:?}");
+    }
 }

@@ -18,6 +18,8 @@
 //! Choices a user should know:
 //! - when the straight joint-space motion to the goal is collision-free it is taken without
 //!   sampling (what a planner converges to in free space after simplification);
+//! - the goal's IK starts from the last goal's solution, and again from the episode's first
+//!   configuration when that does not converge (the planner may go to any solution);
 //! - a goal the IK cannot reach or that collides is not planned to: the arm holds its command for
 //!   that step (a planner rejects such a goal); so is a failed plan;
 //! - when the current command itself is in collision (the arm pushed into a fixture), the arm
@@ -84,6 +86,8 @@ pub struct PlannerController {
     config: PlannerConfig,
     /// The last goal's IK solution without the last-joint offset (the next IK's warm start).
     base: Option<Vec<f64>>,
+    /// The episode's first configuration (the IK's second start).
+    home: Option<Vec<f64>>,
     steps: u64,
     seed: u64,
     /// What the controller did, since the last reset.
@@ -113,6 +117,7 @@ impl PlannerController {
             ik: DlsIkController::default().options,
             config,
             base: None,
+            home: None,
             steps: 0,
             seed,
             counters: PlannerCounters::default(),
@@ -227,7 +232,15 @@ impl ArmController for PlannerController {
         }
         self.steps += 1;
         let start = self.base.clone().filter(|b| b.len() == q.len()).unwrap_or_else(|| q.to_vec());
-        let solution = tcp_ik(robot, tcp_link, world_from_root, target, &start, &self.ik)?;
+        let home = self.home.get_or_insert_with(|| q.to_vec()).clone();
+        let mut solution = tcp_ik(robot, tcp_link, world_from_root, target, &start, &self.ik)?;
+        if !solution.converged {
+            // The goal may be any IK solution: the planner finds the way to it.
+            let again = tcp_ik(robot, tcp_link, world_from_root, target, &home, &self.ik)?;
+            if again.converged {
+                solution = again;
+            }
+        }
         let mut goal = solution.q.clone();
         if target.last_joint_offset != 0.0 {
             let last = goal.len() - 1;
@@ -277,6 +290,7 @@ impl ArmController for PlannerController {
 
     fn reset(&mut self) {
         self.base = None;
+        self.home = None;
         self.steps = 0;
         self.counters = PlannerCounters::default();
     }
