@@ -212,4 +212,11 @@ fn arm_rollouts_through_the_mapper_and_the_dls_ik_are_measured_and_reproducible(
     assert_eq!(format!("{m:?}"), format!("{again:?}"));
     assert!(m.objects >= 1 && m.jerkiness_deg.mean > 0.0, "{m:?}");
     assert!(rollout(&spec, dls(), 0, 0, |_| {}).is_err());
+    // The first episode as a Rerun recording: the arm's joints and the task's events in it.
+    let rrd = dir.path().join("rollout.rrd");
+    let r = virl_agents::mapper::rollout::rollout_recorded(&spec, dls(), 1, 1000, Some(&rrd), |_| {}).unwrap();
+    assert_eq!(format!("{r:?}"), format!("{a:?}"), "recording does not change the rollout");
+    let summary = virl_agents::inspect::inspect_rrd(&rrd).unwrap();
+    let rows = |e: &str| summary.entities.get(e).copied().unwrap_or(0);
+    assert!(rows("/plots/joints/right_j0") > 50 && rows("/events") >= 4, "{summary:?}");
 }

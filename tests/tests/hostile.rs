@@ -455,6 +455,17 @@ fn mapper_cases(dir: &Path) -> Vec<Case> {
     v.push(case(&["rollout", "--task", "onion", "--fk", &s(&d.join("empty_models/sawyer"))], &["fk.json"]));
     v.push(case(&["rollout", "--task", "pour", "--controller", "dls", "--episodes", "0"], &["--episodes"]));
     v.push(case(&["rollout", "--task", "onion", "--controller", "rrt-star"], &["--controller"]));
+    std::fs::write(d.join("plain"), b"a file, not a folder").unwrap();
+    let under_file = s(&d.join("plain/x.rrd"));
+    v.push(case(
+        &["rollout", "--task", "onion", "--controller", "dls", "--episodes", "1", "--record", &under_file],
+        &["plain"],
+    ));
+    let taken = s(&d.join("plain"));
+    v.push(case(
+        &["rollout", "--task", "onion", "--controller", "dls", "--episodes", "1", "--record", &taken],
+        &["already exists", "--force"],
+    ));
     v.push(case(&["train", "human-ik", "--demos", &s(&d.join("missing")), "--out", &out], &["missing", "index.json"]));
     v
 }

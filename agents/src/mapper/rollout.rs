@@ -110,6 +110,19 @@ pub fn rollout(
     controller: Box<dyn ArmController + Send>,
     episodes: usize,
     seed: u64,
+    progress: impl FnMut(usize),
+) -> Result<ControllerMetrics> {
+    rollout_recorded(spec, controller, episodes, seed, None, progress)
+}
+
+/// [`rollout`], also writing the first episode to the Rerun recording `record` (the scene at
+/// every control step, the task's events; replaced if it exists).
+pub fn rollout_recorded(
+    spec: &SceneSpec,
+    controller: Box<dyn ArmController + Send>,
+    episodes: usize,
+    seed: u64,
+    record: Option<&std::path::Path>,
     mut progress: impl FnMut(usize),
 ) -> Result<ControllerMetrics> {
     if episodes == 0 || episodes > 10_000 {
@@ -126,6 +139,14 @@ pub fn rollout(
     for e in 0..episodes {
         let human = object_paths(&mut hand, seed + e as u64)?;
         env.reset(Some(seed + e as u64))?;
+        let mut recorder = match record {
+            Some(path) if e == 0 => Some(crate::record::SceneRecorder::create(
+                path,
+                env.scene().expect("reset"),
+                virl_env::fsio::Existing::Replace,
+            )?),
+            _ => None,
+        };
         let mut expert = HumanExpert::new(subjects()[0].clone());
         let scene = env.scene().expect("reset");
         let mut last_q = scene.arm_joints().unwrap_or_default();
@@ -140,6 +161,12 @@ pub fn rollout(
             let (a, _) = expert.act(&env);
             let step = env.step(&a)?;
             let scene = env.scene().expect("reset");
+            if let Some(r) = recorder.as_mut() {
+                r.log(scene)?;
+                for ev in &step.info.events {
+                    r.event(scene, ev)?;
+                }
+            }
             let q = scene.arm_joints().unwrap_or_default();
             let p = scene.tcp_pose().translation.vector;
             jerk += q.iter().zip(&last_q).map(|(a, b)| (a - b).abs().to_degrees()).sum::<f64>();
@@ -181,6 +208,9 @@ pub fn rollout(
                 }
                 break;
             }
+        }
+        if let Some(r) = recorder.take() {
+            r.finish()?;
         }
         progress(e + 1);
     }

@@ -334,6 +334,13 @@ pub struct RolloutArgs {
     /// A human-IK network folder (`virl train human-ik`), for the mapper's θ0.
     #[arg(long)]
     human_ik: Option<PathBuf>,
+    /// Write each controller's first episode to a Rerun recording: FILE itself for one
+    /// controller, FILE's stem + `-<controller>.rrd` beside it for several.
+    #[arg(long, value_name = "FILE.rrd")]
+    record: Option<PathBuf>,
+    /// Replace an existing recording.
+    #[arg(long)]
+    force: bool,
     /// Scene settings.
     #[command(flatten)]
     scene: crate::args::SceneSettings,
@@ -343,8 +350,9 @@ pub struct RolloutArgs {
 pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
     use virl_agents::mapper::controller::MapperController;
     use virl_agents::mapper::human::HumanIk;
-    use virl_agents::mapper::rollout::rollout;
+    use virl_agents::mapper::rollout::rollout_recorded;
     let kind: virl_scenes::SceneKind = args.task.into();
+    let mut recordings: Vec<String> = Vec::new();
     let spec = args.scene.build(kind)?;
     let device = virl_agents::nn::device(0);
     let mut out = serde_json::Map::new();
@@ -382,11 +390,30 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
             }
         };
         let pb = progress_bar(args.episodes as u64, &format!("{name} rollouts"));
-        let m = rollout(&spec, controller, args.episodes, args.seed, |d| pb.set_position(d as u64))?;
+        let record = args.record.as_ref().map(|f| {
+            if args.controller.len() == 1 {
+                f.clone()
+            } else {
+                let stem = f.file_stem().map_or("rollout".into(), |s| s.to_string_lossy().into_owned());
+                f.with_file_name(format!("{stem}-{name}.rrd"))
+            }
+        });
+        if let Some(r) = &record
+            && !args.force
+            && std::fs::symlink_metadata(r).is_ok()
+        {
+            bail!("--record: {}: already exists (pass --force to replace it)", r.display());
+        }
+        let m = rollout_recorded(&spec, controller, args.episodes, args.seed, record.as_deref(), |d| {
+            pb.set_position(d as u64)
+        })?;
+        if let Some(r) = &record {
+            recordings.push(r.display().to_string());
+        }
         pb.finish_and_clear();
         out.insert(name.into(), serde_json::to_value(&m)?);
     }
-    let value = json!({"task": kind.name(), "policy": "expert", "episodes": args.episodes, "seed": args.seed, "controllers": out});
+    let value = json!({"task": kind.name(), "policy": "expert", "episodes": args.episodes, "seed": args.seed, "controllers": out, "recordings": recordings});
     Ok(Report::new(value, |v: &Value| {
         let mut s = format!(
             "{} in arm mode, the expert acting, {} episodes from seed {}:\n",
@@ -415,6 +442,11 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
                         .as_f64()
                         .map_or(String::new(), |l| format!(", liquid right {:.0} %", 100.0 * l))
                 );
+            }
+        }
+        if let Some(rs) = v["recordings"].as_array() {
+            for r in rs.iter().filter_map(|r| r.as_str()) {
+                s += &format!("recording: {r} (open with: rerun {r})\n");
             }
         }
         s
