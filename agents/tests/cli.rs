@@ -362,6 +362,16 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     assert_eq!(saved["input"]["mean"].as_array().unwrap().len(), 13);
     let ep = json(&["eval", "--model", &s(&prev), "--demos", &s(&test), "--json"]);
     assert!((0.0..=1.0).contains(&ep["lba"].as_f64().unwrap()) && ep["steps"] == e["steps"], "{ep}");
+    // Both policies drive the arm in a rollout, the same twice; a policy of the other task is refused.
+    for policy in [&model, &prev] {
+        let args =
+            ["rollout", "--task", "onion", "--controller", "dls", "--episodes", "1", "--policy", &s(policy), "--json"];
+        let (r1, r2) = (json(&args), json(&args));
+        assert_eq!(r1, r2);
+        assert_eq!(r1["policy"], s(policy).as_str(), "{r1}");
+        assert_eq!(r1["controllers"]["dls"]["objects_total"], 4, "{r1}");
+    }
+    fails(&["rollout", "--task", "pour", "--controller", "dls", "--policy", &s(&model)], &["--policy", "onion"]);
     // A corrupt policy file is named.
     std::fs::write(model.join("policy.bpk"), b"not weights").unwrap();
     fails(&["eval", "--model", &s(&model), "--demos", &s(&test)], &["policy.bpk"]);

@@ -455,6 +455,8 @@ fn mapper_cases(dir: &Path) -> Vec<Case> {
     v.push(case(&["rollout", "--task", "onion", "--fk", &s(&d.join("empty_models/sawyer"))], &["fk.json"]));
     v.push(case(&["rollout", "--task", "pour", "--controller", "dls", "--episodes", "0"], &["--episodes"]));
     v.push(case(&["rollout", "--task", "onion", "--controller", "rrt-star"], &["--controller"]));
+    let no_policy = s(&d.join("no_policy"));
+    v.push(case(&["rollout", "--task", "onion", "--controller", "dls", "--policy", &no_policy], &["bc.json"]));
     std::fs::write(d.join("plain"), b"a file, not a folder").unwrap();
     let under_file = s(&d.join("plain/x.rrd"));
     v.push(case(

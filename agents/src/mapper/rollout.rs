@@ -13,9 +13,10 @@
 //! tool's path and the human's hand path for the same object (the expert in hand mode, the same
 //! seed, the same segmentation; objects the human did not get to are left out).
 //!
-//! The policy so far is the simulated human expert acting on the arm's state (its Δxyz per step,
-//! as it acts on the hand in hand mode): the same action stream for both controllers, so the
-//! comparison is of the controllers.
+//! The actor ([`Actor`]) is the simulated human expert acting on the arm's state (its Δxyz per
+//! step, as it acts on the hand in hand mode): the same action stream for every controller, so
+//! the comparison is of the controllers; or a learned policy (behaviour cloning) acting on the
+//! environment's observation, its actions clipped to the action bounds by the environment.
 
 use serde::Serialize;
 use virl_env::expert::{HumanExpert, subjects};
@@ -103,6 +104,14 @@ fn object_paths(env: &mut TaskEnv, seed: u64) -> Result<Vec<Vec<[f64; 3]>>> {
     }
 }
 
+/// Who acts in a rollout.
+pub enum Actor<'a> {
+    /// The simulated human expert (subject 1).
+    Expert,
+    /// A cloned policy, on the observation's features (and its previous action if it takes it).
+    Policy(&'a crate::rl::bc::BcPolicy),
+}
+
 /// Runs `episodes` episodes (seeds `seed`, `seed + 1`, …) of the task of `spec` in arm mode
 /// with `controller`, the expert acting; `progress(done)` counts episodes.
 pub fn rollout(
@@ -112,7 +121,7 @@ pub fn rollout(
     seed: u64,
     progress: impl FnMut(usize),
 ) -> Result<ControllerMetrics> {
-    rollout_recorded(spec, controller, episodes, seed, None, progress)
+    rollout_with(spec, controller, &Actor::Expert, episodes, seed, None, progress)
 }
 
 /// [`rollout`], also writing the first episode to the Rerun recording `record` (the scene at
@@ -120,6 +129,19 @@ pub fn rollout(
 pub fn rollout_recorded(
     spec: &SceneSpec,
     controller: Box<dyn ArmController + Send>,
+    episodes: usize,
+    seed: u64,
+    record: Option<&std::path::Path>,
+    progress: impl FnMut(usize),
+) -> Result<ControllerMetrics> {
+    rollout_with(spec, controller, &Actor::Expert, episodes, seed, record, progress)
+}
+
+/// [`rollout_recorded`] with `actor` acting.
+pub fn rollout_with(
+    spec: &SceneSpec,
+    controller: Box<dyn ArmController + Send>,
+    actor: &Actor<'_>,
     episodes: usize,
     seed: u64,
     record: Option<&std::path::Path>,
@@ -138,7 +160,8 @@ pub fn rollout_recorded(
     let mut liquid = vec![];
     for e in 0..episodes {
         let human = object_paths(&mut hand, seed + e as u64)?;
-        env.reset(Some(seed + e as u64))?;
+        let (mut obs, _) = env.reset(Some(seed + e as u64))?;
+        let mut previous = [0.0; 3];
         let mut recorder = match record {
             Some(path) if e == 0 => Some(crate::record::SceneRecorder::create(
                 path,
@@ -158,8 +181,21 @@ pub fn rollout_recorded(
             if virl_env::fsio::interrupted() {
                 return Err(Error::invalid("rollout", "interrupted"));
             }
-            let (a, _) = expert.act(&env);
+            let a = match actor {
+                Actor::Expert => expert.act(&env).0,
+                Actor::Policy(p) => {
+                    let f = crate::rl::bc::observation_features(spec.kind, &obs)
+                        .ok_or_else(|| Error::invalid("policy", "the observation is not the task's"))?;
+                    let mut x = f.to_vec();
+                    if p.previous_action {
+                        x.extend_from_slice(&previous);
+                    }
+                    p.act(&x)
+                }
+            };
             let step = env.step(&a)?;
+            previous = a;
+            obs = step.obs.clone();
             let scene = env.scene().expect("reset");
             if let Some(r) = recorder.as_mut() {
                 r.log(scene)?;

@@ -40,8 +40,13 @@ pub fn perceived_features(ee: [f64; 3], object: Option<[f64; 3]>, label: u8) -> 
 
 /// The features of the expert's true state (`s_star`), for the true-state LBA.
 fn true_features(task: &str, s_star: &[f64]) -> Option<[f64; STATE_DIM]> {
-    let kind = virl_scenes::SceneKind::from_name(task).ok()?;
-    let o = virl_env::Observation::from_slice(kind, s_star)?;
+    observation_features(virl_scenes::SceneKind::from_name(task).ok()?, s_star)
+}
+
+/// The features of an environment observation (the task's state vector): what a policy sees
+/// when it acts in the environment itself. `None` when `obs` is not one of the task's.
+pub fn observation_features(kind: virl_scenes::SceneKind, obs: &[f64]) -> Option<[f64; STATE_DIM]> {
+    let o = virl_env::Observation::from_slice(kind, obs)?;
     let code = match o.label {
         virl_env::Label::Unknown => 0,
         l => 1 + virl_env::Label::classes(kind).iter().position(|c| *c == l).unwrap_or(0) as u8,

@@ -334,6 +334,9 @@ pub struct RolloutArgs {
     /// A human-IK network folder (`virl train human-ik`), for the mapper's θ0.
     #[arg(long)]
     human_ik: Option<PathBuf>,
+    /// A learned policy's folder (`virl train bc`) to act instead of the simulated expert.
+    #[arg(long)]
+    policy: Option<PathBuf>,
     /// Write each controller's first episode to a Rerun recording: FILE itself for one
     /// controller, FILE's stem + `-<controller>.rrd` beside it for several.
     #[arg(long, value_name = "FILE.rrd")]
@@ -350,11 +353,25 @@ pub struct RolloutArgs {
 pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
     use virl_agents::mapper::controller::MapperController;
     use virl_agents::mapper::human::HumanIk;
-    use virl_agents::mapper::rollout::rollout_recorded;
+    use virl_agents::mapper::rollout::rollout_with;
     let kind: virl_scenes::SceneKind = args.task.into();
     let mut recordings: Vec<String> = Vec::new();
     let spec = args.scene.build(kind)?;
     let device = virl_agents::nn::device(0);
+    let policy = match &args.policy {
+        Some(dir) => {
+            let (p, file) = virl_agents::rl::bc::load(dir, &device)?;
+            if file.task != kind.name() {
+                bail!("--policy: {}: a policy for the {} task, not {}", dir.display(), file.task, kind.name());
+            }
+            Some(p)
+        }
+        None => None,
+    };
+    let actor = match &policy {
+        Some(p) => virl_agents::mapper::rollout::Actor::Policy(p),
+        None => virl_agents::mapper::rollout::Actor::Expert,
+    };
     let mut out = serde_json::Map::new();
     for c in &args.controller {
         let (name, controller): (&str, Box<dyn virl_env::ArmController + Send>) = match c {
@@ -404,7 +421,7 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         {
             bail!("--record: {}: already exists (pass --force to replace it)", r.display());
         }
-        let m = rollout_recorded(&spec, controller, args.episodes, args.seed, record.as_deref(), |d| {
+        let m = rollout_with(&spec, controller, &actor, args.episodes, args.seed, record.as_deref(), |d| {
             pb.set_position(d as u64)
         })?;
         if let Some(r) = &record {
@@ -413,11 +430,15 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         pb.finish_and_clear();
         out.insert(name.into(), serde_json::to_value(&m)?);
     }
-    let value = json!({"task": kind.name(), "policy": "expert", "episodes": args.episodes, "seed": args.seed, "controllers": out, "recordings": recordings});
+    let value = json!({"task": kind.name(), "policy": args.policy.as_ref().map_or("expert".to_string(), |p| p.display().to_string()), "episodes": args.episodes, "seed": args.seed, "controllers": out, "recordings": recordings});
     Ok(Report::new(value, |v: &Value| {
         let mut s = format!(
-            "{} in arm mode, the expert acting, {} episodes from seed {}:\n",
+            "{} in arm mode, {} acting, {} episodes from seed {}:\n",
             v["task"].as_str().unwrap_or(""),
+            match v["policy"].as_str() {
+                Some("expert") | None => "the expert".to_string(),
+                Some(p) => format!("the policy {p}"),
+            },
             v["episodes"],
             v["seed"]
         );
