@@ -6,6 +6,8 @@
 //! colour and label), `world/liquid` for the liquid particles, `world/tcp` for the tool centre
 //! point, `world/camera` for the camera rig, `plots/joints/<joint>` for joint angles (rad) and
 //! `events` for the script's phase changes. Timelines: `step` (physics steps) and `sim_time`.
+//! Every recording carries its layout ([`send_layout`]): the viewer opens on a large 3D view of
+//! `world`, with the plots and the events in a column beside it.
 //!
 //! The file is written to a temporary name next to the target and renamed when the stream is
 //! closed, so a recording that exists is complete (it has its footer).
@@ -102,6 +104,7 @@ impl SceneRecorder {
             finished: false,
         };
         me.log_static(scene)?;
+        send_layout(&me.rec)?;
         Ok(me)
     }
 
@@ -268,6 +271,29 @@ impl SceneRecorder {
         self.finished = true;
         Ok(self.path.clone())
     }
+}
+
+/// The viewer's layout for a scene recording (its default blueprint, sent with the data): the
+/// 3D scene large on the left; the joint angles and the other plots, and the task's events, in
+/// a column on the right.
+pub fn send_layout(rec: &rerun::RecordingStream) -> Result<()> {
+    use rerun::blueprint::{
+        Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TextLogView, TimeSeriesView, Vertical,
+    };
+    let layout = Blueprint::new(
+        Horizontal::new([
+            Spatial3DView::new("scene").with_origin("/world").into(),
+            Vertical::new([
+                TimeSeriesView::new("plots").with_origin("/plots").into(),
+                TextLogView::new("events").with_origin("/events").into(),
+            ])
+            .with_row_shares([3.0, 1.0])
+            .into(),
+        ])
+        .with_column_shares([3.0, 1.0]),
+    );
+    layout.send(rec, BlueprintActivation { make_active: true, make_default: true })?;
+    Ok(())
 }
 
 fn log_shape(rec: &rerun::RecordingStream, path: &str, shape: &Shape) -> Result<()> {

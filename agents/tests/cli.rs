@@ -112,6 +112,9 @@ fn scene_records_a_complete_rrd() {
     }
     // The arm's transforms are logged over time, not once.
     assert!(entities["/world/robot/mount/base_link/link_1"].as_u64().unwrap() > 10);
+    // The layout travels with the data: a viewport and its containers (3D scene beside the plots).
+    let containers = entities.keys().filter(|k| k.starts_with("/container/")).count();
+    assert!(entities.contains_key("/viewport") && containers == 2, "{:?}", entities.keys().collect::<Vec<_>>());
     let timelines: Vec<&str> = summary["timelines"].as_array().unwrap().iter().map(|t| t.as_str().unwrap()).collect();
     assert!(timelines.contains(&"step") && timelines.contains(&"sim_time"), "{timelines:?}");
     // A truncated copy is rejected, with the file named.
