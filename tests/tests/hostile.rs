@@ -463,6 +463,9 @@ fn mapper_cases(dir: &Path) -> Vec<Case> {
         &["rollout", "--task", "onion", "--controller", "dls", "--episodes", "1", "--record", &under_file],
         &["plain"],
     ));
+    v.push(case(&["pipeline", "--task", "knife", "--quick"], &["--task", "onion", "pour"]));
+    v.push(case(&["pipeline", "--task", "onion", "--quick", "--seed", "-1"], &["--seed"]));
+    v.push(case(&["pipeline", "--task", "onion", "--quick", "--out", &s(&d.join("plain"))], &["plain"]));
     let taken = s(&d.join("plain"));
     v.push(case(
         &["rollout", "--task", "onion", "--controller", "dls", "--episodes", "1", "--record", &taken],

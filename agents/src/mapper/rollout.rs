@@ -74,6 +74,10 @@ pub struct ControllerMetrics {
     pub liquid_right_fraction: Option<f64>,
     /// Episodes.
     pub episodes: usize,
+    /// The first episode's joint angles at every control step: (time s, joints rad). Not in the
+    /// JSON report (`virl rollout --plot` draws it).
+    #[serde(skip)]
+    pub first_episode: Vec<(f64, Vec<f64>)>,
 }
 
 /// The tool path of each object dealt with in an episode of `env` with the expert acting: the
@@ -158,6 +162,7 @@ pub fn rollout_with(
     let (mut sparcs, mut ldljs, mut dtws) = (vec![], vec![], vec![]);
     let (mut objects, mut total, mut successes) = (0usize, 0usize, 0usize);
     let mut liquid = vec![];
+    let mut first = Vec::new();
     for e in 0..episodes {
         let human = object_paths(&mut hand, seed + e as u64)?;
         let (mut obs, _) = env.reset(Some(seed + e as u64))?;
@@ -177,6 +182,10 @@ pub fn rollout_with(
         let (mut t, mut jerk, mut path) = (0.0, 0.0, 0.0);
         let mut seg = vec![[last_p.x, last_p.y, last_p.z]];
         let mut dealt = 0usize;
+        let mut clock = 0.0;
+        if e == 0 {
+            first.push((0.0, last_q.clone()));
+        }
         loop {
             if virl_env::fsio::interrupted() {
                 return Err(Error::invalid("rollout", "interrupted"));
@@ -205,6 +214,10 @@ pub fn rollout_with(
             }
             let q = scene.arm_joints().unwrap_or_default();
             let p = scene.tcp_pose().translation.vector;
+            clock += env.config().control_period;
+            if e == 0 {
+                first.push((clock, q.clone()));
+            }
             jerk += q.iter().zip(&last_q).map(|(a, b)| (a - b).abs().to_degrees()).sum::<f64>();
             path += (p - last_p).norm();
             t += env.config().control_period;
@@ -262,5 +275,6 @@ pub fn rollout_with(
         success_rate: successes as f64 / episodes as f64,
         liquid_right_fraction: (!liquid.is_empty()).then(|| liquid.iter().sum::<f64>() / liquid.len() as f64),
         episodes,
+        first_episode: first,
     })
 }

@@ -11,6 +11,7 @@ mod demos;
 mod infill;
 mod inspect;
 mod mapper;
+mod pipeline;
 mod robots;
 mod scene;
 mod trace;
@@ -62,6 +63,40 @@ enum Command {
     Train(train::TrainArgs),
     /// LBA of a learned policy on held-out demonstrations.
     Eval(train::EvalArgs),
+    /// The whole method: demonstrations, in-fill, imitation, the mapper, arm rollouts, a report.
+    Pipeline(pipeline::PipelineArgs),
+}
+
+/// Runs one command.
+fn dispatch(command: Command) -> anyhow::Result<Report> {
+    match command {
+        Command::Robots(a) => robots::robots(a),
+        Command::Fk(a) => robots::fk(a),
+        Command::FkData(a) => mapper::fk_data(a),
+        Command::Rollout(a) => mapper::rollout_cmd(a),
+        Command::Scene(a) => scene::scene(a),
+        Command::CheckEnv(a) => scene::check_env(a),
+        Command::Demos(a) => demos::demos(a),
+        Command::Infill(a) => infill::infill(a),
+        Command::Inspect(a) => inspect::inspect(a),
+        Command::Bench(a) => bench::bench(a),
+        Command::Trace(a) => trace::trace(a),
+        Command::Train(a) => train::train(a),
+        Command::Eval(a) => train::eval(a),
+        Command::Pipeline(a) => pipeline::pipeline(a),
+    }
+}
+
+/// Runs a command line (without the program name) as `virl` would, and returns its JSON report;
+/// a failed command (a failed check too) is an error.
+pub fn run_line(args: &[String]) -> anyhow::Result<Value> {
+    let cli = Cli::try_parse_from(std::iter::once("virl".to_string()).chain(args.iter().cloned()))
+        .map_err(|e| anyhow::anyhow!("{}", e.to_string().trim_end()))?;
+    let report = dispatch(cli.command)?;
+    if let Some(why) = report.failure {
+        anyhow::bail!("{why}");
+    }
+    Ok(report.json)
 }
 
 /// What a command reports: the JSON object and its human summary. `failure` makes the exit
@@ -115,21 +150,7 @@ fn main() -> ExitCode {
     install_stop_handlers();
     virl_agents::nn::keep_freed_memory();
     let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Robots(a) => robots::robots(a),
-        Command::Fk(a) => robots::fk(a),
-        Command::FkData(a) => mapper::fk_data(a),
-        Command::Rollout(a) => mapper::rollout_cmd(a),
-        Command::Scene(a) => scene::scene(a),
-        Command::CheckEnv(a) => scene::check_env(a),
-        Command::Demos(a) => demos::demos(a),
-        Command::Infill(a) => infill::infill(a),
-        Command::Inspect(a) => inspect::inspect(a),
-        Command::Bench(a) => bench::bench(a),
-        Command::Trace(a) => trace::trace(a),
-        Command::Train(a) => train::train(a),
-        Command::Eval(a) => train::eval(a),
-    };
+    let result = dispatch(cli.command);
     match result {
         Ok(report) => {
             let text = if cli.json { report.json.to_string() } else { report.text.trim_end().to_string() };

@@ -341,7 +341,11 @@ pub struct RolloutArgs {
     /// controller, FILE's stem + `-<controller>.rrd` beside it for several.
     #[arg(long, value_name = "FILE.rrd")]
     record: Option<PathBuf>,
-    /// Replace an existing recording.
+    /// Draw each controller's first episode's joint angles over time into this PNG (one chart
+    /// per controller).
+    #[arg(long, value_name = "FILE.png")]
+    plot: Option<PathBuf>,
+    /// Replace an existing recording or plot.
     #[arg(long)]
     force: bool,
     /// Scene settings.
@@ -356,6 +360,13 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
     use virl_agents::mapper::rollout::rollout_with;
     let kind: virl_scenes::SceneKind = args.task.into();
     let mut recordings: Vec<String> = Vec::new();
+    let mut charts: Vec<virl_agents::plot::Panel> = Vec::new();
+    if let Some(p) = &args.plot
+        && !args.force
+        && std::fs::symlink_metadata(p).is_ok()
+    {
+        bail!("--plot: {}: already exists (pass --force to replace it)", p.display());
+    }
     let spec = args.scene.build(kind)?;
     let device = virl_agents::nn::device(0);
     let policy = match &args.policy {
@@ -427,10 +438,31 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         if let Some(r) = &record {
             recordings.push(r.display().to_string());
         }
+        let names = virl_robots::Robot::builtin(virl_scenes::scene_robot(kind))
+            .actuated_joints()
+            .map(|j| j.name.clone())
+            .collect::<Vec<_>>();
+        charts.push(virl_agents::plot::Panel {
+            title: name.to_string(),
+            series: names
+                .iter()
+                .enumerate()
+                .map(|(k, j)| (j.clone(), m.first_episode.iter().map(|(t, q)| (*t, q[k].to_degrees())).collect()))
+                .collect(),
+        });
         pb.finish_and_clear();
         out.insert(name.into(), serde_json::to_value(&m)?);
     }
-    let value = json!({"task": kind.name(), "policy": args.policy.as_ref().map_or("expert".to_string(), |p| p.display().to_string()), "episodes": args.episodes, "seed": args.seed, "controllers": out, "recordings": recordings});
+    if let Some(p) = &args.plot {
+        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| anyhow::anyhow!("--plot: {}: cannot create: {e}", dir.display()))?;
+        }
+        let tmp = virl_agents::plot::temp_png(p);
+        virl_agents::plot::panels(&tmp, &charts, "time (s)", "joint angle (°)", 640)?;
+        std::fs::rename(&tmp, p).map_err(|e| anyhow::anyhow!("--plot: {}: {e}", p.display()))?;
+    }
+    let value = json!({"task": kind.name(), "plot": args.plot.as_ref().map(|p| p.display().to_string()), "policy": args.policy.as_ref().map_or("expert".to_string(), |p| p.display().to_string()), "episodes": args.episodes, "seed": args.seed, "controllers": out, "recordings": recordings});
     Ok(Report::new(value, |v: &Value| {
         let mut s = format!(
             "{} in arm mode, {} acting, {} episodes from seed {}:\n",

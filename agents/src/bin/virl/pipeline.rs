@@ -1,0 +1,521 @@
+//! `virl pipeline`: demonstrations → in-fill → imitation → the mapper's networks → arm rollouts
+//! against the baseline → a run folder with `report.md`, `metrics.json`, the models, the
+//! figures the stages draw and Rerun recordings.
+//!
+//! Each stage runs the same command a user would (`virl demos`, `virl infill train`, …, parsed
+//! and checked as on the command line) and leaves `stages/<stage>.json` (its report and wall
+//! time, written beside and renamed) when it is done; a run started again on the same folder
+//! skips the stages that have one, so an interrupted run continues from the last finished stage.
+//!
+//! The imitation stage is behaviour cloning until AIRL runs on the tasks (AIRL runs on
+//! Pendulum: `virl train airl --task pendulum`); the rollouts' per-object tables use the
+//! simulated expert's actions (the same stream for every controller) and, beside them, the
+//! cloned policy's.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use serde_json::{Value, json};
+use virl_env::fsio::{Existing, write_atomic};
+
+use crate::Report;
+
+/// `virl pipeline`.
+#[derive(Args, Debug)]
+pub struct PipelineArgs {
+    /// The task.
+    #[arg(long)]
+    task: crate::args::Task,
+    /// Small budgets everywhere (about two minutes): 12 training episodes, quick in-fill and FK
+    /// networks, 3 rollout episodes per controller.
+    #[arg(long)]
+    quick: bool,
+    /// Seed of every stage (demonstrations, splits, networks, rollouts derive theirs from it).
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
+    seed: u64,
+    /// The run folder (default `runs/<task>` or `runs/<task>-quick`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+/// The budgets of a run.
+struct Budget {
+    train_episodes: usize,
+    test_episodes: usize,
+    fk_samples: usize,
+    fk_epochs: usize,
+    bc_epochs: usize,
+    rollout_episodes: usize,
+}
+
+impl Budget {
+    fn of(quick: bool) -> Budget {
+        if quick {
+            Budget {
+                train_episodes: 12,
+                test_episodes: 4,
+                fk_samples: 30_000,
+                fk_epochs: 25,
+                bc_epochs: 40,
+                rollout_episodes: 3,
+            }
+        } else {
+            Budget {
+                train_episodes: 120,
+                test_episodes: 30,
+                fk_samples: 200_000,
+                fk_epochs: 300,
+                bc_epochs: 200,
+                rollout_episodes: 10,
+            }
+        }
+    }
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+/// One stage: runs `commands` (each a `virl` command line, without `virl`) unless its marker
+/// exists; returns the reports, one per command.
+fn stage(
+    out: &Path,
+    name: &str,
+    k: usize,
+    n: usize,
+    commands: &[Vec<String>],
+    walls: &mut Vec<(String, f64)>,
+) -> Result<Vec<Value>> {
+    let marker = out.join("stages").join(format!("{name}.json"));
+    if let Ok(text) = std::fs::read_to_string(&marker)
+        && let Ok(v) = serde_json::from_str::<Value>(&text)
+        && let (Some(reports), Some(wall)) = (v["reports"].as_array(), v["wall_s"].as_f64())
+        && reports.len() == commands.len()
+    {
+        eprintln!("stage {k}/{n} {name}: done before ({})", marker.display());
+        walls.push((name.to_string(), wall));
+        return Ok(reports.clone());
+    }
+    eprintln!("stage {k}/{n} {name}");
+    let t = Instant::now();
+    let mut reports = Vec::new();
+    for c in commands {
+        let report = crate::run_line(c).with_context(|| format!("stage {name}: virl {}", c.join(" ")))?;
+        reports.push(report);
+        if virl_env::fsio::interrupted() {
+            bail!("stage {name}: interrupted");
+        }
+    }
+    let wall = t.elapsed().as_secs_f64();
+    walls.push((name.to_string(), wall));
+    let text =
+        serde_json::to_vec_pretty(&json!({"stage": name, "wall_s": wall, "commands": commands, "reports": reports}))?;
+    std::fs::create_dir_all(out.join("stages"))
+        .with_context(|| format!("{}: cannot create", out.join("stages").display()))?;
+    write_atomic(&marker, &text, Existing::Replace)?;
+    Ok(reports)
+}
+
+fn line(parts: &[&str]) -> Vec<String> {
+    parts.iter().map(|p| p.to_string()).collect()
+}
+
+/// Runs `virl pipeline`.
+pub fn pipeline(args: PipelineArgs) -> Result<Report> {
+    let start = Instant::now();
+    let kind: virl_scenes::SceneKind = args.task.into();
+    let task = kind.name();
+    let b = Budget::of(args.quick);
+    let out = args.out.clone().unwrap_or_else(|| {
+        PathBuf::from("runs").join(if args.quick { format!("{task}-quick") } else { task.to_string() })
+    });
+    std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create the run folder", out.display()))?;
+    let seed = args.seed;
+    let (robot, baseline) = match kind {
+        virl_scenes::SceneKind::Onion => ("sawyer", "rrt"),
+        virl_scenes::SceneKind::Pour => ("lbr_iisy", "rrt-connect"),
+    };
+    let d = |p: &str| out.join(p);
+    let n = 6;
+    let mut walls = Vec::new();
+    let num = |v: usize| v.to_string();
+    let seed_plus = |k: u64| seed.wrapping_add(k).to_string();
+
+    // 1. Demonstrations: subject 1 for training; new seeds of subject 1 and subject 2 held out.
+    let demos = stage(
+        &out,
+        "demos",
+        1,
+        n,
+        &[
+            line(&[
+                "demos",
+                "--task",
+                task,
+                "--episodes",
+                &num(b.train_episodes),
+                "--seed",
+                &seed_plus(0),
+                "--out",
+                &s(&d("demos/train")),
+                "--force",
+                "--json",
+            ]),
+            line(&[
+                "demos",
+                "--task",
+                task,
+                "--episodes",
+                &num(b.test_episodes),
+                "--seed",
+                &seed_plus(10_000),
+                "--out",
+                &s(&d("demos/test")),
+                "--force",
+                "--json",
+            ]),
+            line(&[
+                "demos",
+                "--task",
+                task,
+                "--episodes",
+                &num(b.test_episodes),
+                "--seed",
+                &seed_plus(20_000),
+                "--subject",
+                "2",
+                "--out",
+                &s(&d("demos/subject2")),
+                "--force",
+                "--json",
+            ]),
+        ],
+        &mut walls,
+    )?;
+
+    // 2. In-fill: train on the training episodes, fill every folder.
+    let mut train_infill = line(&[
+        "infill",
+        "train",
+        "--demos",
+        &s(&d("demos/train")),
+        "--out",
+        &s(&d("models/infill")),
+        "--seed",
+        &seed_plus(0),
+        "--force",
+        "--json",
+    ]);
+    if args.quick {
+        train_infill.push("--quick".into());
+    }
+    let infill = stage(
+        &out,
+        "infill",
+        2,
+        n,
+        &[
+            train_infill,
+            line(&[
+                "infill",
+                "apply",
+                "--model",
+                &s(&d("models/infill")),
+                "--demos",
+                &s(&d("demos/train")),
+                "--out",
+                &s(&d("demos/train_filled")),
+                "--force",
+                "--json",
+            ]),
+            line(&[
+                "infill",
+                "apply",
+                "--model",
+                &s(&d("models/infill")),
+                "--demos",
+                &s(&d("demos/test")),
+                "--out",
+                &s(&d("demos/test_filled")),
+                "--force",
+                "--json",
+            ]),
+            line(&[
+                "infill",
+                "apply",
+                "--model",
+                &s(&d("models/infill")),
+                "--demos",
+                &s(&d("demos/subject2")),
+                "--out",
+                &s(&d("demos/subject2_filled")),
+                "--force",
+                "--json",
+            ]),
+        ],
+        &mut walls,
+    )?;
+
+    // 3. Imitation (behaviour cloning, the previous action as a Markov extra), LBA held out.
+    let bc_config = d("models/bc_config.json");
+    std::fs::create_dir_all(d("models")).with_context(|| format!("{}: cannot create", d("models").display()))?;
+    write_atomic(
+        &bc_config,
+        json!({"max_epochs": b.bc_epochs, "previous_action": true}).to_string().as_bytes(),
+        Existing::Replace,
+    )?;
+    let imitation = stage(
+        &out,
+        "imitation",
+        3,
+        n,
+        &[
+            line(&[
+                "train",
+                "bc",
+                "--task",
+                task,
+                "--demos",
+                &s(&d("demos/train_filled")),
+                "--out",
+                &s(&d("models/policy")),
+                "--config",
+                &s(&bc_config),
+                "--seed",
+                &seed_plus(0),
+                "--force",
+                "--json",
+            ]),
+            line(&["eval", "--model", &s(&d("models/policy")), "--demos", &s(&d("demos/test_filled")), "--json"]),
+            line(&["eval", "--model", &s(&d("models/policy")), "--demos", &s(&d("demos/subject2_filled")), "--json"]),
+        ],
+        &mut walls,
+    )?;
+
+    // 4. The mapper's FK network.
+    let fk_config = d("models/fk_config.json");
+    write_atomic(&fk_config, json!({"max_epochs": b.fk_epochs}).to_string().as_bytes(), Existing::Replace)?;
+    let mapper = stage(
+        &out,
+        "mapper",
+        4,
+        n,
+        &[
+            line(&[
+                "fk-data",
+                "--robot",
+                robot,
+                "--samples",
+                &num(b.fk_samples),
+                "--seed",
+                &seed_plus(0),
+                "--out",
+                &s(&d("models/fk_data.json")),
+                "--force",
+                "--json",
+            ]),
+            line(&[
+                "train",
+                "fk",
+                "--data",
+                &s(&d("models/fk_data.json")),
+                "--out",
+                &s(&d("models/fk")),
+                "--config",
+                &s(&fk_config),
+                "--seed",
+                &seed_plus(0),
+                "--force",
+                "--json",
+            ]),
+        ],
+        &mut walls,
+    )?;
+
+    // 5. Arm rollouts on new seeds: the expert's actions and the cloned policy's, through the
+    // mapper, the paper's baseline and the DLS IK.
+    let controllers = format!("mapper,{baseline},dls");
+    let rollouts = stage(
+        &out,
+        "rollouts",
+        5,
+        n,
+        &[
+            line(&[
+                "rollout",
+                "--task",
+                task,
+                "--controller",
+                &controllers,
+                "--episodes",
+                &num(b.rollout_episodes),
+                "--seed",
+                &seed_plus(1000),
+                "--fk",
+                &s(&d("models/fk")),
+                "--record",
+                &s(&d("recordings/expert.rrd")),
+                "--plot",
+                &s(&d("figures/joints_expert.png")),
+                "--force",
+                "--json",
+            ]),
+            line(&[
+                "rollout",
+                "--task",
+                task,
+                "--controller",
+                &controllers,
+                "--episodes",
+                &num(b.rollout_episodes),
+                "--seed",
+                &seed_plus(1000),
+                "--fk",
+                &s(&d("models/fk")),
+                "--policy",
+                &s(&d("models/policy")),
+                "--record",
+                &s(&d("recordings/policy.rrd")),
+                "--plot",
+                &s(&d("figures/joints_policy.png")),
+                "--force",
+                "--json",
+            ]),
+        ],
+        &mut walls,
+    )?;
+
+    // 6. The report.
+    eprintln!("stage 6/{n} report");
+    let t = Instant::now();
+    let tables = std::fs::read_to_string(d("models/infill/tables.md")).unwrap_or_else(|_| "(no tables)".into());
+    let lba = json!({"new_seeds": imitation[1], "subject2": imitation[2], "train": imitation[0]});
+    let mut stages = serde_json::Map::new();
+    for (name, wall) in &walls {
+        stages.insert(name.clone(), json!(wall));
+    }
+    stages.insert("report".into(), json!(t.elapsed().as_secs_f64()));
+    let metrics = json!({
+        "task": task,
+        "quick": args.quick,
+        "seed": seed,
+        "controllers": rollouts[0]["controllers"],
+        "policy_controllers": rollouts[1]["controllers"],
+        "lba": lba,
+        "infill": infill[0],
+        "mapper": mapper[1],
+        "demos": {"train": demos[0], "test": demos[1], "subject2": demos[2]},
+        "stages": stages,
+        "wall_s": start.elapsed().as_secs_f64(),
+    });
+    write_atomic(&d("metrics.json"), &serde_json::to_vec_pretty(&metrics)?, Existing::Replace)?;
+    let report = report_markdown(&metrics, &tables, &b, baseline);
+    write_atomic(&d("report.md"), report.as_bytes(), Existing::Replace)?;
+    let summary = json!({"out": s(&out), "report": s(&d("report.md")), "metrics": s(&d("metrics.json")), "wall_s": metrics["wall_s"], "stages": metrics["stages"]});
+    Ok(Report::new(summary, |v| {
+        format!(
+            "pipeline {task}: {} ({:.0} s)\nreport: {}\nmetrics: {}",
+            v["out"].as_str().unwrap_or(""),
+            v["wall_s"].as_f64().unwrap_or(0.0),
+            v["report"].as_str().unwrap_or(""),
+            v["metrics"].as_str().unwrap_or("")
+        )
+    }))
+}
+
+/// The paper's per-object rows (Tables 5 and 6): (controller, time s, jerkiness °, displacement m).
+fn paper_rows(task: &str) -> [(&'static str, f64, f64, f64); 2] {
+    match task {
+        "onion" => [("RRT", 30.87, 914.0, 5.12), ("mapper", 14.75, 265.0, 2.73)],
+        _ => [("RRT-Connect", 44.12, 1334.0, 6.48), ("mapper", 33.80, 359.0, 3.50)],
+    }
+}
+
+fn ms(m: &Value, k: &str, digits: usize) -> String {
+    match (m[k]["mean"].as_f64(), m[k]["std"].as_f64()) {
+        (Some(a), Some(b)) if a.is_finite() => format!("{a:.digits$} ± {b:.digits$}"),
+        _ => "–".into(),
+    }
+}
+
+fn rollout_table(cs: &Value) -> String {
+    let mut t = String::from(
+        "| controller | time / object (s) | jerkiness / object (°) | displacement / object (m) | SPARC | LDLJ | DTW to the human (m) | objects | episodes succeeding | liquid right |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    if let Some(cs) = cs.as_object() {
+        for (name, m) in cs {
+            t += &format!(
+                "| {name} | {} | {} | {} | {} | {} | {} | {} / {} | {:.0} % | {} |\n",
+                ms(m, "time_s", 2),
+                ms(m, "jerkiness_deg", 0),
+                ms(m, "displacement_m", 2),
+                ms(m, "sparc", 2),
+                ms(m, "ldlj", 1),
+                ms(m, "dtw_m", 3),
+                m["objects"],
+                m["objects_total"],
+                100.0 * m["success_rate"].as_f64().unwrap_or(0.0),
+                m["liquid_right_fraction"].as_f64().map_or("–".to_string(), |l| format!("{:.0} %", 100.0 * l)),
+            );
+        }
+    }
+    t
+}
+
+fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -> String {
+    let task = m["task"].as_str().unwrap_or("");
+    let pct = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{:.1} %", 100.0 * x));
+    let mut r =
+        format!("# virl pipeline: {task}{}\n\n", if m["quick"].as_bool() == Some(true) { " (quick)" } else { "" });
+    r += &format!(
+        "Seed {}. Demonstrations: {} training episodes of subject 1 (seeds from {}), {} held-out episodes of subject 1 on new seeds and {} of subject 2. FK network: {} samples, at most {} epochs. Rollouts: {} episodes per controller on seeds from {}. Baseline: {baseline}. Wall time {:.0} s.\n\n",
+        m["seed"],
+        b.train_episodes,
+        m["seed"],
+        b.test_episodes,
+        b.test_episodes,
+        b.fk_samples,
+        b.fk_epochs,
+        b.rollout_episodes,
+        m["seed"].as_u64().unwrap_or(0) + 1000,
+        m["wall_s"].as_f64().unwrap_or(0.0),
+    );
+    r += "## Stages\n\n| stage | wall time (s) |\n| --- | --- |\n";
+    for k in ["demos", "infill", "imitation", "mapper", "rollouts", "report"] {
+        r += &format!("| {k} | {:.1} |\n", m["stages"][k].as_f64().unwrap_or(0.0));
+    }
+    r += "\n## In-fill (the paper's Tables 2 and 4)\n\n";
+    r += infill_tables.trim();
+    r += "\n\n## Imitation: LBA (the paper: AIRL 90.4 %)\n\n";
+    r += "The imitation stage is behaviour cloning with the previous action as a Markov extra (AIRL runs on Pendulum only so far).\n\n";
+    r += "| held out | LBA | LBA at the true state | majority class | random | cosine | steps |\n| --- | --- | --- | --- | --- | --- | --- |\n";
+    for (name, key) in [("subject 1, new seeds", "new_seeds"), ("subject 2", "subject2")] {
+        let e = &m["lba"][key];
+        r += &format!(
+            "| {name} | {} | {} | {} | {} | {} | {} |\n",
+            pct(&e["lba"]),
+            pct(&e["lba_true_state"]),
+            pct(&e["majority_lba"]),
+            pct(&e["random_lba"]),
+            e["cosine"].as_f64().map_or("–".into(), |c| format!("{c:.2}")),
+            e["steps"]
+        );
+    }
+    r += &format!(
+        "\n## Arm rollouts (the paper's Table {}), per object, mean ± std\n\nThe simulated expert's actions, the same for every controller:\n\n",
+        if task == "onion" { 5 } else { 6 }
+    );
+    r += &rollout_table(&m["controllers"]);
+    r += "\nJoint angles of the first episode, per controller: `figures/joints_expert.png`.\n\n![joint angles](figures/joints_expert.png)\n\nThe cloned policy's actions (`figures/joints_policy.png`):\n\n";
+    r += &rollout_table(&m["policy_controllers"]);
+    r += "\nThe paper's numbers (real robots, MoveIt baselines planned per sub-task):\n\n| controller | time / object (s) | jerkiness / object (°) | displacement / object (m) |\n| --- | --- | --- | --- |\n";
+    for (c, t, j, d) in paper_rows(task) {
+        r += &format!("| {c} | {t:.2} | {j:.0} | {d:.2} |\n");
+    }
+    r += "\nHere the baselines plan every 100 ms towards the policy's next target and take the straight joint motion when it is free; see the README (arm rollouts) for what that means for the comparison.\n\n";
+    r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), the FK network (`fk/`, with its loss curve `fk_loss.png`).
+- `figures/`: the joint angles over time of each controller's first rollout episode. Not drawn yet: the human's joint angles beside them, the in-fill sweep.\n- `recordings/`: the first rollout episode of each controller (`expert-<controller>.rrd`, `policy-<controller>.rrd`); open with `rerun FILE`.\n- `stages/`: each stage's commands and reports.\n";
+    r
+}

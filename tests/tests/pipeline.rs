@@ -1,0 +1,90 @@
+//! The quick pipeline, end to end through the `virl` binary, on its fixed seeds: the run folder
+//! it promises, sorting and pouring success, the LBA above the majority class, the mapper ahead
+//! of RRT-Connect on pouring, and a rerun that continues from the finished stages.
+//!
+//! Symptom guarded against: a stage that stops producing what the next one reads, a change that
+//! loses sorting success or the pouring ordering, a resume that redoes finished work. Replay a
+//! failure with `virl pipeline --task onion --quick --out DIR`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+
+fn virl_path() -> PathBuf {
+    // This test runs from <target>/<profile>/deps/; the binary is in <target>/<profile>/.
+    let exe = std::env::current_exe().expect("test binary path");
+    let dir = exe.parent().and_then(Path::parent).expect("target folder");
+    let bin = dir.join(format!("virl{}", std::env::consts::EXE_SUFFIX));
+    assert!(bin.exists(), "{} is missing: run the suite with `cargo test --workspace`", bin.display());
+    bin
+}
+
+/// Runs the quick pipeline into `out`; returns its stderr.
+fn pipeline(task: &str, out: &Path) -> String {
+    let o = Command::new(virl_path())
+        .args(["pipeline", "--task", task, "--quick", "--out", out.to_str().unwrap(), "--json"])
+        .output()
+        .expect("spawn virl");
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "virl pipeline --task {task} failed:\n{stderr}");
+    stderr
+}
+
+fn metrics(out: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    pipeline("onion", &out);
+    for f in [
+        "report.md",
+        "metrics.json",
+        "figures/joints_expert.png",
+        "figures/joints_policy.png",
+        "recordings/expert-mapper.rrd",
+        "recordings/expert-rrt.rrd",
+        "models/fk/fk.bpk",
+        "models/infill/tables.md",
+        "models/policy/bc.json",
+        "stages/rollouts.json",
+    ] {
+        assert!(out.join(f).is_file(), "missing {f}");
+    }
+    let m = metrics(&out);
+    for c in ["mapper", "rrt", "dls"] {
+        assert_eq!(m["controllers"][c]["success_rate"], 1.0, "{c}: {}", m["controllers"][c]);
+    }
+    let lba = &m["lba"]["new_seeds"];
+    assert!(lba["lba"].as_f64().unwrap() > lba["majority_lba"].as_f64().unwrap(), "{lba}");
+    let stages = m["stages"].as_object().unwrap();
+    for s in ["demos", "infill", "imitation", "mapper", "rollouts", "report"] {
+        assert!(stages.contains_key(s), "{stages:?}");
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("Table 2") && report.contains("Table 5") && report.contains("30.87"), "{report}");
+    // Interrupted after the mapper stage: the rerun skips the first four and redoes the rollouts,
+    // to the same numbers.
+    std::fs::remove_file(out.join("stages/rollouts.json")).unwrap();
+    let stderr = pipeline("onion", &out);
+    assert_eq!(stderr.matches("done before").count(), 4, "{stderr}");
+    assert_eq!(metrics(&out)["controllers"], m["controllers"]);
+}
+
+#[test]
+fn the_quick_pour_pipeline_pours_right_and_the_mapper_beats_rrt_connect() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    pipeline("pour", &out);
+    let m = metrics(&out);
+    let (mapper, rrtc) = (&m["controllers"]["mapper"], &m["controllers"]["rrt_connect"]);
+    assert_eq!(mapper["objects"], mapper["objects_total"], "{mapper}");
+    assert!(mapper["liquid_right_fraction"].as_f64().unwrap() >= 0.9, "{mapper}");
+    for k in ["time_s", "jerkiness_deg", "displacement_m"] {
+        let (a, b) = (mapper[k]["mean"].as_f64().unwrap(), rrtc[k]["mean"].as_f64().unwrap());
+        assert!(a < b, "{k}: mapper {a} vs RRT-Connect {b}");
+    }
+}
