@@ -342,7 +342,7 @@ pub struct RolloutArgs {
     #[arg(long, value_name = "FILE.rrd")]
     record: Option<PathBuf>,
     /// Draw each controller's first episode's joint angles over time into this PNG (one chart
-    /// per controller).
+    /// per controller), beside the human's arm angles in the same episode (hand mode).
     #[arg(long, value_name = "FILE.png")]
     plot: Option<PathBuf>,
     /// Replace an existing recording or plot.
@@ -454,6 +454,26 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         out.insert(name.into(), serde_json::to_value(&m)?);
     }
     if let Some(p) = &args.plot {
+        // The human's arm angles in the same episode (hand mode, the true keypoints), first.
+        let demo = virl_env::demos::record_episode(
+            &spec,
+            &virl_env::expert::subjects()[0],
+            args.seed,
+            &virl_env::perception::NoiseModel::default(),
+            virl_env::demos::DEMO_HORIZON,
+        )?;
+        let mut human: Vec<(String, Vec<(f64, f64)>)> =
+            virl_robots::symbolic::HumanAngle::ALL.iter().map(|a| (a.name().to_string(), Vec::new())).collect();
+        for st in &demo.steps {
+            if let Some([_, sh, el, wr, ix, th]) = st.keypoints_true {
+                let hand = [(ix[0] + th[0]) / 2.0, (ix[1] + th[1]) / 2.0, (ix[2] + th[2]) / 2.0];
+                let a = virl_agents::mapper::human::human_angles(&sh, &el, &wr, &hand);
+                for (k, v) in a.iter().enumerate() {
+                    human[k].1.push((st.t, v.to_degrees()));
+                }
+            }
+        }
+        charts.insert(0, virl_agents::plot::Panel { title: "human (arm angles)".into(), series: human });
         if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)
                 .map_err(|e| anyhow::anyhow!("--plot: {}: cannot create: {e}", dir.display()))?;

@@ -508,7 +508,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
         if task == "onion" { 5 } else { 6 }
     );
     r += &rollout_table(&m["controllers"]);
-    r += "\nJoint angles of the first episode, per controller: `figures/joints_expert.png`.\n\n![joint angles](figures/joints_expert.png)\n\nThe cloned policy's actions (`figures/joints_policy.png`):\n\n";
+    r += "\nJoint angles of the first episode, per controller, beside the human's arm angles: `figures/joints_expert.png`.\n\n![joint angles](figures/joints_expert.png)\n\nThe cloned policy's actions (`figures/joints_policy.png`):\n\n";
     r += &rollout_table(&m["policy_controllers"]);
     r += "\nThe paper's numbers (real robots, MoveIt baselines planned per sub-task):\n\n| controller | time / object (s) | jerkiness / object (°) | displacement / object (m) |\n| --- | --- | --- | --- |\n";
     for (c, t, j, d) in paper_rows(task) {
@@ -516,6 +516,6 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     }
     r += "\nHere the baselines plan every 100 ms towards the policy's next target and take the straight joint motion when it is free; see the README (arm rollouts) for what that means for the comparison.\n\n";
     r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), the FK network (`fk/`, with its loss curve `fk_loss.png`).
-- `figures/`: the joint angles over time of each controller's first rollout episode. Not drawn yet: the human's joint angles beside them, the in-fill sweep.\n- `recordings/`: the first rollout episode of each controller (`expert-<controller>.rrd`, `policy-<controller>.rrd`); open with `rerun FILE`.\n- `stages/`: each stage's commands and reports.\n";
+- `figures/`: the joint angles over time of each controller's first rollout episode, beside the human's arm angles in the same episode (the paper's trajectory figure). Not drawn yet: the in-fill sweep.\n- `recordings/`: the first rollout episode of each controller (`expert-<controller>.rrd`, `policy-<controller>.rrd`); open with `rerun FILE`.\n- `stages/`: each stage's commands and reports.\n";
     r
 }
