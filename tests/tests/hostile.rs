@@ -201,7 +201,13 @@ fn bad_files(dir: &Path, ext: &str, valid: &[u8], value: &str) -> Vec<(PathBuf, 
         put("truncated_end", &valid[..valid.len().saturating_sub(3)], "truncated at the end");
     }
     put("binary", &[0u8, 159, 146, 150, 255, 0, 1, 2, 254], "binary");
-    put("truncated", &valid[..valid.len() / 2], "truncated");
+    // Cut half-way; a TOML file just after a key's `=` (a cut inside a comment would still parse).
+    let mid = valid.len() / 2;
+    let cut = match ext {
+        "toml" => valid[mid..].windows(3).position(|w| w == b" = ").map_or(mid, |i| mid + i + 3),
+        _ => mid,
+    };
+    put("truncated", &valid[..cut], "truncated");
     put("nested", format!("{}{}", "[".repeat(50_000), "]".repeat(50_000)).as_bytes(), "deep nesting");
     put("nan", text.replacen(value, "nan", 1).as_bytes(), "a NaN value");
     put("huge_number", text.replacen(value, "1e999", 1).as_bytes(), "a huge value");
