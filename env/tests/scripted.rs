@@ -41,3 +41,35 @@ fn scripted_pour_fills_the_matching_container() {
     assert!(poured as f64 >= 0.9 * n as f64, "poured {poured} of {n}; phases {:?}", script.events);
     assert_eq!(s.region_of(o), Region::Bin, "bottle at {:?}", s.object_pose(o).translation);
 }
+
+/// A joint commanded to hold still stays still while the others move: the Sawyer's right_j6
+/// (held at 0 by the pick-and-place) over 10 s of the onion script, sampled every 100 ms like
+/// the jerkiness metric. With the former critically damped gains (10⁴ / 200) it moved 1.33° and
+/// strayed 0.0036 rad from its command; the test fails above 0.5° or 0.001 rad.
+#[test]
+fn a_held_joint_does_not_chatter() {
+    let spec = SceneSpec::defaults(SceneKind::Onion);
+    let mut scene = Scene::new(&spec, 0, EffectorMode::Arm).unwrap();
+    let mut script = PickPlace::new(&scene).unwrap();
+    let last = scene.arm().unwrap().dof() - 1;
+    let mut previous = scene.arm_joints().unwrap()[last];
+    let (mut moved, mut strayed, mut others, mut k) = (0.0f64, 0.0f64, 0.0f64, 0u64);
+    let mut previous_all = scene.arm_joints().unwrap();
+    script
+        .run(&mut scene, 10.0, |s, _| {
+            k += 1;
+            if k % 12 == 0 {
+                let q = s.arm_joints().unwrap();
+                let cmd = s.arm().unwrap().command()[last];
+                moved += (q[last] - previous).abs().to_degrees();
+                strayed = strayed.max((q[last] - cmd).abs());
+                others += q[..last].iter().zip(&previous_all[..last]).map(|(a, b)| (a - b).abs()).sum::<f64>();
+                previous = q[last];
+                previous_all = q;
+            }
+            Ok::<(), virl_scenes::Error>(())
+        })
+        .unwrap();
+    assert!(others.to_degrees() > 100.0, "the other joints moved {:.1}°", others.to_degrees());
+    assert!(moved < 0.5 && strayed < 0.001, "right_j6 moved {moved:.3}° and strayed {strayed:.5} rad");
+}
