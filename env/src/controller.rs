@@ -17,6 +17,18 @@ pub struct TcpTarget {
     pub last_joint_offset: f64,
 }
 
+impl TcpTarget {
+    /// Adds the target's `last_joint_offset` to the last joint of `q`, within its limits.
+    pub fn turn_last_joint(&self, robot: &Robot, q: &mut [f64]) {
+        if self.last_joint_offset != 0.0
+            && let Some(last) = q.len().checked_sub(1)
+        {
+            let lim = robot.limits()[last];
+            q[last] = (q[last] + self.last_joint_offset).clamp(lim.lower, lim.upper);
+        }
+    }
+}
+
 /// Turns a TCP target into joint commands for a robot.
 pub trait ArmController {
     /// Joint command for `target`, given the current command `q` (the controller may warm-start
@@ -95,11 +107,7 @@ impl ArmController for DlsIkController {
         // The solver returns its best effort when it does not converge; an error means bad input.
         let mut sol = tcp_ik(robot, tcp_link, world_from_root, target, &start, &self.options)?.q;
         self.base = Some(sol.clone());
-        if target.last_joint_offset != 0.0 {
-            let last = sol.len() - 1;
-            let lim = robot.limits()[last];
-            sol[last] = (sol[last] + target.last_joint_offset).clamp(lim.lower, lim.upper);
-        }
+        target.turn_last_joint(robot, &mut sol);
         Ok(sol)
     }
 

@@ -141,11 +141,7 @@ impl ArmController for MapperController {
         self.misses += usize::from(e >= self.cfg.tolerance_m);
         self.warm = Some(theta);
         let mut cmd = self.fk.map.with_mapped(&theta);
-        if target.last_joint_offset != 0.0 {
-            let last = cmd.len() - 1;
-            let lim = robot.limits()[last];
-            cmd[last] = (cmd[last] + target.last_joint_offset).clamp(lim.lower, lim.upper);
-        }
+        target.turn_last_joint(robot, &mut cmd);
         Ok(cmd)
     }
 

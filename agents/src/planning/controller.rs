@@ -242,11 +242,7 @@ impl ArmController for PlannerController {
             }
         }
         let mut goal = solution.q.clone();
-        if target.last_joint_offset != 0.0 {
-            let last = goal.len() - 1;
-            let lim = robot.limits()[last];
-            goal[last] = (goal[last] + target.last_joint_offset).clamp(lim.lower, lim.upper);
-        }
+        target.turn_last_joint(robot, &mut goal);
         if !solution.converged || !self.checker.is_free(&goal) {
             self.counters.held += 1;
             return Ok(q.to_vec());
