@@ -339,7 +339,7 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     assert_eq!(v["episodes"], 4);
     assert!(v["pairs"].as_u64().unwrap() > 100);
     let e = json(&["eval", "--model", &s(&model), "--demos", &s(&test), "--json"]);
-    for k in ["lba", "lba_true_state", "majority_lba", "random_lba"] {
+    for k in ["lba", "lba_true_state", "majority_lba", "random_lba", "task_success"] {
         let x = e[k].as_f64().unwrap_or_else(|| panic!("{k}: {e}"));
         assert!((0.0..=1.0).contains(&x), "{k}: {e}");
     }

@@ -399,3 +399,56 @@ pub fn load(dir: &Path, device: &Device) -> Result<(BcPolicy, BcFile)> {
     let previous_action = file.config.previous_action;
     Ok((BcPolicy { net, snapshot, input: file.input.clone(), output: file.output.clone(), previous_action }, file))
 }
+
+/// The share of a folder's simulated episodes that the policy completes itself, on the ground
+/// truth: each episode's scene settings and seed, hand mode, the demonstrations' horizon and
+/// early termination, the policy acting on the environment's observation (and its previous
+/// action if it takes one). Imported recordings have no scene to replay and are left out;
+/// `None` when no episode is left.
+pub fn task_success(policy: &BcPolicy, dir: &Path) -> Result<Option<f64>> {
+    use virl_env::{Env, TaskConfig, TaskEnv};
+    let summary = validate_dir(dir)?;
+    let (mut runs, mut successes) = (0usize, 0usize);
+    for f in &summary.files {
+        let demo = read_demo(f)?;
+        if demo.source != "simulated" {
+            continue;
+        }
+        let kind = virl_scenes::SceneKind::from_name(&demo.task)?;
+        let mut spec = virl_scenes::SceneSpec::defaults(kind);
+        for (k, v) in &demo.spec {
+            spec.set(k, *v, &f.display().to_string())?;
+        }
+        let config =
+            TaskConfig { horizon: virl_env::demos::DEMO_HORIZON, early_termination: true, ..TaskConfig::default() };
+        let mut env = TaskEnv::new(spec, virl_scenes::EffectorMode::Hand, config)?;
+        let (mut obs, _) = env.reset(Some(demo.seed))?;
+        // The replay starts where the demonstration did.
+        if let Some(first) = demo.steps.first().and_then(|s| s.s_star.as_ref())
+            && first.iter().zip(&obs).any(|(a, b)| (a - b).abs() > 1e-6)
+        {
+            return Err(Error::file(f, "its scene does not replay: the first state differs from the recorded one"));
+        }
+        let mut previous = [0.0; 3];
+        loop {
+            if virl_env::fsio::interrupted() {
+                return Err(Error::invalid("task success", "interrupted"));
+            }
+            let features = observation_features(kind, &obs)
+                .ok_or_else(|| Error::invalid("task success", "the observation is not the task's"))?;
+            let mut x = features.to_vec();
+            if policy.previous_action {
+                x.extend_from_slice(&previous);
+            }
+            let a = policy.act(&x);
+            let step = env.step(&a)?;
+            (obs, previous) = (step.obs, a);
+            if step.terminated || step.truncated {
+                runs += 1;
+                successes += usize::from(step.info.success);
+                break;
+            }
+        }
+    }
+    Ok((runs > 0).then(|| successes as f64 / runs as f64))
+}

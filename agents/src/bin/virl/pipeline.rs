@@ -490,17 +490,18 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     r += infill_tables.trim();
     r += "\n\n## Imitation: LBA (the paper: AIRL 90.4 %)\n\n";
     r += "The imitation stage is behaviour cloning with the previous action as a Markov extra (AIRL runs on Pendulum only so far).\n\n";
-    r += "| held out | LBA | LBA at the true state | majority class | random | cosine | steps |\n| --- | --- | --- | --- | --- | --- | --- |\n";
+    r += "| held out | LBA | LBA at the true state | majority class | random | cosine | steps | the policy alone completes (hand mode) |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n";
     for (name, key) in [("subject 1, new seeds", "new_seeds"), ("subject 2", "subject2")] {
         let e = &m["lba"][key];
         r += &format!(
-            "| {name} | {} | {} | {} | {} | {} | {} |\n",
+            "| {name} | {} | {} | {} | {} | {} | {} | {} |\n",
             pct(&e["lba"]),
             pct(&e["lba_true_state"]),
             pct(&e["majority_lba"]),
             pct(&e["random_lba"]),
             e["cosine"].as_f64().map_or("–".into(), |c| format!("{c:.2}")),
-            e["steps"]
+            e["steps"],
+            pct(&e["task_success"])
         );
     }
     r += &format!(

@@ -249,18 +249,20 @@ pub fn eval(args: EvalArgs) -> Result<Report> {
     let (policy, file) = load(&args.model, &device)?;
     let episodes = load_pairs(&args.demos)?;
     let e = evaluate(&policy, &episodes, &file.baselines, 0)?;
-    let value = serde_json::to_value(&e)?;
+    let mut value = serde_json::to_value(&e)?;
+    value["task_success"] = json!(virl_agents::rl::bc::task_success(&policy, &args.demos)?);
     Ok(Report::new(value, |v: &Value| {
         let pct = |k: &str| v[k].as_f64().map_or("-".into(), |x| format!("{:.1} %", 100.0 * x));
         format!(
-            "LBA {} (at the true state {}), cosine {}, majority class {}, random {}; {} steps of {} episodes",
+            "LBA {} (at the true state {}), cosine {}, majority class {}, random {}; {} steps of {} episodes; the policy alone completes {} of the episodes (hand mode)",
             pct("lba"),
             pct("lba_true_state"),
             v["cosine"].as_f64().map_or("-".into(), |c| format!("{c:.3}")),
             pct("majority_lba"),
             pct("random_lba"),
             v["steps"],
-            v["episodes"]
+            v["episodes"],
+            pct("task_success")
         )
     }))
 }
