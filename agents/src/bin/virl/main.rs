@@ -43,7 +43,7 @@ enum Command {
     Fk(robots::FkArgs),
     /// Sample the forward kinematics of a robot's four mapped joints (data for `virl train fk`).
     FkData(mapper::FkDataArgs),
-    /// Run a task in arm mode through the mapper and the DLS IK, with per-object time, jerkiness and displacement.
+    /// Run a task in arm mode through the mapper, RRT, RRT-Connect or the DLS IK (the expert or a cloned policy acting), with the paper's per-object metrics.
     Rollout(mapper::RolloutArgs),
     /// Simulate a scene with a scripted pick-and-place, optionally recording it for Rerun.
     Scene(scene::SceneArgs),
