@@ -23,7 +23,10 @@
 //!   afterwards its true label is known;
 //! - *tilt*: holding a bottle that still holds more than 10 % of its liquid, the hand still, and the
 //!   mouth (once tilted) inside a container's footprint (3 cm from its walls) and above its rim: the bottle tilts 2 rad about the tool axis over 1 s, stays tilted until it is empty (or
-//!   3 s), and tilts back over 1 s (actions ignored meanwhile);
+//!   3 s), and tilts back over 1 s (actions ignored meanwhile). In arm mode the controllers are
+//!   asked for the tool level with a held bottle upright, along +x only near a bottle to grasp,
+//!   near a container and while pouring; a tool whose axis is not along +x (the mapper's follows
+//!   the arm's yaw) is moved during the tilt so the bottle's mouth goes where the hand's would;
 //! - *bottle release*: holding, moving slower than 0.25 m/s, TCP above the bin.
 //!
 //! **Object of interest** (ground truth): the held object; else, among objects not yet dealt with,
