@@ -14,14 +14,17 @@ pub fn register_font() {
     let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
 }
 
-/// The colours of successive series (colour-blind safe).
-pub const PALETTE: [RGBColor; 6] = [
+/// The colours of successive series (colour-blind safe: Okabe and Ito's, with grey), enough for
+/// the Sawyer's seven joints.
+pub const PALETTE: [RGBColor; 8] = [
     RGBColor(0, 114, 178),
     RGBColor(213, 94, 0),
     RGBColor(0, 158, 115),
     RGBColor(230, 159, 0),
     RGBColor(127, 127, 127),
     RGBColor(204, 121, 167),
+    RGBColor(86, 180, 233),
+    RGBColor(0, 0, 0),
 ];
 
 /// A temporary sibling of `path` that keeps the `.png` extension the backend needs.
