@@ -13,14 +13,7 @@ use std::time::{Duration, Instant};
 /// Longest a rejected input may take.
 const LIMIT: Duration = Duration::from_secs(30);
 
-fn virl_path() -> PathBuf {
-    // This test runs from <target>/<profile>/deps/; the binary is in <target>/<profile>/.
-    let exe = std::env::current_exe().expect("test binary path");
-    let dir = exe.parent().and_then(Path::parent).expect("target folder");
-    let bin = dir.join(format!("virl{}", std::env::consts::EXE_SUFFIX));
-    assert!(bin.exists(), "{} is missing: run the suite with `cargo test --workspace`", bin.display());
-    bin
-}
+use virl_tests::virl_path;
 
 struct Run {
     code: Option<i32>,

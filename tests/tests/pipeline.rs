@@ -6,19 +6,12 @@
 //! loses sorting success or the pouring ordering, a resume that redoes finished work. Replay a
 //! failure with `virl pipeline --task onion --quick --out DIR`.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use serde_json::Value;
 
-fn virl_path() -> PathBuf {
-    // This test runs from <target>/<profile>/deps/; the binary is in <target>/<profile>/.
-    let exe = std::env::current_exe().expect("test binary path");
-    let dir = exe.parent().and_then(Path::parent).expect("target folder");
-    let bin = dir.join(format!("virl{}", std::env::consts::EXE_SUFFIX));
-    assert!(bin.exists(), "{} is missing: run the suite with `cargo test --workspace`", bin.display());
-    bin
-}
+use virl_tests::virl_path;
 
 /// Runs the quick pipeline into `out`; returns its stderr.
 fn pipeline(task: &str, out: &Path) -> String {

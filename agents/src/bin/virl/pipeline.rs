@@ -337,55 +337,32 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     // 5. Arm rollouts on new seeds: the expert's actions and the cloned policy's, through the
     // mapper, the paper's baseline and the DLS IK.
     let controllers = format!("mapper,{baseline},dls");
-    let rollouts = stage(
-        &out,
-        "rollouts",
-        5,
-        n,
-        &[
-            line(&[
-                "rollout",
-                "--task",
-                task,
-                "--controller",
-                &controllers,
-                "--episodes",
-                &num(b.rollout_episodes),
-                "--seed",
-                &seed_plus(1000),
-                "--fk",
-                &s(&d("models/fk")),
-                "--record",
-                &s(&d("recordings/expert.rrd")),
-                "--plot",
-                &s(&d("figures/joints_expert.png")),
-                "--force",
-                "--json",
-            ]),
-            line(&[
-                "rollout",
-                "--task",
-                task,
-                "--controller",
-                &controllers,
-                "--episodes",
-                &num(b.rollout_episodes),
-                "--seed",
-                &seed_plus(1000),
-                "--fk",
-                &s(&d("models/fk")),
-                "--policy",
-                &s(&d("models/policy")),
-                "--record",
-                &s(&d("recordings/policy.rrd")),
-                "--plot",
-                &s(&d("figures/joints_policy.png")),
-                "--force",
-                "--json",
-            ]),
-        ],
-        &mut walls,
-    )?;
+    let rollout = |actor: &str| {
+        let mut l = line(&[
+            "rollout",
+            "--task",
+            task,
+            "--controller",
+            &controllers,
+            "--episodes",
+            &num(b.rollout_episodes),
+            "--seed",
+            &seed_plus(1000),
+            "--fk",
+            &s(&d("models/fk")),
+            "--record",
+            &s(&d(&format!("recordings/{actor}.rrd"))),
+            "--plot",
+            &s(&d(&format!("figures/joints_{actor}.png"))),
+            "--force",
+            "--json",
+        ]);
+        if actor == "policy" {
+            l.extend(["--policy".to_string(), s(&d("models/policy"))]);
+        }
+        l
+    };
+    let rollouts = stage(&out, "rollouts", 5, n, &[rollout("expert"), rollout("policy")], &mut walls)?;
 
     // 6. The report.
     eprintln!("stage 6/{n} report");
