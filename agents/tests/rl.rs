@@ -57,3 +57,83 @@ fn airl_learns_from_the_swing_up_expert_without_the_reward() {
     assert!(*report.disc_accuracy.last().unwrap() > 0.7, "{:?}", report.disc_accuracy);
     assert!(report.disc_loss.iter().all(|l| l.is_finite()));
 }
+
+#[test]
+fn airl_on_onion_demonstrations_learns_the_humans_actions() {
+    use virl_agents::rl::bc::{Baselines, Extras, evaluate as lba, grasp_offset, load_pairs};
+    use virl_agents::rl::task_airl::{TaskAirlConfig, train_task_airl};
+    use virl_env::demos::write_demos;
+    use virl_env::fsio::Existing;
+    use virl_scenes::{SceneKind, SceneSpec};
+    let dir = tempfile::tempdir().unwrap();
+    let spec = SceneSpec::defaults(SceneKind::Onion);
+    let subject = &virl_env::expert::subjects()[0];
+    let noise = virl_env::perception::NoiseModel::default();
+    let (train, test) = (dir.path().join("train"), dir.path().join("test"));
+    write_demos(&spec, subject, 0, 8, &train, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    write_demos(&spec, subject, 900, 3, &test, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    let offset = grasp_offset(&train).unwrap().expect("closed grips in view");
+    let episodes = load_pairs(&train, offset, false).unwrap();
+    let mut cfg = TaskAirlConfig::default();
+    cfg.airl.ppo.n_steps = 512;
+    cfg.airl.ppo.batch_size = 128;
+    cfg.bc.previous_action = true;
+    cfg.bc.held = true;
+    cfg.validate_every = 1;
+    let dev = device(0);
+    let (policy, report) = train_task_airl(&episodes, spec.clone(), &cfg, 4096, 0, &dev, |_| {}).unwrap();
+    assert_eq!(report.airl.timesteps, 4096);
+    assert_eq!(report.validation_lba.len(), 1 + 8);
+    assert!(report.airl.disc_loss.iter().all(|l| l.is_finite()), "{:?}", report.airl.disc_loss);
+    let e = lba(&policy, &load_pairs(&test, offset, false).unwrap(), &Baselines::of(&episodes), 0).unwrap();
+    // The floor: well above the majority class on new seeds (measured: 54.5 % against 28.5 %).
+    assert!(e.lba > e.majority_lba + 0.15, "{e:?}");
+    // Same seed, same policy (a device seeded otherwise changes nothing).
+    let (again, _) = train_task_airl(&episodes, spec, &cfg, 4096, 0, &device(5), |_| {}).unwrap();
+    let probe = policy.snapshot.mean(&[0.1; 14]);
+    assert_eq!(probe, again.snapshot.mean(&[0.1; 14]));
+    assert_eq!(policy.extras, Extras { previous_action: true, held: true });
+}
+
+#[test]
+fn the_hand_is_calibrated_to_the_grasp_point_from_perception_alone() {
+    use virl_agents::rl::bc::{grasp_offset, savitzky_golay};
+    use virl_env::demos::{read_demo, validate_dir, write_demos};
+    use virl_env::fsio::Existing;
+    use virl_scenes::{SceneKind, SceneSpec};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d");
+    let spec = SceneSpec::defaults(SceneKind::Onion);
+    let noise = virl_env::perception::NoiseModel::default();
+    let subject = &virl_env::expert::subjects()[0];
+    write_demos(&spec, subject, 3, 4, &out, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    let offset = grasp_offset(&out).unwrap().expect("closed grips in view");
+    // The truth: where the TCP is relative to the perceived hand, on average.
+    let (mut sum, mut n) = ([0.0; 3], 0.0);
+    for f in &validate_dir(&out).unwrap().files {
+        for s in &read_demo(f).unwrap().steps {
+            if let (Some(e), Some(t)) = (s.s.ee, &s.s_star) {
+                (0..3).for_each(|j| sum[j] += t[j] - e[j]);
+                n += 1.0;
+            }
+        }
+    }
+    let truth = sum.map(|v| v / n);
+    // 4–5 cm off, found within 2 cm per axis (a held onion's centre sits 1 cm below the TCP).
+    assert!(truth.iter().map(|v| v * v).sum::<f64>().sqrt() > 0.03, "{truth:?}");
+    for j in 0..3 {
+        assert!((offset[j] - truth[j]).abs() < 0.02, "axis {j}: {offset:?} against {truth:?}");
+    }
+    // The smoothing keeps a quadratic path, and a point too far from its neighbours is left alone.
+    let path: Vec<Option<[f64; 3]>> = (0..9).map(|t| Some([t as f64 * 0.01, (t * t) as f64 * 1e-3, 1.0])).collect();
+    let s = savitzky_golay(&path, f64::INFINITY);
+    for (a, b) in s.iter().zip(&path) {
+        for j in 0..3 {
+            assert!((a.unwrap()[j] - b.unwrap()[j]).abs() < 1e-12);
+        }
+    }
+    let mut jump = path.clone();
+    jump[4] = Some([1.0, 1.0, 1.0]);
+    assert_eq!(savitzky_golay(&jump, 0.05)[4], jump[4]);
+    assert_ne!(savitzky_golay(&jump, f64::INFINITY)[4], jump[4]);
+}

@@ -27,6 +27,10 @@ use crate::perception::Occluder;
 /// The keypoints, in the order files and detectors use.
 pub const KEYPOINTS: [&str; 6] = ["hip", "shoulder", "elbow", "wrist", "index", "thumb"];
 
+/// A closed hand's index-to-thumb distance as a share of the open hand's (fingers round an
+/// object).
+pub const GRIP_CLOSED_SHARE: f64 = 0.5;
+
 /// World positions of the six keypoints, m.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Keypoints(pub [[f64; 3]; 6]);
@@ -49,6 +53,8 @@ pub struct HumanBody {
     pub q: Vec<f64>,
     options: IkOptions,
     links: [usize; 6],
+    /// Whether the hand is closed on an object.
+    grip_closed: bool,
     thumb_in_hand: Point3<f64>,
     hip_in_base: Point3<f64>,
     station_y: f64,
@@ -108,6 +114,7 @@ impl HumanBody {
             time: 0.0,
             phase: 0.0,
             hip_height: human::HIP_HEIGHT * h,
+            grip_closed: false,
             arm_length: (human::UPPER_ARM + human::FOREARM + human::HAND * 0.5) * h,
             shoulder_height: human::SHOULDER_HEIGHT * h,
         })
@@ -117,6 +124,12 @@ impl HumanBody {
     pub fn with_sway_phase(mut self, phase: f64) -> HumanBody {
         self.phase = phase;
         self
+    }
+
+    /// Closes the hand on an object (`true`) or opens it: closed, the index and thumb tips are
+    /// half as far apart ([`GRIP_CLOSED_SHARE`]), about their unchanged midpoint.
+    pub fn set_grip(&mut self, closed: bool) {
+        self.grip_closed = closed;
     }
 
     /// The current forward lean and waist twist, rad.
@@ -208,14 +221,14 @@ impl HumanBody {
         };
         let at = |link: usize| w(Point3::from(poses[link].translation.vector));
         let hip = (self.world_from_pelvis * self.hip_in_base).coords;
-        Keypoints([
-            [hip.x, hip.y, hip.z],
-            at(self.links[1]),
-            at(self.links[2]),
-            at(self.links[3]),
-            at(self.links[4]),
-            w(poses[self.links[5]] * self.thumb_in_hand),
-        ])
+        let (mut index, mut thumb) = (at(self.links[4]), w(poses[self.links[5]] * self.thumb_in_hand));
+        if self.grip_closed {
+            for j in 0..3 {
+                let (m, d) = ((index[j] + thumb[j]) / 2.0, (index[j] - thumb[j]) / 2.0);
+                (index[j], thumb[j]) = (m + d * GRIP_CLOSED_SHARE, m - d * GRIP_CLOSED_SHARE);
+            }
+        }
+        Keypoints([[hip.x, hip.y, hip.z], at(self.links[1]), at(self.links[2]), at(self.links[3]), index, thumb])
     }
 
     /// The body's collision shapes (torso, legs, head, arms) as camera occluders, tagged with

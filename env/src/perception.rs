@@ -315,8 +315,11 @@ pub enum Detection {
     },
     /// Not detected.
     Missed(Missed),
-    /// Detected with a confidence below [`MIN_CONFIDENCE`]: treated as missed.
+    /// Detected with a confidence below [`MIN_CONFIDENCE`]: treated as missed, except that
+    /// perception may continue the track of an object it holds with it.
     Unsure {
+        /// Pixel and depth (with the same noise as a confident detection).
+        pixel: Pixel,
         /// Detector confidence, below 0.5.
         confidence: f64,
     },
@@ -385,9 +388,10 @@ impl Camera {
     }
 
     /// Detects a world point: projection, a ray cast for occlusion (the surface hit must be within
-    /// the tolerance of the point's depth, or be the target's own object), random misses, then
-    /// the confidence model (partial occlusion from four more rays around the target, position in
-    /// the image, motion blur, apparent size) and pixel and depth noise.
+    /// the tolerance of the point's depth, or be the target's own object; an object is occluded
+    /// only when its centre and the four rays around it are all blocked), random misses, then
+    /// the confidence model (partial occlusion from the share of those five rays that get
+    /// through, position in the image, motion blur, apparent size) and pixel and depth noise.
     pub fn detect_with(
         &self,
         scene: Option<&Scene>,
@@ -398,25 +402,30 @@ impl Camera {
         rng: &mut impl Rng,
     ) -> Detection {
         let Some(px) = self.project(p_world) else { return Detection::Missed(Missed::OutOfView) };
-        if self.blocked(scene, occluders, target, p_world, noise.occlusion_tolerance) {
+        let model = &noise.confidence;
+        let centre = !self.blocked(scene, occluders, target, p_world, noise.occlusion_tolerance);
+        // An object (it has extent) is seen while any of it is: its centre or a point of the ring
+        // around it (an onion in a hand shows around the fingers); a keypoint is seen only at its
+        // centre.
+        let is_object = target.own_object.is_some() && target.radius > 0.0;
+        let ring = (is_object && !centre || model.occlusion_power > 0.0 && target.radius > 0.0).then(|| {
+            let (x, y) = (self.pose.rotation * Vector3::x(), self.pose.rotation * Vector3::y());
+            RING.iter()
+                .filter(|(a, b)| {
+                    let p = p_world + (x * *a + y * *b) * target.radius;
+                    !self.blocked(scene, occluders, target, &p, noise.occlusion_tolerance)
+                })
+                .count()
+        });
+        if !centre && !(is_object && ring.unwrap_or(0) > 0) {
             return Detection::Missed(Missed::Occluded);
         }
         if noise.miss_probability > 0.0 && rng.random::<f64>() < noise.miss_probability {
             return Detection::Missed(Missed::Dropped);
         }
-        let model = &noise.confidence;
-        let visible = if model.occlusion_power > 0.0 && target.radius > 0.0 {
-            let (x, y) = (self.pose.rotation * Vector3::x(), self.pose.rotation * Vector3::y());
-            let seen = RING
-                .iter()
-                .filter(|(a, b)| {
-                    let p = p_world + (x * *a + y * *b) * target.radius;
-                    !self.blocked(scene, occluders, target, &p, noise.occlusion_tolerance)
-                })
-                .count();
-            (1 + seen) as f64 / (1 + RING.len()) as f64
-        } else {
-            1.0
+        let visible = match ring {
+            Some(seen) if model.occlusion_power > 0.0 => (usize::from(centre) + seen) as f64 / (1 + RING.len()) as f64,
+            _ => 1.0,
         };
         let k = &self.intrinsics;
         let edge = (((px.u - k.cx) / k.cx).powi(2) + ((px.v - k.cy) / k.cy).powi(2)).sqrt() / std::f64::consts::SQRT_2;
@@ -433,7 +442,7 @@ impl Camera {
             z: px.z + noise.depth_sigma * gaussian(rng),
         };
         if confidence < MIN_CONFIDENCE {
-            return Detection::Unsure { confidence };
+            return Detection::Unsure { pixel, confidence };
         }
         Detection::Seen { pixel, confidence }
     }

@@ -212,11 +212,15 @@ fn the_half_confidence_rule_fires_on_simulated_data() {
         .collect();
     let summary = summarize(&demos, Vec::new());
     assert!(summary.low_confidence_fraction > 0.0, "{summary:?}");
-    // Where it fired, the object of interest is missing and its label unknown.
+    // Where it fired with the grip open, the object of interest is missing and its label unknown.
     let unsure: Vec<_> = demos
         .iter()
         .flat_map(|d| &d.steps)
-        .filter(|s| s.objects.iter().any(|o| o.detection.missed == Some(Missed::LowConfidence)) && s.s.object.is_none())
+        .filter(|s| {
+            s.objects.iter().any(|o| o.detection.missed == Some(Missed::LowConfidence))
+                && s.s.object.is_none()
+                && s.s.held != Some(true)
+        })
         .collect();
     assert!(!unsure.is_empty());
     assert!(unsure.iter().all(|s| Label::from_code(SceneKind::Onion, s.s.label) == Label::Unknown));
@@ -231,4 +235,30 @@ fn the_half_confidence_rule_fires_on_simulated_data() {
     let demos: Vec<_> =
         (0..3).map(|seed| record_episode(&spec, &subjects()[0], seed, &sure, DEMO_HORIZON).unwrap()).collect();
     assert_eq!(summarize(&demos, Vec::new()).low_confidence_fraction, 0.0);
+}
+
+#[test]
+fn a_held_object_stays_the_object_of_interest() {
+    use virl_env::demos::{DEMO_HORIZON, record_episode};
+    use virl_env::expert::subjects;
+    let spec = SceneSpec::defaults(SceneKind::Onion);
+    let (mut steps, mut grip_right, mut carried, mut tracked) = (0, 0, 0, 0);
+    for seed in 0..3 {
+        let d = record_episode(&spec, &subjects()[0], seed, &NoiseModel::default(), DEMO_HORIZON).unwrap();
+        for s in &d.steps {
+            let truth = s.s_star.as_ref().unwrap();
+            let held = truth[10] > 0.5;
+            steps += 1;
+            grip_right += usize::from(s.s.held == Some(held));
+            if held && s.s.held == Some(true) {
+                carried += 1;
+                // The carried onion (its true position is the state's object), or missing for the in-fill.
+                let near = |p: &[f64; 3]| (0..3).map(|j| (p[j] - truth[4 + j]).powi(2)).sum::<f64>().sqrt() < 0.05;
+                tracked += usize::from(s.s.object.as_ref().is_none_or(near));
+            }
+        }
+    }
+    // The grip is seen from the index-to-thumb distance; it lags while a fingertip is missed.
+    assert!(grip_right as f64 > 0.85 * steps as f64, "{grip_right} of {steps}");
+    assert!(carried > 50 && tracked as f64 > 0.98 * carried as f64, "{tracked} of {carried}");
 }

@@ -114,7 +114,7 @@ fn step() -> impl Strategy<Value = StepRecord> {
                     keypoints_detected,
                     keypoints_3d,
                     objects,
-                    s: PerceivedState { ee, object, label },
+                    s: PerceivedState { ee, object, label, held: object.map(|o| o[0] > 0.0) },
                     a,
                     s_star,
                     a_star,

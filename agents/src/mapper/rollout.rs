@@ -193,12 +193,9 @@ pub fn rollout_with(
             let a = match actor {
                 Actor::Expert => expert.act(&env).0,
                 Actor::Policy(p) => {
-                    let f = crate::rl::bc::observation_features(spec.kind, &obs)
+                    let x = p
+                        .input_from_obs(spec.kind, &obs, &previous)
                         .ok_or_else(|| Error::invalid("policy", "the observation is not the task's"))?;
-                    let mut x = f.to_vec();
-                    if p.previous_action {
-                        x.extend_from_slice(&previous);
-                    }
                     p.act(&x)
                 }
             };

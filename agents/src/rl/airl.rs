@@ -48,6 +48,16 @@ pub struct AirlConfig {
     pub disc_learning_rate: f64,
     /// Discount of the shaping term (the generator's γ).
     pub gamma: f64,
+    /// Hidden widths of the reward g and the shaping potential h (imitation: 32, 32).
+    pub disc_hidden: Vec<usize>,
+    /// The reward and the potential see only the first this many state components (all when
+    /// null): a policy's input may carry extras that would tell expert from generator for the
+    /// wrong reason (e.g. the jitter of a perceived previous action).
+    pub disc_inputs: Option<usize>,
+    /// Rounds at the start in which the generator's update trains only its value network (the
+    /// advantages zeroed): a generator started from a cloned policy is not pushed around by a
+    /// critic that has not learnt anything yet.
+    pub value_warmup_rounds: usize,
 }
 
 impl Default for AirlConfig {
@@ -65,6 +75,9 @@ impl Default for AirlConfig {
             disc_batch: 512,
             disc_learning_rate: 1e-3,
             gamma: 0.95,
+            disc_hidden: vec![32, 32],
+            disc_inputs: None,
+            value_warmup_rounds: 0,
         }
     }
 }
@@ -106,9 +119,10 @@ pub struct AirlReport {
     pub true_returns: Vec<f64>,
 }
 
-fn rows(v: &[&Vec<f64>], device: &Device) -> Tensor<2> {
-    let d = v.first().map_or(0, |r| r.len());
-    let flat: Vec<f32> = v.iter().flat_map(|r| r.iter().map(|x| *x as f32)).collect();
+/// The first `k` components of each row.
+fn rows_upto(v: &[&Vec<f64>], k: usize, device: &Device) -> Tensor<2> {
+    let d = v.first().map_or(0, |r| r.len().min(k));
+    let flat: Vec<f32> = v.iter().flat_map(|r| r[..d].iter().map(|x| *x as f32)).collect();
     Tensor::from_data(TensorData::new(flat, [v.len(), d]), device)
 }
 
@@ -124,17 +138,47 @@ pub fn train_airl<E: Env>(
     timesteps: usize,
     seed: u64,
     device: &Device,
+    progress: impl FnMut(usize),
+) -> Result<(ActorCritic, Discriminator, AirlReport)> {
+    let model =
+        ActorCriticConfig::new(env.observation_space().dim(), env.action_space().dim()).init_seeded(seed, device);
+    train_airl_from(env, demos, cfg, model, timesteps, seed, device, progress, |_, _| Ok(()))
+}
+
+/// [`train_airl`] from a given generator (e.g. a cloned policy); `after_round(round, model)`
+/// runs after each round's update (validation, checkpoints; an error stops the run).
+#[allow(clippy::too_many_arguments)]
+pub fn train_airl_from<E: Env>(
+    env: &mut E,
+    demos: &Demos,
+    cfg: &AirlConfig,
+    mut model: ActorCritic,
+    timesteps: usize,
+    seed: u64,
+    device: &Device,
     mut progress: impl FnMut(usize),
+    mut after_round: impl FnMut(usize, &ActorCritic) -> Result<()>,
 ) -> Result<(ActorCritic, Discriminator, AirlReport)> {
     cfg.ppo.validate()?;
-    if demos.states.is_empty() || cfg.disc_batch == 0 || cfg.disc_updates == 0 {
-        return Err(Error::invalid("airl", "needs expert transitions and at least one discriminator step"));
+    if demos.states.is_empty() || cfg.disc_batch == 0 || cfg.disc_updates == 0 || cfg.disc_hidden.contains(&0) {
+        return Err(Error::invalid(
+            "airl",
+            "needs expert transitions, at least one discriminator step and no empty hidden layer",
+        ));
     }
     let d_obs = env.observation_space().dim();
-    let d_action = env.action_space().dim();
-    let mut model = ActorCriticConfig::new(d_obs, d_action).init_seeded(seed, device);
+    let k = cfg.disc_inputs.unwrap_or(d_obs);
+    if k == 0 || k > d_obs {
+        return Err(Error::invalid("airl", format!("disc_inputs = {k}: must be in 1..={d_obs}")));
+    }
+    if demos.states[0].len() != d_obs {
+        return Err(Error::invalid(
+            "airl",
+            format!("the expert states have {} numbers, the environment's {d_obs}", demos.states[0].len()),
+        ));
+    }
     let mut disc = {
-        let net = MlpConfig::new(d_obs, vec![32, 32], 1);
+        let net = MlpConfig::new(k, cfg.disc_hidden.clone(), 1);
         Discriminator {
             g: net.init_seeded(seed.wrapping_add(1), device),
             h: net.init_seeded(seed.wrapping_add(2), device),
@@ -172,7 +216,7 @@ pub fn train_airl<E: Env>(
             let logit =
                 |states: Vec<&Vec<f64>>, next: Vec<&Vec<f64>>, actions: Vec<&Vec<f64>>, disc: &Discriminator| {
                     let lp: Vec<f64> = states.iter().zip(&actions).map(|(s, a)| snap.log_prob(s, a)).collect();
-                    disc.f(rows(&states, device), rows(&next, device), cfg.gamma) - col(&lp, device)
+                    disc.f(rows_upto(&states, k, device), rows_upto(&next, k, device), cfg.gamma) - col(&lp, device)
                 };
             let le = logit(
                 e.iter().map(|&i| &demos.states[i]).collect(),
@@ -198,12 +242,15 @@ pub fn train_airl<E: Env>(
         report.disc_loss.push(loss);
         report.disc_accuracy.push(acc);
         // Relabel: the generator's reward is the discriminator's logit.
-        let learned = learned_rewards(&disc, &snap, &r.states, &r.actions, &r.next_states, cfg.gamma, device)?;
+        let learned = learned_rewards(&disc, &snap, &r.states, &r.actions, &r.next_states, cfg.gamma, k, device)?;
         let mut steps = r.steps.clone();
         for (i, s) in steps.iter_mut().enumerate() {
             s.reward = learned[i] + r.bootstrap[i];
         }
-        let (adv, returns) = gae(&steps, r.last_value, cfg.ppo.gamma, cfg.ppo.gae_lambda);
+        let (mut adv, returns) = gae(&steps, r.last_value, cfg.ppo.gamma, cfg.ppo.gae_lambda);
+        if report.disc_loss.len() <= cfg.value_warmup_rounds {
+            adv.iter_mut().for_each(|a| *a = 0.0);
+        }
         model = update(
             model,
             &mut gen_optim,
@@ -218,12 +265,14 @@ pub fn train_airl<E: Env>(
         )?;
         report.timesteps += cfg.ppo.n_steps;
         progress(report.timesteps);
+        after_round(report.disc_loss.len(), &model)?;
     }
     report.timesteps_per_second = report.timesteps as f64 / start.elapsed().as_secs_f64();
     Ok((model, disc, report))
 }
 
 /// f(s, s′) − log π(a|s) for each transition (log D − log(1 − D)).
+#[allow(clippy::too_many_arguments)]
 fn learned_rewards(
     disc: &Discriminator,
     snap: &Snapshot,
@@ -231,11 +280,16 @@ fn learned_rewards(
     actions: &[Vec<f64>],
     next: &[Vec<f64>],
     gamma: f64,
+    k: usize,
     device: &Device,
 ) -> Result<Vec<f64>> {
     let d = disc.valid();
     let dev = device.clone().without_autodiff();
-    let f = d.f(rows(&states.iter().collect::<Vec<_>>(), &dev), rows(&next.iter().collect::<Vec<_>>(), &dev), gamma);
+    let f = d.f(
+        rows_upto(&states.iter().collect::<Vec<_>>(), k, &dev),
+        rows_upto(&next.iter().collect::<Vec<_>>(), k, &dev),
+        gamma,
+    );
     let f: Vec<f32> = f.into_data().try_to_vec().map_err(|e| Error::invalid("tensor", format!("{e:?}")))?;
     Ok(f.iter().zip(states.iter().zip(actions)).map(|(f, (s, a))| *f as f64 - snap.log_prob(s, a)).collect())
 }

@@ -73,44 +73,81 @@ pub struct Pairs {
     pub prev_actions: Vec<[f64; 3]>,
     /// The expert's true action at the step before (zeros at the start).
     pub prev_true_actions: Vec<[f64; 3]>,
+    /// Whether perception saw the hand closed (0/1; 0 in files that predate it).
+    pub held: Vec<f64>,
+    /// Whether the expert held an object (0/1; 0 when the file has no true state).
+    pub true_held: Vec<f64>,
+}
+
+/// What the policy's input holds beyond the paper's state (the Markov extras).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Extras {
+    /// The last action (3 numbers).
+    pub previous_action: bool,
+    /// Whether the hand holds an object (1 number: perceived from the grip, the environment's
+    /// `held` when acting).
+    pub held: bool,
+}
+
+impl Extras {
+    /// The input's length.
+    pub fn dim(self) -> usize {
+        STATE_DIM + usize::from(self.held) + if self.previous_action { 3 } else { 0 }
+    }
+
+    /// The input: the state, then `held`, then the previous action, as the extras say.
+    pub fn input(self, state: &[f64; STATE_DIM], held: f64, previous: &[f64; 3]) -> Vec<f64> {
+        let mut x = state.to_vec();
+        if self.held {
+            x.push(held);
+        }
+        if self.previous_action {
+            x.extend(previous);
+        }
+        x
+    }
 }
 
 impl Pairs {
-    fn extend(&mut self, d: &Demonstration) {
+    fn extend(&mut self, d: &Demonstration, ee_offset: [f64; 3], smooth: bool) {
         let (mut prev, mut prev_true) = ([0.0; 3], [0.0; 3]);
-        for s in &d.steps {
-            if let (Some(ee), Some(a)) = (s.s.ee, s.a) {
-                self.states.push(perceived_features(ee, s.s.object, label_code(s)));
+        let mut ees: Vec<Option<[f64; 3]>> = d.steps.iter().map(|s| s.s.ee).collect();
+        let mut objects: Vec<Option<[f64; 3]>> = d.steps.iter().map(|s| s.s.object).collect();
+        if smooth {
+            ees = savitzky_golay(&ees, f64::INFINITY);
+            objects = savitzky_golay(&objects, SMOOTH_SAME_OBJECT);
+        }
+        for (f, s) in d.steps.iter().enumerate() {
+            let a = match (ees[f], ees.get(f + 1).copied().flatten()) {
+                (Some(a), Some(b)) => Some([0, 1, 2].map(|j| b[j] - a[j])),
+                _ => None,
+            };
+            if let (Some(ee), Some(a)) = (ees[f], a) {
+                let ee = [0, 1, 2].map(|j| ee[j] + ee_offset[j]);
+                self.states.push(perceived_features(ee, objects[f], label_code(s)));
+                self.held.push(f64::from(u8::from(s.s.held == Some(true))));
+                self.true_held.push(s.s_star.as_ref().and_then(|v| v.get(10)).copied().unwrap_or(0.0));
                 self.actions.push(a);
                 self.true_actions.push(s.a_star);
                 self.true_states.push(s.s_star.as_ref().and_then(|v| true_features(&d.task, v)));
                 self.prev_actions.push(prev);
                 self.prev_true_actions.push(prev_true);
             }
-            if let Some(a) = s.a {
+            if let Some(a) = a {
                 prev = a;
             }
             prev_true = s.a_star.unwrap_or([0.0; 3]);
         }
     }
 
-    /// The policy's input at pair `i`: the perceived state, and with `previous_action` the last
-    /// perceived action.
-    fn input(&self, i: usize, previous_action: bool) -> Vec<f64> {
-        let mut x = self.states[i].to_vec();
-        if previous_action {
-            x.extend(self.prev_actions[i]);
-        }
-        x
+    /// The policy's input at pair `i`: the perceived state, with the extras perceived.
+    pub fn input(&self, i: usize, extras: Extras) -> Vec<f64> {
+        extras.input(&self.states[i], self.held[i], &self.prev_actions[i])
     }
 
-    /// The input at the expert's true state (with its previous true action), if known.
-    fn true_input(&self, i: usize, previous_action: bool) -> Option<Vec<f64>> {
-        let mut x = self.true_states[i]?.to_vec();
-        if previous_action {
-            x.extend(self.prev_true_actions[i]);
-        }
-        Some(x)
+    /// The input at the expert's true state (with its true extras), if known.
+    fn true_input(&self, i: usize, extras: Extras) -> Option<Vec<f64>> {
+        Some(extras.input(&self.true_states[i]?, self.true_held[i], &self.prev_true_actions[i]))
     }
 
     /// Number of pairs.
@@ -124,16 +161,71 @@ impl Pairs {
     }
 }
 
-/// The pairs of every episode of a folder, one `Pairs` per episode.
-pub fn load_pairs(dir: &Path) -> Result<Vec<Pairs>> {
+/// Positions within this of each other over a smoothing window are taken for one object, m
+/// (the object of interest may switch between objects; no window straddles a switch).
+const SMOOTH_SAME_OBJECT: f64 = 0.05;
+
+/// A five-frame quadratic Savitzky–Golay smoothing of perceived positions (weights −3, 12,
+/// 17, 12, −3 over 35), where all five frames are known and within `spread` of the centre
+/// frame; other frames are left as they are. The demonstrations are processed after recording,
+/// so frames after the current one are fair to use (as the offline in-fill does).
+pub fn savitzky_golay(x: &[Option<[f64; 3]>], spread: f64) -> Vec<Option<[f64; 3]>> {
+    const W: [f64; 5] = [-3.0, 12.0, 17.0, 12.0, -3.0];
+    (0..x.len())
+        .map(|f| {
+            let c = x[f]?;
+            if f < 2 || f + 2 >= x.len() {
+                return Some(c);
+            }
+            let win: Option<Vec<[f64; 3]>> = x[f - 2..=f + 2].iter().copied().collect();
+            match win {
+                Some(w) if w.iter().all(|p| (0..3).map(|j| (p[j] - c[j]).powi(2)).sum::<f64>().sqrt() <= spread) => {
+                    Some([0, 1, 2].map(|j| w.iter().zip(W).map(|(p, k)| p[j] * k).sum::<f64>() / 35.0))
+                }
+                _ => Some(c),
+            }
+        })
+        .collect()
+}
+
+/// The pairs of every episode of a folder, one `Pairs` per episode, the perceived end effector
+/// moved by `ee_offset` (the hand-to-grasp-point calibration, [`grasp_offset`]), and with
+/// `smooth` the perceived positions smoothed ([`savitzky_golay`]) and the actions taken from the
+/// smoothed end effector.
+pub fn load_pairs(dir: &Path, ee_offset: [f64; 3], smooth: bool) -> Result<Vec<Pairs>> {
     let summary = validate_dir(dir)?;
     let mut out = Vec::new();
     for f in &summary.files {
         let mut p = Pairs::default();
-        p.extend(&read_demo(f)?);
+        p.extend(&read_demo(f)?, ee_offset, smooth);
         out.push(p);
     }
     Ok(out)
+}
+
+/// The perceived hand (the mean of the index and thumb tips) is not the grasp point the
+/// robot's end effector stands for: this calibration is where held objects are relative to
+/// the hand (the per-axis median of object − hand over the steps perception saw the grip
+/// closed with both in view), from perception alone. `None` with fewer than 20 such steps.
+pub fn grasp_offset(dir: &Path) -> Result<Option<[f64; 3]>> {
+    let summary = validate_dir(dir)?;
+    let mut d: [Vec<f64>; 3] = Default::default();
+    for f in &summary.files {
+        for s in &read_demo(f)?.steps {
+            if let (Some(true), Some(e), Some(o)) = (s.s.held, s.s.ee, s.s.object) {
+                for j in 0..3 {
+                    d[j].push(o[j] - e[j]);
+                }
+            }
+        }
+    }
+    if d[0].len() < 20 {
+        return Ok(None);
+    }
+    Ok(Some(d.map(|mut v| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    })))
 }
 
 fn merge(parts: &[Pairs]) -> Pairs {
@@ -145,6 +237,8 @@ fn merge(parts: &[Pairs]) -> Pairs {
         all.true_states.extend(&p.true_states);
         all.prev_actions.extend(&p.prev_actions);
         all.prev_true_actions.extend(&p.prev_true_actions);
+        all.held.extend(&p.held);
+        all.true_held.extend(&p.true_held);
     }
     all
 }
@@ -168,6 +262,22 @@ pub struct BcConfig {
     /// A Markov extra beyond the paper's state: the last perceived action (the motion's
     /// velocity, which a minimum-jerk reach's next step depends on). Off by default.
     pub previous_action: bool,
+    /// A Markov extra beyond the paper's state: whether the hand holds an object (perceived from
+    /// the grip's aperture). Off by default.
+    pub held: bool,
+    /// Move the perceived hand to the grasp point ([`grasp_offset`]) before learning (on by
+    /// default: the environment's end effector is the grasp point).
+    pub calibrate: bool,
+    /// Smooth the perceived positions before learning and evaluating ([`savitzky_golay`]); the
+    /// actions are then the smoothed end effector's steps. Off by default.
+    pub smooth: bool,
+}
+
+impl BcConfig {
+    /// The policy's extras.
+    pub fn extras(&self) -> Extras {
+        Extras { previous_action: self.previous_action, held: self.held }
+    }
 }
 
 impl Default for BcConfig {
@@ -180,6 +290,9 @@ impl Default for BcConfig {
             validation: 0.15,
             hidden: vec![64, 64],
             previous_action: false,
+            held: false,
+            calibrate: true,
+            smooth: false,
         }
     }
 }
@@ -194,16 +307,19 @@ pub struct BcPolicy {
     pub input: Normalizer,
     /// Action normalisation.
     pub output: Normalizer,
-    /// Whether the input has the previous action after the state.
-    pub previous_action: bool,
-}
-
-/// The policy's input size.
-pub fn input_dim(previous_action: bool) -> usize {
-    STATE_DIM + if previous_action { 3 } else { 0 }
+    /// What the input holds after the state.
+    pub extras: Extras,
 }
 
 impl BcPolicy {
+    /// The policy's input when it acts in an environment: the observation's features, its
+    /// `held`, and the last action taken. `None` when `obs` is not one of the task's.
+    pub fn input_from_obs(&self, kind: virl_scenes::SceneKind, obs: &[f64], previous: &[f64; 3]) -> Option<Vec<f64>> {
+        let f = observation_features(kind, obs)?;
+        let held = obs.get(virl_env::Observation::HELD).copied()?;
+        Some(self.extras.input(&f, held, previous))
+    }
+
     /// The policy's action at an input (the state, and the previous action if it takes one).
     pub fn act(&self, x: &[f64]) -> [f64; 3] {
         let mut v: Vec<f32> = x.iter().map(|v| *v as f32).collect();
@@ -231,9 +347,9 @@ pub fn train_bc(episodes: &[Pairs], cfg: &BcConfig, seed: u64, device: &Device) 
     if train.is_empty() || val.is_empty() {
         return Err(Error::invalid("demos", "no perceived (state, action) pairs to learn from"));
     }
-    let dim = input_dim(cfg.previous_action);
-    let flat =
-        |p: &Pairs| (0..p.len()).flat_map(|i| p.input(i, cfg.previous_action)).map(|x| x as f32).collect::<Vec<f32>>();
+    let extras = cfg.extras();
+    let dim = extras.dim();
+    let flat = |p: &Pairs| (0..p.len()).flat_map(|i| p.input(i, extras)).map(|x| x as f32).collect::<Vec<f32>>();
     let flat3 = |v: &[[f64; 3]]| v.iter().flatten().map(|x| *x as f32).collect::<Vec<f32>>();
     let (mut xt, mut yt, mut xv, mut yv) = (flat(&train), flat3(&train.actions), flat(&val), flat3(&val.actions));
     let input = Normalizer::fit(&xt, dim);
@@ -274,7 +390,7 @@ pub fn train_bc(episodes: &[Pairs], cfg: &BcConfig, seed: u64, device: &Device) 
         }
     }
     let snapshot = best.snapshot()?;
-    Ok((BcPolicy { net: best, snapshot, input, output, previous_action: cfg.previous_action }, curve))
+    Ok((BcPolicy { net: best, snapshot, input, output, extras }, curve))
 }
 
 /// LBA of a policy on held-out pairs, with its baselines.
@@ -325,7 +441,7 @@ pub fn evaluate(policy: &BcPolicy, episodes: &[Pairs], baselines: &Baselines, se
         return Err(Error::invalid("demos", "no steps with the expert's true action to evaluate against"));
     }
     let expert: Vec<[f64; 3]> = keep.iter().map(|&i| test.true_actions[i].expect("kept")).collect();
-    let prev = policy.previous_action;
+    let prev = policy.extras;
     let acted: Vec<[f64; 3]> = keep.iter().map(|&i| policy.act(&test.input(i, prev))).collect();
     let a = agreement(&acted, &expert, DEADBAND).expect("non-empty");
     let true_pairs: Vec<([f64; 3], [f64; 3])> =
@@ -364,6 +480,16 @@ pub struct BcFile {
     pub validation_loss: Vec<f64>,
     /// The seed.
     pub seed: u64,
+    /// The hand-to-grasp-point calibration applied to the perceived end effector, m.
+    #[serde(default)]
+    pub ee_offset: [f64; 3],
+    /// The learner that made it (`bc`, `airl`).
+    #[serde(default = "bc_algo")]
+    pub algo: String,
+}
+
+fn bc_algo() -> String {
+    "bc".into()
 }
 
 /// Saves a policy into `dir` (`policy.bpk`, `bc.json`), each file written beside and renamed.
@@ -380,7 +506,8 @@ pub fn load(dir: &Path, device: &Device) -> Result<(BcPolicy, BcFile)> {
     let meta = dir.join("bc.json");
     let file: BcFile = serde_json::from_str(&virl_env::fsio::read_text(&meta, 64 << 20)?)
         .map_err(|e| Error::file(&meta, format!("not a policy file: {e}")))?;
-    let dim = input_dim(file.config.previous_action);
+    let extras = file.config.extras();
+    let dim = extras.dim();
     if file.input.mean.len() != dim || file.output.mean.len() != 3 {
         return Err(Error::file(&meta, "the normalisation does not fit the policy's states and actions"));
     }
@@ -396,8 +523,7 @@ pub fn load(dir: &Path, device: &Device) -> Result<(BcPolicy, BcFile)> {
             Error::file(&weights, format!("cannot load the weights (truncated, edited, or of another network): {e:?}"))
         })?;
     let snapshot = net.snapshot()?;
-    let previous_action = file.config.previous_action;
-    Ok((BcPolicy { net, snapshot, input: file.input.clone(), output: file.output.clone(), previous_action }, file))
+    Ok((BcPolicy { net, snapshot, input: file.input.clone(), output: file.output.clone(), extras }, file))
 }
 
 /// The share of a folder's simulated episodes that the policy completes itself, on the ground
@@ -406,9 +532,25 @@ pub fn load(dir: &Path, device: &Device) -> Result<(BcPolicy, BcFile)> {
 /// action if it takes one). Imported recordings have no scene to replay and are left out;
 /// `None` when no episode is left.
 pub fn task_success(policy: &BcPolicy, dir: &Path) -> Result<Option<f64>> {
+    Ok(task_outcome(policy, dir)?.map(|o| o.success))
+}
+
+/// What the policy achieves acting alone on a folder's simulated episodes (see [`task_success`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct TaskOutcome {
+    /// Share of the episodes completed.
+    pub success: f64,
+    /// Share of all the episodes' objects dealt with (placed or poured, right or wrong).
+    pub objects_dealt_with: f64,
+    /// Episodes run.
+    pub episodes: usize,
+}
+
+/// [`task_success`] with the share of objects dealt with.
+pub fn task_outcome(policy: &BcPolicy, dir: &Path) -> Result<Option<TaskOutcome>> {
     use virl_env::{Env, TaskConfig, TaskEnv};
     let summary = validate_dir(dir)?;
-    let (mut runs, mut successes) = (0usize, 0usize);
+    let (mut runs, mut successes, mut dealt, mut objects) = (0usize, 0usize, 0usize, 0usize);
     for f in &summary.files {
         let demo = read_demo(f)?;
         if demo.source != "simulated" {
@@ -434,21 +576,24 @@ pub fn task_success(policy: &BcPolicy, dir: &Path) -> Result<Option<f64>> {
             if virl_env::fsio::interrupted() {
                 return Err(Error::invalid("task success", "interrupted"));
             }
-            let features = observation_features(kind, &obs)
+            let x = policy
+                .input_from_obs(kind, &obs, &previous)
                 .ok_or_else(|| Error::invalid("task success", "the observation is not the task's"))?;
-            let mut x = features.to_vec();
-            if policy.previous_action {
-                x.extend_from_slice(&previous);
-            }
             let a = policy.act(&x);
             let step = env.step(&a)?;
             (obs, previous) = (step.obs, a);
             if step.terminated || step.truncated {
                 runs += 1;
                 successes += usize::from(step.info.success);
+                dealt += step.info.dealt_with;
+                objects += step.info.objects;
                 break;
             }
         }
     }
-    Ok((runs > 0).then(|| successes as f64 / runs as f64))
+    Ok((runs > 0).then(|| TaskOutcome {
+        success: successes as f64 / runs as f64,
+        objects_dealt_with: dealt as f64 / objects.max(1) as f64,
+        episodes: runs,
+    }))
 }

@@ -9,4 +9,5 @@ pub mod lba;
 pub mod policy;
 pub mod ppo;
 pub mod rollout;
+pub mod task_airl;
 pub mod trpo;

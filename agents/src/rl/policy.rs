@@ -78,6 +78,16 @@ impl ActorCritic {
         self.log_std.val()
     }
 
+    /// The same networks with log σ set to `value` in every component (a generator started from
+    /// a cloned policy explores around it instead of with σ = 1).
+    pub fn with_log_std(mut self, value: f64) -> ActorCritic {
+        let v = self.log_std.val();
+        let device = v.device();
+        let [d] = v.dims();
+        self.log_std = Param::from_tensor(Tensor::full([d], value, &device));
+        self
+    }
+
     /// Log-density of `actions` under the policy at `obs`, and the policy's entropy.
     /// # Shapes: `[batch, d_obs]`, `[batch, d_action]` → `[batch]`, scalar `[1]`.
     pub fn log_prob(&self, obs: Tensor<2>, actions: Tensor<2>) -> (Tensor<1>, Tensor<1>) {

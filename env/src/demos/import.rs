@@ -119,6 +119,7 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
         return Err(invalid("frames".into(), "no frames".into()));
     }
     let mut steps = Vec::with_capacity(rec.frames.len());
+    let mut tracker = super::Tracker::default();
     let mut last_t = f64::NEG_INFINITY;
     for (fi, f) in rec.frames.iter().enumerate() {
         if !(f.t.is_finite() && f.t > last_t) {
@@ -213,7 +214,7 @@ pub fn import_recording(path: &Path) -> Result<Demonstration, DemoError> {
             keypoints_detected: detected.try_into().expect("six keypoints"),
             keypoints_3d: kp3.clone().try_into().expect("six keypoints"),
             objects,
-            s: perceived(&kp3, &dets, TaskRules::default().near_ee_radius),
+            s: perceived(&kp3, &dets, &[], TaskRules::default().near_ee_radius, &mut tracker),
             a: None,
             s_star: None,
             a_star: None,

@@ -36,7 +36,7 @@ use crate::fsio::{Existing, StagedDir, read_text, write_atomic};
 use crate::human::KEYPOINTS;
 use crate::label::{Label, LabelCode};
 use crate::perception::{
-    Detection, Intrinsics, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, object_of_interest,
+    Detection, Intrinsics, MIN_CONFIDENCE, Missed, NoiseModel, ObjectDetection, ObjectOfInterest, object_of_interest,
 };
 
 /// Episode length of a recorded demonstration, steps (90 s: long enough for the slowest subject
@@ -73,7 +73,7 @@ impl From<Detection> for DetectionRecord {
                 DetectionRecord { uvz: Some([pixel.u, pixel.v, pixel.z]), confidence, missed: None }
             }
             Detection::Missed(m) => DetectionRecord { uvz: None, confidence: 0.0, missed: Some(m) },
-            Detection::Unsure { confidence } => {
+            Detection::Unsure { confidence, .. } => {
                 DetectionRecord { uvz: None, confidence, missed: Some(Missed::LowConfidence) }
             }
         }
@@ -188,6 +188,10 @@ pub struct PerceivedState {
     pub object: Option<[f64; 3]>,
     /// Object-of-interest label (0 unknown, 1 blemished / red, 2 unblemished / blue).
     pub label: LabelCode,
+    /// Whether the hand is seen closed on an object (the grip aperture; see [`Tracker`]); null
+    /// in files written before it was perceived.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held: Option<bool>,
 }
 
 /// One episode.
@@ -865,19 +869,94 @@ pub fn validate_dir(dir: &Path) -> Result<DemoSummary, DemoError> {
     Ok(summarize(&demos, files))
 }
 
+/// The grip closes when the index-to-thumb distance falls below this, m (open hands measure
+/// about 6 % of body height, 9.8–10.7 cm; closed ones half that).
+pub const GRIP_CLOSE_BELOW: f64 = 0.07;
+/// A closed grip opens when the distance rises above this, m (hysteresis against the
+/// keypoints' noise).
+pub const GRIP_OPEN_ABOVE: f64 = 0.08;
+/// A held object's track continues with detections down to this confidence (below the 0.5 that
+/// a new object of interest needs, as trackers continue tracks with weak detections).
+pub const TRACK_MIN_CONFIDENCE: f64 = 0.1;
+
+/// Perception's memory from frame to frame: whether the grip is closed, where each object was
+/// last detected (down to [`TRACK_MIN_CONFIDENCE`]) with its label, and the object the hand
+/// holds with its label (picked when the grip closes: the object last seen nearest the hand, as
+/// the approaching hand often hides the one it reaches for).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Tracker {
+    closed: bool,
+    seen: Vec<Option<(Vector3<f64>, Label, bool)>>,
+    held: Option<(usize, Label)>,
+}
+
 /// Perceived state and action from detections: the end effector is the mean of the index and
-/// thumb keypoints; the object of interest follows the paper's rules.
-pub(crate) fn perceived(kp3: &[Option<[f64; 3]>], dets: &[ObjectDetection], near_ee_radius: f64) -> PerceivedState {
+/// thumb keypoints; the object of interest follows the paper's rules, except while the grip is
+/// seen closed: then it is the held object, at its detection when there is one (down to
+/// [`TRACK_MIN_CONFIDENCE`]), else missing (for the in-fill), with the label last seen.
+pub(crate) fn perceived(
+    kp3: &[Option<[f64; 3]>],
+    dets: &[ObjectDetection],
+    weak: &[ObjectDetection],
+    near_ee_radius: f64,
+    tracker: &mut Tracker,
+) -> PerceivedState {
     let ee = match (kp3[4], kp3[5]) {
         (Some(i), Some(t)) => Some([(i[0] + t[0]) / 2.0, (i[1] + t[1]) / 2.0, (i[2] + t[2]) / 2.0]),
         _ => None,
     };
-    // Without a hand, no object is near it: the lowest-y rule decides.
-    let hand = ee.map_or(Vector3::repeat(f64::INFINITY), Vector3::from);
-    let (object, label) = match object_of_interest(dets, &hand, near_ee_radius) {
-        ObjectOfInterest::Object { position, label, .. } => (Some(arr(&position)), label),
-        ObjectOfInterest::Missing => (None, Label::Unknown),
+    let closed = match (kp3[4], kp3[5]) {
+        (Some(i), Some(t)) => {
+            let d = (Vector3::from(i) - Vector3::from(t)).norm();
+            d < if tracker.closed { GRIP_OPEN_ABOVE } else { GRIP_CLOSE_BELOW }
+        }
+        _ => tracker.closed,
     };
-    let label = label.into();
-    PerceivedState { ee, object, label }
+    for d in dets.iter().chain(weak).filter(|d| d.confidence >= TRACK_MIN_CONFIDENCE) {
+        if tracker.seen.len() <= d.object {
+            tracker.seen.resize(d.object + 1, None);
+        }
+        let label = match tracker.seen[d.object] {
+            Some((_, l, _)) if d.label == Label::Unknown => l,
+            _ => d.label,
+        };
+        tracker.seen[d.object] = Some((d.position, label, d.dealt_with));
+    }
+    if closed && !tracker.closed {
+        tracker.held = ee.and_then(|e| {
+            let hand = Vector3::from(e);
+            tracker
+                .seen
+                .iter()
+                .enumerate()
+                .filter_map(|(i, s)| s.filter(|(_, _, dealt)| !dealt).map(|(p, l, _)| (i, l, (p - hand).norm())))
+                .filter(|(_, _, d)| *d <= near_ee_radius)
+                .min_by(|a, b| a.2.total_cmp(&b.2))
+                .map(|(i, l, _)| (i, l))
+        });
+    } else if !closed {
+        tracker.held = None;
+    }
+    tracker.closed = closed;
+    let (object, label) = if let Some((i, seen)) = tracker.held {
+        let det = dets
+            .iter()
+            .filter(|d| d.confidence >= MIN_CONFIDENCE)
+            .chain(weak.iter().filter(|d| d.confidence >= TRACK_MIN_CONFIDENCE))
+            .find(|d| d.object == i && d.position.iter().all(|v| v.is_finite()));
+        let label = match det {
+            Some(d) if d.label != Label::Unknown => d.label,
+            _ => seen,
+        };
+        tracker.held = Some((i, label));
+        (det.map(|d| arr(&d.position)), label)
+    } else {
+        // Without a hand, no object is near it: the lowest-y rule decides.
+        let hand = ee.map_or(Vector3::repeat(f64::INFINITY), Vector3::from);
+        match object_of_interest(dets, &hand, near_ee_radius) {
+            ObjectOfInterest::Object { position, label, .. } => (Some(arr(&position)), label),
+            ObjectOfInterest::Missing => (None, Label::Unknown),
+        }
+    };
+    PerceivedState { ee, object, label: label.into(), held: Some(closed) }
 }

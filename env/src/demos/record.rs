@@ -6,7 +6,9 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 use virl_scenes::{EffectorMode, SceneSpec};
 
-use super::{DemoError, Demonstration, DetectionRecord, FORMAT, ObjectRecord, StepRecord, VERSION, arr, perceived};
+use super::{
+    DemoError, Demonstration, DetectionRecord, FORMAT, ObjectRecord, StepRecord, Tracker, VERSION, arr, perceived,
+};
 use crate::expert::{HumanExpert, Subject};
 use crate::human::{HumanBody, KEYPOINTS};
 use crate::perception::{Camera, Detection, Intrinsics, NoiseModel, ObjectDetection, Pixel, Target};
@@ -58,6 +60,7 @@ pub fn record_episode_with(
     let camera = Camera { intrinsics: Intrinsics::l515(), pose: scene.camera_pose() };
     let mut rng = StdRng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
     let mut steps: Vec<StepRecord> = Vec::new();
+    let mut tracker = Tracker::default();
     let mut success = false;
     // Each target's image position in the previous frame (for the motion blur).
     let mut previous_kp: [Option<Pixel>; 6] = [None; 6];
@@ -66,6 +69,7 @@ pub fn record_episode_with(
         let scene = env.scene().expect("reset");
         let tcp = scene.tcp_pose().translation.vector;
         body.reach(&tcp);
+        body.set_grip(scene.held().is_some());
         let kp = body.keypoints();
         let occluders = body.occluders();
         let mut detections: Vec<Detection> = Vec::with_capacity(6);
@@ -90,6 +94,7 @@ pub fn record_episode_with(
             .collect();
         let mut objects = Vec::new();
         let mut dets = Vec::new();
+        let mut weak = Vec::new();
         for (i, previous) in previous_obj.iter_mut().enumerate() {
             let p = scene.object_pose(i).translation.vector;
             let half = scene.objects()[i].half_extents;
@@ -106,8 +111,17 @@ pub fn record_episode_with(
                 Detection::Seen { pixel, .. } => Some(arr(&camera.deproject(pixel))),
                 Detection::Missed(_) | Detection::Unsure { .. } => None,
             };
+            let dealt = matches!(scene.region_of(i), virl_scenes::Region::Bin | virl_scenes::Region::GoodZone);
+            if let Detection::Unsure { pixel, confidence } = &d {
+                weak.push(ObjectDetection {
+                    object: i,
+                    position: camera.deproject(pixel),
+                    confidence: *confidence,
+                    label,
+                    dealt_with: dealt,
+                });
+            }
             if let (Detection::Seen { confidence, .. }, Some(pos)) = (&d, position) {
-                let dealt = matches!(scene.region_of(i), virl_scenes::Region::Bin | virl_scenes::Region::GoodZone);
                 dets.push(ObjectDetection {
                     object: i,
                     position: Vector3::from(pos),
@@ -124,7 +138,7 @@ pub fn record_episode_with(
                 label: label.into(),
             });
         }
-        let perceived_state = perceived(&kp3, &dets, near_ee);
+        let perceived_state = perceived(&kp3, &dets, &weak, near_ee, &mut tracker);
         on_step(&StepView { index: steps.len(), env: &env, body: &body, camera: &camera });
         let (a_star, phase) = expert.act(&env);
         let s_star = obs.clone();

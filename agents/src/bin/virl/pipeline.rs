@@ -258,12 +258,13 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         &mut walls,
     )?;
 
-    // 3. Imitation (behaviour cloning, the previous action as a Markov extra), LBA held out.
+    // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
+    // hand calibrated to the grasp point), LBA held out.
     let bc_config = d("models/bc_config.json");
     std::fs::create_dir_all(d("models")).with_context(|| format!("{}: cannot create", d("models").display()))?;
     write_atomic(
         &bc_config,
-        json!({"max_epochs": b.bc_epochs, "previous_action": true}).to_string().as_bytes(),
+        json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true}).to_string().as_bytes(),
         Existing::Replace,
     )?;
     let imitation = stage(
@@ -466,7 +467,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     r += "\n## In-fill (the paper's Tables 2 and 4)\n\n";
     r += infill_tables.trim();
     r += "\n\n## Imitation: LBA (the paper: AIRL 90.4 %)\n\n";
-    r += "The imitation stage is behaviour cloning with the previous action as a Markov extra (AIRL runs on Pendulum only so far).\n\n";
+    r += "The imitation stage is behaviour cloning with the previous action and the perceived grip as Markov extras, the perceived hand calibrated to the grasp point (AIRL on the tasks does not yet improve on it: see the README).\n\n";
     r += "| held out | LBA | LBA at the true state | majority class | random | cosine | steps | the policy alone completes (hand mode) |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n";
     for (name, key) in [("subject 1, new seeds", "new_seeds"), ("subject 2", "subject2")] {
         let e = &m["lba"][key];

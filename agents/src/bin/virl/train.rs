@@ -19,7 +19,8 @@ pub enum Algo {
     Ppo,
     /// TRPO (natural gradient, KL-bounded line search), sb3-contrib's defaults.
     Trpo,
-    /// AIRL with a PPO generator, from the scripted expert's demonstrations (pendulum).
+    /// AIRL with a PPO generator: from the scripted swing-up expert (pendulum), or from perceived
+    /// demonstrations with a hand-mode generator (onion, pour).
     Airl,
     /// Behaviour cloning from perceived demonstrations.
     Bc,
@@ -141,7 +142,7 @@ pub fn train(args: TrainArgs) -> Result<Report> {
         (Algo::Ppo, TrainTask::Pendulum) => {}
         (Algo::Trpo, TrainTask::Pendulum) => return train_trpo(args),
         (Algo::Airl, TrainTask::Pendulum) => return train_airl(args),
-        (Algo::Airl, _) => bail!("--task: airl runs on pendulum so far (the task environments come next)"),
+        (Algo::Airl, TrainTask::Onion | TrainTask::Pour) => return train_task_airl(args, task),
         (Algo::Bc, TrainTask::Onion | TrainTask::Pour) => return train_bc(args, task),
         (Algo::Ppo | Algo::Trpo, _) => {
             bail!("--task: ppo and trpo run on pendulum (the task environments come with AIRL)")
@@ -203,7 +204,8 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
         TrainTask::Onion => "onion",
         _ => "pour",
     };
-    let episodes = load_pairs(demos)?;
+    let ee_offset = calibration(&cfg, demos)?;
+    let episodes = load_pairs(demos, ee_offset, cfg.smooth)?;
     let device = virl_agents::nn::device(args.seed);
     let (policy, curve) = train_bc(&episodes, &cfg, args.seed, &device)?;
     let file = BcFile {
@@ -214,6 +216,8 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
         baselines: Baselines::of(&episodes),
         validation_loss: curve.clone(),
         seed: args.seed,
+        ee_offset,
+        algo: "bc".into(),
     };
     save(&args.out, &policy, &file)?;
     let value = json!({"algo": "bc", "task": task, "episodes": episodes.len(),
@@ -229,6 +233,129 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
             v["best_validation_loss"].as_f64().unwrap_or(f64::NAN)
         )
     }))
+}
+
+fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
+    use virl_agents::rl::bc::{Baselines, BcFile, load_pairs, save};
+    use virl_agents::rl::task_airl::{TaskAirlConfig, train_task_airl};
+    let demos =
+        args.demos.as_ref().ok_or_else(|| anyhow::anyhow!("--demos: airl on a task needs a demonstration folder"))?;
+    if args.out.join("bc.json").exists() && !args.force {
+        bail!("{}: holds a trained model; pass --force to replace it", args.out.display());
+    }
+    let (cfg, summary) = setup(&args, TaskAirlConfig::validate)?;
+    let task = match task {
+        TrainTask::Onion => "onion",
+        _ => "pour",
+    };
+    let ee_offset = calibration(&cfg.bc, demos)?;
+    let episodes = load_pairs(demos, ee_offset, cfg.bc.smooth)?;
+    let spec = scene_of(demos, task)?;
+    let device = virl_agents::nn::device(args.seed);
+    let pb = progress_bar(args.timesteps as u64, "airl");
+    let (policy, report) =
+        train_task_airl(&episodes, spec, &cfg, args.timesteps, args.seed, &device, |d| pb.set_position(d as u64))?;
+    pb.finish_and_clear();
+    let n = cfg.airl.ppo.n_steps;
+    plot_returns(&args.out, "airl", n, &report.airl.true_returns)?;
+    let lba: Vec<(f64, f64)> = report.validation_lba.iter().map(|(r, l)| ((r * n) as f64, 100.0 * l)).collect();
+    virl_agents::plot::curves(
+        &args.out.join("validation_lba.png"),
+        &format!("airl on {task}: LBA on validation episodes"),
+        "environment steps",
+        "LBA, %",
+        &[("airl".to_string(), lba)],
+    )?;
+    let disc: Vec<(f64, f64)> =
+        report.airl.disc_loss.iter().enumerate().map(|(i, l)| (((i + 1) * n) as f64, *l)).collect();
+    let acc: Vec<(f64, f64)> =
+        report.airl.disc_accuracy.iter().enumerate().map(|(i, a)| (((i + 1) * n) as f64, *a)).collect();
+    virl_agents::plot::curves(
+        &args.out.join("discriminator.png"),
+        &format!("airl on {task}: discriminator"),
+        "environment steps",
+        "loss, accuracy",
+        &[("loss".to_string(), disc), ("accuracy".to_string(), acc)],
+    )?;
+    let file = BcFile {
+        task: task.into(),
+        config: cfg.bc.clone(),
+        input: policy.input.clone(),
+        output: policy.output.clone(),
+        baselines: Baselines::of(&episodes),
+        validation_loss: report.bc_validation_loss.clone(),
+        seed: args.seed,
+        ee_offset,
+        algo: "airl".into(),
+    };
+    save(&args.out, &policy, &file)?;
+    let best = report.validation_lba.iter().find(|(r, _)| *r == report.best_round).map(|(_, l)| *l);
+    let value = json!({
+        "algo": "airl",
+        "task": task,
+        "seed": args.seed,
+        "config": cfg,
+        "timesteps": report.airl.timesteps,
+        "timesteps_per_second": report.airl.timesteps_per_second,
+        "episodes": report.episodes,
+        "validation_lba": report.validation_lba,
+        "best_round": report.best_round,
+        "best_validation_lba": best,
+        "disc_loss_last": report.airl.disc_loss.last(),
+        "disc_accuracy_last": report.airl.disc_accuracy.last(),
+        "true_returns": report.airl.true_returns,
+        "threads": rayon::current_num_threads(),
+        "out": args.out.display().to_string(),
+    });
+    write_atomic(&summary, &serde_json::to_vec_pretty(&value)?, Existing::Replace)?;
+    Ok(Report::new(value, |v: &Value| {
+        format!(
+            "airl on {}: {} steps at {:.0} steps/s; validation LBA {:.1} % at the start, {:.1} % kept (round {}); last discriminator accuracy {:.2}",
+            v["task"],
+            v["timesteps"],
+            v["timesteps_per_second"].as_f64().unwrap_or(0.0),
+            100.0 * v["validation_lba"][0][1].as_f64().unwrap_or(f64::NAN),
+            100.0 * v["best_validation_lba"].as_f64().unwrap_or(f64::NAN),
+            v["best_round"],
+            v["disc_accuracy_last"].as_f64().unwrap_or(f64::NAN),
+        )
+    }))
+}
+
+/// The hand-to-grasp-point calibration of a training folder (zeros when `calibrate` is off);
+/// an error when it is on and the folder has too few steps with a closed grip to estimate it.
+fn calibration(cfg: &virl_agents::rl::bc::BcConfig, demos: &std::path::Path) -> Result<[f64; 3]> {
+    if !cfg.calibrate {
+        return Ok([0.0; 3]);
+    }
+    virl_agents::rl::bc::grasp_offset(demos)?.ok_or_else(|| {
+        anyhow::anyhow!(
+            "{}: fewer than 20 steps with the grip seen closed and the held object in view, too few to calibrate the hand to the grasp point (record them again, or set \"calibrate\": false)",
+            demos.display()
+        )
+    })
+}
+
+/// The scene of a demonstration folder's first simulated episode (its settings), for the
+/// generator's environment.
+fn scene_of(dir: &std::path::Path, task: &str) -> Result<virl_scenes::SceneSpec> {
+    use virl_env::demos::{read_demo, validate_dir};
+    let summary = validate_dir(dir)?;
+    for f in &summary.files {
+        let demo = read_demo(f)?;
+        if demo.task != task {
+            bail!("{}: a {} demonstration, not {task}", f.display(), demo.task);
+        }
+        if demo.source != "simulated" {
+            continue;
+        }
+        let mut spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::from_name(task)?);
+        for (k, v) in &demo.spec {
+            spec.set(k, *v, &f.display().to_string())?;
+        }
+        return Ok(spec);
+    }
+    bail!("{}: no simulated episode, so no scene for the generator to act in", dir.display())
 }
 
 /// `virl eval`.
@@ -247,14 +374,17 @@ pub fn eval(args: EvalArgs) -> Result<Report> {
     use virl_agents::rl::bc::{evaluate, load, load_pairs};
     let device = virl_agents::nn::device(0);
     let (policy, file) = load(&args.model, &device)?;
-    let episodes = load_pairs(&args.demos)?;
+    let episodes = load_pairs(&args.demos, file.ee_offset, file.config.smooth)?;
     let e = evaluate(&policy, &episodes, &file.baselines, 0)?;
     let mut value = serde_json::to_value(&e)?;
-    value["task_success"] = json!(virl_agents::rl::bc::task_success(&policy, &args.demos)?);
+    let outcome = virl_agents::rl::bc::task_outcome(&policy, &args.demos)?;
+    value["task_success"] = json!(outcome.map(|o| o.success));
+    value["objects_dealt_with"] = json!(outcome.map(|o| o.objects_dealt_with));
+    value["algo"] = json!(file.algo);
     Ok(Report::new(value, |v: &Value| {
         let pct = |k: &str| v[k].as_f64().map_or("-".into(), |x| format!("{:.1} %", 100.0 * x));
         format!(
-            "LBA {} (at the true state {}), cosine {}, majority class {}, random {}; {} steps of {} episodes; the policy alone completes {} of the episodes (hand mode)",
+            "LBA {} (at the true state {}), cosine {}, majority class {}, random {}; {} steps of {} episodes; the policy alone completes {} of the episodes (hand mode; {} of their objects dealt with)",
             pct("lba"),
             pct("lba_true_state"),
             v["cosine"].as_f64().map_or("-".into(), |c| format!("{c:.3}")),
@@ -262,7 +392,8 @@ pub fn eval(args: EvalArgs) -> Result<Report> {
             pct("random_lba"),
             v["steps"],
             v["episodes"],
-            pct("task_success")
+            pct("task_success"),
+            pct("objects_dealt_with")
         )
     }))
 }

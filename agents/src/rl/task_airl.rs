@@ -1,0 +1,355 @@
+//! AIRL on the manipulation tasks: the expert transitions are the perceived (in-filled) states
+//! and actions of the demonstration files, the generator acts in the hand-mode environment.
+//!
+//! Both sides live in one normalised MDP ([`PolicyEnv`]): the state is the paper's
+//! (behaviour cloning's features: end effector, object of interest, presence, label; with
+//! `previous_action` the last action too), standardised with the training demonstrations'
+//! statistics, and the action is the end effector's step standardised the same way. The
+//! generator starts from the policy behaviour cloning fits to the same demonstrations (unless
+//! `bc_init` is off) with a smaller exploration noise, and the run keeps the generator with the
+//! best LBA on validation episodes of the training folder (never the held-out ones). The
+//! discriminator sees the state and the `held` extra but not the previous action (unless
+//! `airl.disc_inputs` says otherwise): the perceived previous action carries the detector's
+//! jitter, which tells expert from generator without telling anything about the task. The
+//! environment's reward and success are never used for learning.
+
+use std::collections::BTreeMap;
+
+use burn::prelude::*;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand::seq::SliceRandom;
+use serde::{Deserialize, Serialize};
+use virl_env::spaces::BoxSpace;
+use virl_env::{Env, EnvError, ResetInfo, Step, TaskConfig, TaskEnv};
+use virl_scenes::{EffectorMode, SceneKind, SceneSpec};
+
+use super::airl::{AirlConfig, AirlReport, Demos, train_airl_from};
+use super::bc::{BcConfig, BcPolicy, Extras, Pairs, train_bc};
+use super::lba::{DEADBAND, agreement};
+use super::policy::ActorCriticConfig;
+use crate::nn::Normalizer;
+use crate::{Error, Result};
+
+/// AIRL's settings on a task.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskAirlConfig {
+    /// The adversarial part: the generator's PPO settings and the discriminator's.
+    pub airl: AirlConfig,
+    /// Behaviour cloning's settings: the state (`previous_action`), the policy's hidden widths,
+    /// and the initial policy when `bc_init` is on.
+    pub bc: BcConfig,
+    /// Start the generator from the cloned policy (else from random weights).
+    pub bc_init: bool,
+    /// The generator's initial log σ, in standardised action units.
+    pub init_log_std: f64,
+    /// Share of the training episodes kept for validation (the LBA that picks the generator).
+    pub validation: f64,
+    /// Rounds between validations (and candidate generators).
+    pub validate_every: usize,
+    /// Keep the last generator instead of the one with the best validation LBA.
+    pub keep_last: bool,
+    /// The generator's episode length, steps (they end by truncation only).
+    pub horizon: usize,
+    /// Continue each expert episode shorter than `horizon` in its last state ([`expert_transitions`]).
+    pub pad_expert: bool,
+}
+
+impl Default for TaskAirlConfig {
+    fn default() -> Self {
+        TaskAirlConfig {
+            airl: AirlConfig {
+                ppo: super::ppo::PpoConfig {
+                    learning_rate: 1e-4,
+                    n_steps: 2048,
+                    batch_size: 256,
+                    n_epochs: 5,
+                    gamma: 0.99,
+                    gae_lambda: 0.95,
+                    clip_range: 0.1,
+                    vf_coef: 0.5,
+                    ent_coef: 0.0,
+                    ..super::ppo::PpoConfig::default()
+                },
+                disc_updates: 16,
+                disc_batch: 512,
+                disc_learning_rate: 3e-4,
+                gamma: 0.99,
+                disc_hidden: vec![64, 64],
+                disc_inputs: None,
+                value_warmup_rounds: 5,
+            },
+            bc: BcConfig::default(),
+            bc_init: true,
+            init_log_std: -1.0,
+            validation: 0.15,
+            validate_every: 2,
+            keep_last: false,
+            horizon: 300,
+            pad_expert: true,
+        }
+    }
+}
+
+impl TaskAirlConfig {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<()> {
+        self.airl.ppo.validate()?;
+        if !(0.0..1.0).contains(&self.validation)
+            || self.validate_every == 0
+            || !self.init_log_std.is_finite()
+            || !(1..=100_000).contains(&self.horizon)
+        {
+            return Err(Error::invalid(
+                "config",
+                "validation must be in [0, 1), validate_every at least 1, init_log_std finite, horizon in 1..=100000",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The hand-mode task as the policy sees it: standardised features in, standardised end-effector
+/// steps out.
+pub struct PolicyEnv {
+    env: TaskEnv,
+    kind: SceneKind,
+    input: Normalizer,
+    output: Normalizer,
+    extras: Extras,
+    previous: [f64; 3],
+    obs_space: BoxSpace,
+    act_space: BoxSpace,
+}
+
+impl PolicyEnv {
+    /// The hand-mode environment of `spec`: episodes of `horizon` steps that end by truncation
+    /// only (an episode that ended when every object is dealt with, right or wrong, would let a
+    /// generator whose learned reward is negative end it early by throwing objects anywhere).
+    pub fn new(
+        spec: SceneSpec,
+        input: Normalizer,
+        output: Normalizer,
+        extras: Extras,
+        horizon: usize,
+    ) -> Result<PolicyEnv> {
+        let kind = spec.kind;
+        let dim = extras.dim();
+        if !input.fits(dim) || !output.fits(3) {
+            return Err(Error::invalid("policy env", "the normalisation does not fit the policy's states and actions"));
+        }
+        let config = TaskConfig { horizon, early_termination: false, ..TaskConfig::default() };
+        let env = TaskEnv::new(spec, EffectorMode::Hand, config)?;
+        let a = env.action_space().clone();
+        let low: Vec<f64> = (0..3).map(|i| (a.low[i] - output.mean[i]) / output.std[i]).collect();
+        let high: Vec<f64> = (0..3).map(|i| (a.high[i] - output.mean[i]) / output.std[i]).collect();
+        let act_space = BoxSpace::new(low, high, a.names.clone());
+        let names: Vec<String> = (0..dim).map(|i| format!("feature_{i}")).collect();
+        let obs_space = BoxSpace::new(vec![-1e6; dim], vec![1e6; dim], names);
+        Ok(PolicyEnv { env, kind, input, output, extras, previous: [0.0; 3], obs_space, act_space })
+    }
+
+    fn features(&self, obs: &[f64]) -> std::result::Result<Vec<f64>, EnvError> {
+        let f = super::bc::observation_features(self.kind, obs)
+            .ok_or_else(|| EnvError::BadConfig("the observation is not the task's".into()))?;
+        let held = obs.get(virl_env::Observation::HELD).copied().unwrap_or(0.0);
+        let mut x: Vec<f32> = self.extras.input(&f, held, &self.previous).iter().map(|v| *v as f32).collect();
+        self.input.apply(&mut x);
+        Ok(x.into_iter().map(f64::from).collect())
+    }
+}
+
+impl Env for PolicyEnv {
+    fn observation_space(&self) -> &BoxSpace {
+        &self.obs_space
+    }
+
+    fn action_space(&self) -> &BoxSpace {
+        &self.act_space
+    }
+
+    fn reset(&mut self, seed: Option<u64>) -> std::result::Result<(Vec<f64>, ResetInfo), EnvError> {
+        let (obs, info) = self.env.reset(seed)?;
+        self.previous = [0.0; 3];
+        Ok((self.features(&obs)?, info))
+    }
+
+    fn step(&mut self, action: &[f64]) -> std::result::Result<Step, EnvError> {
+        if action.len() != 3 {
+            return Err(EnvError::ShapeMismatch { expected: 3, got: action.len() });
+        }
+        let mut a: Vec<f32> = action.iter().map(|v| *v as f32).collect();
+        self.output.invert(&mut a);
+        let a = [a[0] as f64, a[1] as f64, a[2] as f64];
+        let mut step = self.env.step(&a)?;
+        self.previous = a;
+        step.obs = self.features(&step.obs)?;
+        Ok(step)
+    }
+
+    fn state_hash(&self) -> Option<u64> {
+        self.env.state_hash()
+    }
+
+    fn name(&self) -> String {
+        format!("{}-policy", self.env.name())
+    }
+
+    fn horizon(&self) -> Option<usize> {
+        self.env.horizon()
+    }
+}
+
+/// The expert transitions of `episodes` in the policy's standardised units: consecutive
+/// perceived pairs of an episode (a step without a perceived end effector breaks no
+/// transition: the pair after it follows). With `pad_to`, an episode shorter than that many
+/// steps goes on in its last state with a zero action (the demonstrator, done, stands still:
+/// the generator's episodes run to the horizon, and what it does once done is judged against
+/// this, as an absorbing state).
+pub fn expert_transitions(
+    episodes: &[Pairs],
+    input: &Normalizer,
+    output: &Normalizer,
+    extras: Extras,
+    pad_to: Option<usize>,
+) -> Demos {
+    let norm = |n: &Normalizer, v: Vec<f64>| -> Vec<f64> {
+        let mut x: Vec<f32> = v.iter().map(|v| *v as f32).collect();
+        n.apply(&mut x);
+        x.into_iter().map(f64::from).collect()
+    };
+    let mut d = Demos::default();
+    for p in episodes {
+        for i in 0..p.len().saturating_sub(1) {
+            d.states.push(norm(input, p.input(i, extras)));
+            d.actions.push(norm(output, p.actions[i].to_vec()));
+            d.next_states.push(norm(input, p.input(i + 1, extras)));
+        }
+        if let (Some(h), Some(last)) = (pad_to, p.len().checked_sub(1)) {
+            let still = norm(input, extras.input(&p.states[last], p.held[last], &[0.0; 3]));
+            let zero = norm(output, vec![0.0; 3]);
+            for _ in p.len()..h {
+                d.states.push(still.clone());
+                d.actions.push(zero.clone());
+                d.next_states.push(still.clone());
+            }
+        }
+    }
+    d
+}
+
+/// What a task AIRL run did, beside [`AirlReport`].
+#[derive(Clone, Debug, Serialize)]
+pub struct TaskAirlReport {
+    /// The adversarial training.
+    pub airl: AirlReport,
+    /// Validation LBA of the starting generator, then after every `validate_every` rounds:
+    /// (round, LBA).
+    pub validation_lba: Vec<(usize, f64)>,
+    /// The round whose generator was kept (0: the starting one).
+    pub best_round: usize,
+    /// Training and validation episodes.
+    pub episodes: BTreeMap<String, usize>,
+    /// Behaviour cloning's validation loss per epoch (empty without `bc_init`).
+    pub bc_validation_loss: Vec<f64>,
+}
+
+/// LBA at the perceived states of `episodes` (against the expert's true actions).
+pub fn lba_of(policy: &BcPolicy, episodes: &[Pairs]) -> Option<f64> {
+    let (mut acted, mut expert) = (Vec::new(), Vec::new());
+    for p in episodes {
+        for i in 0..p.len() {
+            if let Some(t) = p.true_actions[i] {
+                acted.push(policy.act(&p.input(i, policy.extras)));
+                expert.push(t);
+            }
+        }
+    }
+    agreement(&acted, &expert, DEADBAND).map(|a| a.lba)
+}
+
+/// Learns a policy for the task of `spec` from perceived demonstrations by AIRL: a hand-mode
+/// generator (its episodes a stream seeded from `seed`, never a held-out folder's seeds) against
+/// a discriminator on the training episodes' transitions.
+pub fn train_task_airl(
+    episodes: &[Pairs],
+    spec: SceneSpec,
+    cfg: &TaskAirlConfig,
+    timesteps: usize,
+    seed: u64,
+    device: &Device,
+    progress: impl FnMut(usize),
+) -> Result<(BcPolicy, TaskAirlReport)> {
+    cfg.validate()?;
+    if episodes.len() < 3 {
+        return Err(Error::invalid("demos", format!("{} episodes: AIRL needs at least 3", episodes.len())));
+    }
+    let mut order: Vec<usize> = (0..episodes.len()).collect();
+    order.shuffle(&mut StdRng::seed_from_u64(seed ^ 0xa151));
+    let n_val = ((episodes.len() as f64 * cfg.validation).round() as usize).clamp(1, episodes.len() - 2);
+    let val: Vec<Pairs> = order[..n_val].iter().map(|&i| episodes[i].clone()).collect();
+    let train: Vec<Pairs> = order[n_val..].iter().map(|&i| episodes[i].clone()).collect();
+    let prev = cfg.bc.extras();
+    let dim = prev.dim();
+    // The cloned policy fixes the standardisation; without `bc_init` only its statistics are used.
+    let (bc, bc_curve) = train_bc(
+        &train,
+        &BcConfig { max_epochs: if cfg.bc_init { cfg.bc.max_epochs } else { 1 }, ..cfg.bc.clone() },
+        seed,
+        device,
+    )?;
+    let (input, output) = (bc.input.clone(), bc.output.clone());
+    let start = if cfg.bc_init {
+        bc.net.clone()
+    } else {
+        ActorCriticConfig::new(dim, 3).with_hidden(cfg.bc.hidden.clone()).init_seeded(seed, device)
+    }
+    .with_log_std(cfg.init_log_std);
+    let demos = expert_transitions(&train, &input, &output, prev, cfg.pad_expert.then_some(cfg.horizon));
+    let policy_of = |net: &super::policy::ActorCritic| -> Result<BcPolicy> {
+        Ok(BcPolicy {
+            net: net.clone(),
+            snapshot: net.snapshot()?,
+            input: input.clone(),
+            output: output.clone(),
+            extras: prev,
+        })
+    };
+    let first = policy_of(&start)?;
+    let mut best = (lba_of(&first, &val).unwrap_or(0.0), 0usize, first);
+    let mut validation_lba = vec![(0usize, best.0)];
+    let mut env = PolicyEnv::new(spec, input.clone(), output.clone(), prev, cfg.horizon)?;
+    // The discriminator sees the state and `held`, not the previous action (see the module docs).
+    let airl_cfg = AirlConfig {
+        disc_inputs: cfg.airl.disc_inputs.or(Some(Extras { previous_action: false, ..prev }.dim())),
+        ..cfg.airl.clone()
+    };
+    let (last, _, airl) = train_airl_from(
+        &mut env,
+        &demos,
+        &airl_cfg,
+        start,
+        timesteps,
+        seed.wrapping_add(0x5eed_a1e1),
+        device,
+        progress,
+        |round, net| {
+            if round % cfg.validate_every == 0 {
+                let p = policy_of(net)?;
+                let l = lba_of(&p, &val).unwrap_or(0.0);
+                validation_lba.push((round, l));
+                if l > best.0 {
+                    best = (l, round, p);
+                }
+            }
+            Ok(())
+        },
+    )?;
+    let episodes = BTreeMap::from([("train".to_string(), train.len()), ("validation".to_string(), val.len())]);
+    let rounds = airl.disc_loss.len();
+    let (kept_round, kept) = if cfg.keep_last { (rounds, policy_of(&last)?) } else { (best.1, best.2) };
+    let report =
+        TaskAirlReport { airl, validation_lba, best_round: kept_round, episodes, bc_validation_loss: bc_curve };
+    Ok((kept, report))
+}
