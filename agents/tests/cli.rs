@@ -379,6 +379,41 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     std::fs::write(model.join("policy.bpk"), b"not weights").unwrap();
     fails(&["eval", "--model", &s(&model), "--demos", &s(&test)], &["policy.bpk"]);
     fails(&["train", "bc", "--task", "onion", "--out", &s(&model)], &["--demos"]);
+    // AIRL on the task: the same policy files, evaluated the same way, with its curves.
+    let airl = dir.path().join("airl");
+    let acfg = dir.path().join("airl.json");
+    std::fs::write(
+        &acfg,
+        r#"{"bc": {"max_epochs": 5, "held": true}, "airl": {"ppo": {"n_steps": 256, "batch_size": 64}}}"#,
+    )
+    .unwrap();
+    let args = [
+        "train",
+        "airl",
+        "--task",
+        "onion",
+        "--demos",
+        &s(&train),
+        "--out",
+        &s(&airl),
+        "--config",
+        &s(&acfg),
+        "--timesteps",
+        "768",
+        "--json",
+    ];
+    let v = json(&args);
+    assert_eq!(v["timesteps"], 768, "{v}");
+    assert_eq!(v["validation_lba"].as_array().unwrap().len(), 2, "{v}");
+    for f in ["policy.bpk", "bc.json", "train.json", "validation_lba.png", "discriminator.png"] {
+        assert!(airl.join(f).is_file(), "{f}");
+    }
+    let ea = json(&["eval", "--model", &s(&airl), "--demos", &s(&test), "--json"]);
+    assert_eq!(ea["algo"], "airl", "{ea}");
+    assert!((0.0..=1.0).contains(&ea["lba"].as_f64().unwrap()), "{ea}");
+    fails(&args, &["--force"]);
+    fails(&["train", "airl", "--task", "pour", "--out", &s(&airl), "--force"], &["--demos"]);
+    fails(&["train", "airl", "--task", "pour", "--demos", &s(&train), "--out", &s(&airl), "--force"], &["not pour"]);
     fails(&["train", "ppo", "--task", "onion", "--out", &s(&model)], &["--task"]);
 }
 

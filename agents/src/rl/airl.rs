@@ -19,7 +19,7 @@ use virl_env::Env;
 use super::gae::gae;
 use super::policy::{ActorCritic, ActorCriticConfig, Snapshot};
 use super::ppo::{PpoConfig, update};
-use super::rollout::Runner;
+use super::rollout::{Runner, normal};
 use crate::nn::{Mlp, MlpConfig};
 use crate::{Error, Result};
 
@@ -58,6 +58,11 @@ pub struct AirlConfig {
     /// advantages zeroed): a generator started from a cloned policy is not pushed around by a
     /// critic that has not learnt anything yet.
     pub value_warmup_rounds: usize,
+    /// Gaussian noise (σ per state component, in the environment's units) added to the
+    /// generator's states where the discriminator and the learned reward see them (not where the
+    /// policy does): expert states measured by a noisy sensor are otherwise told apart from a
+    /// simulator's exact ones by their noise alone. Null: none.
+    pub generator_state_noise: Option<Vec<f64>>,
 }
 
 impl Default for AirlConfig {
@@ -78,6 +83,7 @@ impl Default for AirlConfig {
             disc_hidden: vec![32, 32],
             disc_inputs: None,
             value_warmup_rounds: 0,
+            generator_state_noise: None,
         }
     }
 }
@@ -190,6 +196,7 @@ pub fn train_airl_from<E: Env>(
         .init();
     let mut disc_optim = AdamConfig::new().init();
     let mut rng = StdRng::seed_from_u64(seed ^ 0xa1e1);
+    let mut noise_rng = StdRng::seed_from_u64(seed ^ 0x5e45);
     let mut runner = Runner::new(env, seed)?;
     let mut report = AirlReport {
         timesteps: 0,
@@ -208,25 +215,47 @@ pub fn train_airl_from<E: Env>(
         if !r.finished.is_empty() {
             report.true_returns.push(r.finished.iter().sum::<f64>() / r.finished.len() as f64);
         }
+        // What the discriminator sees of the generator's states.
+        let (seen, seen_next) = match &cfg.generator_state_noise {
+            Some(sigma) => {
+                let mut noisy = |v: &[Vec<f64>]| -> Vec<Vec<f64>> {
+                    v.iter()
+                        .map(|s| {
+                            s.iter()
+                                .zip(sigma.iter().chain(std::iter::repeat(&0.0)))
+                                .map(|(x, sd)| x + sd * normal(&mut noise_rng))
+                                .collect()
+                        })
+                        .collect()
+                };
+                (noisy(&r.states), noisy(&r.next_states))
+            }
+            None => (r.states.clone(), r.next_states.clone()),
+        };
         // Discriminator steps: expert against this rollout's transitions.
         let (mut loss, mut acc) = (f64::NAN, f64::NAN);
         for _ in 0..cfg.disc_updates {
             let e: Vec<usize> = (0..cfg.disc_batch).map(|_| rng.random_range(0..demos.states.len())).collect();
             let g: Vec<usize> = (0..cfg.disc_batch).map(|_| rng.random_range(0..r.states.len())).collect();
-            let logit =
-                |states: Vec<&Vec<f64>>, next: Vec<&Vec<f64>>, actions: Vec<&Vec<f64>>, disc: &Discriminator| {
-                    let lp: Vec<f64> = states.iter().zip(&actions).map(|(s, a)| snap.log_prob(s, a)).collect();
-                    disc.f(rows_upto(&states, k, device), rows_upto(&next, k, device), cfg.gamma) - col(&lp, device)
-                };
+            let logit = |states: Vec<&Vec<f64>>,
+                         next: Vec<&Vec<f64>>,
+                         acted_at: Vec<&Vec<f64>>,
+                         actions: Vec<&Vec<f64>>,
+                         disc: &Discriminator| {
+                let lp: Vec<f64> = acted_at.iter().zip(&actions).map(|(s, a)| snap.log_prob(s, a)).collect();
+                disc.f(rows_upto(&states, k, device), rows_upto(&next, k, device), cfg.gamma) - col(&lp, device)
+            };
             let le = logit(
                 e.iter().map(|&i| &demos.states[i]).collect(),
                 e.iter().map(|&i| &demos.next_states[i]).collect(),
+                e.iter().map(|&i| &demos.states[i]).collect(),
                 e.iter().map(|&i| &demos.actions[i]).collect(),
                 &disc,
             );
             let lg = logit(
+                g.iter().map(|&i| &seen[i]).collect(),
+                g.iter().map(|&i| &seen_next[i]).collect(),
                 g.iter().map(|&i| &r.states[i]).collect(),
-                g.iter().map(|&i| &r.next_states[i]).collect(),
                 g.iter().map(|&i| &r.actions[i]).collect(),
                 &disc,
             );
@@ -242,7 +271,7 @@ pub fn train_airl_from<E: Env>(
         report.disc_loss.push(loss);
         report.disc_accuracy.push(acc);
         // Relabel: the generator's reward is the discriminator's logit.
-        let learned = learned_rewards(&disc, &snap, &r.states, &r.actions, &r.next_states, cfg.gamma, k, device)?;
+        let learned = learned_rewards(&disc, &snap, &seen, &r.states, &r.actions, &seen_next, cfg.gamma, k, device)?;
         let mut steps = r.steps.clone();
         for (i, s) in steps.iter_mut().enumerate() {
             s.reward = learned[i] + r.bootstrap[i];
@@ -277,6 +306,7 @@ fn learned_rewards(
     disc: &Discriminator,
     snap: &Snapshot,
     states: &[Vec<f64>],
+    acted_at: &[Vec<f64>],
     actions: &[Vec<f64>],
     next: &[Vec<f64>],
     gamma: f64,
@@ -291,7 +321,7 @@ fn learned_rewards(
         gamma,
     );
     let f: Vec<f32> = f.into_data().try_to_vec().map_err(|e| Error::invalid("tensor", format!("{e:?}")))?;
-    Ok(f.iter().zip(states.iter().zip(actions)).map(|(f, (s, a))| *f as f64 - snap.log_prob(s, a)).collect())
+    Ok(f.iter().zip(acted_at.iter().zip(actions)).map(|(f, (s, a))| *f as f64 - snap.log_prob(s, a)).collect())
 }
 
 /// Expert transitions from `episodes` episodes of `expert` on `env` (seeds `seed + k`).

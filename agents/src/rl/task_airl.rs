@@ -54,6 +54,10 @@ pub struct TaskAirlConfig {
     pub horizon: usize,
     /// Continue each expert episode shorter than `horizon` in its last state ([`expert_transitions`]).
     pub pad_expert: bool,
+    /// The perceived positions' noise, m: the generator's end effector and object positions are
+    /// blurred by this much where the discriminator sees them (`airl.generator_state_noise`,
+    /// unless that is set). 0: none.
+    pub perception_noise_m: f64,
 }
 
 impl Default for TaskAirlConfig {
@@ -79,6 +83,7 @@ impl Default for TaskAirlConfig {
                 disc_hidden: vec![64, 64],
                 disc_inputs: None,
                 value_warmup_rounds: 5,
+                generator_state_noise: None,
             },
             bc: BcConfig::default(),
             bc_init: true,
@@ -88,6 +93,7 @@ impl Default for TaskAirlConfig {
             keep_last: false,
             horizon: 300,
             pad_expert: true,
+            perception_noise_m: 0.008,
         }
     }
 }
@@ -323,6 +329,10 @@ pub fn train_task_airl(
     // The discriminator sees the state and `held`, not the previous action (see the module docs).
     let airl_cfg = AirlConfig {
         disc_inputs: cfg.airl.disc_inputs.or(Some(Extras { previous_action: false, ..prev }.dim())),
+        generator_state_noise: cfg.airl.generator_state_noise.clone().or_else(|| {
+            (cfg.perception_noise_m > 0.0)
+                .then(|| (0..dim).map(|j| if j < 6 { cfg.perception_noise_m / input.std[j] } else { 0.0 }).collect())
+        }),
         ..cfg.airl.clone()
     };
     let (last, _, airl) = train_airl_from(

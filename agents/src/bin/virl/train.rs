@@ -344,7 +344,7 @@ fn scene_of(dir: &std::path::Path, task: &str) -> Result<virl_scenes::SceneSpec>
     for f in &summary.files {
         let demo = read_demo(f)?;
         if demo.task != task {
-            bail!("{}: a {} demonstration, not {task}", f.display(), demo.task);
+            bail!("{}: a demonstration of the {} task, not {task}", f.display(), demo.task);
         }
         if demo.source != "simulated" {
             continue;
