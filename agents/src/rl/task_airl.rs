@@ -53,6 +53,8 @@ pub struct TaskAirlConfig {
     /// The generator's episode length, steps (they end by truncation only).
     pub horizon: usize,
     /// Continue each expert episode shorter than `horizon` in its last state ([`expert_transitions`]).
+    /// Off by default: the repeated exact state is easy for the discriminator to single out
+    /// (measured: its accuracy 0.96 with, 0.87–0.89 without).
     pub pad_expert: bool,
     /// The perceived positions' noise, m: the generator's end effector and object positions are
     /// blurred by this much where the discriminator sees them (`airl.generator_state_noise`,
@@ -87,12 +89,12 @@ impl Default for TaskAirlConfig {
             },
             bc: BcConfig::default(),
             bc_init: true,
-            init_log_std: -1.0,
+            init_log_std: -3.0,
             validation: 0.15,
             validate_every: 2,
             keep_last: false,
             horizon: 300,
-            pad_expert: true,
+            pad_expert: false,
             perception_noise_m: 0.008,
         }
     }
