@@ -339,11 +339,18 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     assert_eq!(v["episodes"], 4);
     assert!(v["pairs"].as_u64().unwrap() > 100);
     let e = json(&["eval", "--model", &s(&model), "--demos", &s(&test), "--json"]);
-    for k in ["lba", "lba_true_state", "majority_lba", "random_lba", "task_success"] {
+    for k in ["lba", "lba_true_state", "majority_lba", "random_lba", "task_success", "objects_dealt_with"] {
         let x = e[k].as_f64().unwrap_or_else(|| panic!("{k}: {e}"));
         assert!((0.0..=1.0).contains(&x), "{k}: {e}");
     }
     assert_eq!(e["episodes"], 2);
+    assert_eq!(e["algo"], "bc", "{e}");
+    // The hand is calibrated to the grasp point, 4–5 cm away, and the offset saved beside the policy.
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model.join("bc.json")).unwrap()).unwrap();
+    let off: Vec<f64> = file["ee_offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let norm = off.iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!((0.03..0.07).contains(&norm), "{off:?}");
     // With the previous action as a Markov extra: a 13-number input, saved and reloaded as such.
     let prev = dir.path().join("bc_prev");
     std::fs::write(&cfg, r#"{"max_epochs": 5, "previous_action": true}"#).unwrap();
