@@ -193,14 +193,26 @@ pub fn savitzky_golay(x: &[Option<[f64; 3]>], spread: f64) -> Vec<Option<[f64; 3
 /// `smooth` the perceived positions smoothed ([`savitzky_golay`]) and the actions taken from the
 /// smoothed end effector.
 pub fn load_pairs(dir: &Path, ee_offset: [f64; 3], smooth: bool) -> Result<Vec<Pairs>> {
-    let summary = validate_dir(dir)?;
-    let mut out = Vec::new();
-    for f in &summary.files {
-        let mut p = Pairs::default();
-        p.extend(&read_demo(f)?, ee_offset, smooth);
-        out.push(p);
-    }
-    Ok(out)
+    Ok(pairs_of(&read_folder(dir)?.1, ee_offset, smooth))
+}
+
+/// Every episode of a validated folder and its file, in the index's order.
+pub fn read_folder(dir: &Path) -> Result<(Vec<std::path::PathBuf>, Vec<Demonstration>)> {
+    let files = validate_dir(dir)?.files;
+    let demos = files.iter().map(|f| read_demo(f)).collect::<std::result::Result<Vec<_>, _>>()?;
+    Ok((files, demos))
+}
+
+/// [`load_pairs`] of episodes already read.
+pub fn pairs_of(demos: &[Demonstration], ee_offset: [f64; 3], smooth: bool) -> Vec<Pairs> {
+    demos
+        .iter()
+        .map(|d| {
+            let mut p = Pairs::default();
+            p.extend(d, ee_offset, smooth);
+            p
+        })
+        .collect()
 }
 
 /// The perceived hand (the mean of the index and thumb tips) is not the grasp point the
@@ -208,10 +220,14 @@ pub fn load_pairs(dir: &Path, ee_offset: [f64; 3], smooth: bool) -> Result<Vec<P
 /// the hand (the per-axis median of object − hand over the steps perception saw the grip
 /// closed with both in view), from perception alone. `None` with fewer than 20 such steps.
 pub fn grasp_offset(dir: &Path) -> Result<Option<[f64; 3]>> {
-    let summary = validate_dir(dir)?;
+    Ok(grasp_offset_of(&read_folder(dir)?.1))
+}
+
+/// [`grasp_offset`] of episodes already read.
+pub fn grasp_offset_of(demos: &[Demonstration]) -> Option<[f64; 3]> {
     let mut d: [Vec<f64>; 3] = Default::default();
-    for f in &summary.files {
-        for s in &read_demo(f)?.steps {
+    for demo in demos {
+        for s in &demo.steps {
             if let (Some(true), Some(e), Some(o)) = (s.s.held, s.s.ee, s.s.object) {
                 for j in 0..3 {
                     d[j].push(o[j] - e[j]);
@@ -220,12 +236,12 @@ pub fn grasp_offset(dir: &Path) -> Result<Option<[f64; 3]>> {
         }
     }
     if d[0].len() < 20 {
-        return Ok(None);
+        return None;
     }
-    Ok(Some(d.map(|mut v| {
+    Some(d.map(|mut v| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
-    })))
+    }))
 }
 
 fn merge(parts: &[Pairs]) -> Pairs {

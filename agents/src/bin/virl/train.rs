@@ -188,7 +188,7 @@ pub fn train(args: TrainArgs) -> Result<Report> {
 }
 
 fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
-    use virl_agents::rl::bc::{Baselines, BcConfig, BcFile, load_pairs, save, train_bc};
+    use virl_agents::rl::bc::{Baselines, BcConfig, BcFile, pairs_of, read_folder, save, train_bc};
     if let Some(k) = args.threads {
         virl_agents::nn::set_threads(k)?;
     }
@@ -204,8 +204,9 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
         TrainTask::Onion => "onion",
         _ => "pour",
     };
-    let ee_offset = calibration(&cfg, demos)?;
-    let episodes = load_pairs(demos, ee_offset, cfg.smooth)?;
+    let (_, read) = read_folder(demos)?;
+    let ee_offset = calibration(&cfg, demos, &read)?;
+    let episodes = pairs_of(&read, ee_offset, cfg.smooth);
     let device = virl_agents::nn::device(args.seed);
     let (policy, curve) = train_bc(&episodes, &cfg, args.seed, &device)?;
     let file = BcFile {
@@ -236,7 +237,7 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
 }
 
 fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
-    use virl_agents::rl::bc::{Baselines, BcFile, load_pairs, save};
+    use virl_agents::rl::bc::{Baselines, BcFile, pairs_of, read_folder, save};
     use virl_agents::rl::task_airl::{TaskAirlConfig, train_task_airl};
     let demos =
         args.demos.as_ref().ok_or_else(|| anyhow::anyhow!("--demos: airl on a task needs a demonstration folder"))?;
@@ -248,9 +249,10 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
         TrainTask::Onion => "onion",
         _ => "pour",
     };
-    let ee_offset = calibration(&cfg.bc, demos)?;
-    let episodes = load_pairs(demos, ee_offset, cfg.bc.smooth)?;
-    let spec = scene_of(demos, task)?;
+    let (files, read) = read_folder(demos)?;
+    let ee_offset = calibration(&cfg.bc, demos, &read)?;
+    let episodes = pairs_of(&read, ee_offset, cfg.bc.smooth);
+    let spec = scene_of(demos, &files, &read, task)?;
     let device = virl_agents::nn::device(args.seed);
     let pb = progress_bar(args.timesteps as u64, "airl");
     let (policy, report) =
@@ -324,11 +326,15 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
 
 /// The hand-to-grasp-point calibration of a training folder (zeros when `calibrate` is off);
 /// an error when it is on and the folder has too few steps with a closed grip to estimate it.
-fn calibration(cfg: &virl_agents::rl::bc::BcConfig, demos: &std::path::Path) -> Result<[f64; 3]> {
+fn calibration(
+    cfg: &virl_agents::rl::bc::BcConfig,
+    demos: &std::path::Path,
+    read: &[virl_env::demos::Demonstration],
+) -> Result<[f64; 3]> {
     if !cfg.calibrate {
         return Ok([0.0; 3]);
     }
-    virl_agents::rl::bc::grasp_offset(demos)?.ok_or_else(|| {
+    virl_agents::rl::bc::grasp_offset_of(read).ok_or_else(|| {
         anyhow::anyhow!(
             "{}: fewer than 20 steps with the grip seen closed and the held object in view, too few to calibrate the hand to the grasp point (record them again, or set \"calibrate\": false)",
             demos.display()
@@ -338,11 +344,13 @@ fn calibration(cfg: &virl_agents::rl::bc::BcConfig, demos: &std::path::Path) -> 
 
 /// The scene of a demonstration folder's first simulated episode (its settings), for the
 /// generator's environment.
-fn scene_of(dir: &std::path::Path, task: &str) -> Result<virl_scenes::SceneSpec> {
-    use virl_env::demos::{read_demo, validate_dir};
-    let summary = validate_dir(dir)?;
-    for f in &summary.files {
-        let demo = read_demo(f)?;
+fn scene_of(
+    dir: &std::path::Path,
+    files: &[PathBuf],
+    read: &[virl_env::demos::Demonstration],
+    task: &str,
+) -> Result<virl_scenes::SceneSpec> {
+    for (f, demo) in files.iter().zip(read) {
         if demo.task != task {
             bail!("{}: a demonstration of the {} task, not {task}", f.display(), demo.task);
         }
