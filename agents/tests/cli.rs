@@ -422,6 +422,37 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     fails(&["train", "airl", "--task", "pour", "--out", &s(&airl), "--force"], &["--demos"]);
     fails(&["train", "airl", "--task", "pour", "--demos", &s(&train), "--out", &s(&airl), "--force"], &["not pour"]);
     fails(&["train", "ppo", "--task", "onion", "--out", &s(&model)], &["--task"]);
+    // MAP-BIRL: its model file and curves, evaluated and rolled out like the others.
+    let birl = dir.path().join("birl");
+    let bcfg = dir.path().join("birl_cfg.json");
+    std::fs::write(&bcfg, r#"{"passes": 1, "iterations": 10}"#).unwrap();
+    let args = ["train", "birl", "--task", "onion", "--demos", &s(&train), "--out", &s(&birl), "--config", &s(&bcfg)];
+    let v = json(&[&args[..], &["--json"]].concat());
+    assert!(v["samples"].as_u64().unwrap() > 500 && v["coverage"].as_f64().unwrap() > 0.0, "{v}");
+    for f in ["birl.json", "train.json", "validation_agreement.png", "log_posterior.png"] {
+        assert!(birl.join(f).is_file(), "{f}");
+    }
+    let eb = json(&["eval", "--model", &s(&birl), "--demos", &s(&test), "--json"]);
+    assert_eq!(eb["algo"], "birl", "{eb}");
+    assert!((0.0..=1.0).contains(&eb["lba"].as_f64().unwrap()) && eb["steps"] == e["steps"], "{eb}");
+    let r = json(&[
+        "rollout",
+        "--task",
+        "onion",
+        "--controller",
+        "dls",
+        "--episodes",
+        "1",
+        "--policy",
+        &s(&birl),
+        "--json",
+    ]);
+    assert_eq!(r["controllers"]["dls"]["objects_total"], 4, "{r}");
+    fails(&args, &["--force"]);
+    std::fs::write(&bcfg, r#"{"gamma": 1.5}"#).unwrap();
+    fails(&[&args[..], &["--force"]].concat(), &["gamma"]);
+    std::fs::write(birl.join("birl.json"), b"[1, 2").unwrap();
+    fails(&["eval", "--model", &s(&birl), "--demos", &s(&test)], &["birl.json"]);
 }
 
 #[test]

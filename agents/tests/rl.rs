@@ -137,3 +137,50 @@ fn the_hand_is_calibrated_to_the_grasp_point_from_perception_alone() {
     assert_eq!(savitzky_golay(&jump, 0.05)[4], jump[4]);
     assert_ne!(savitzky_golay(&jump, f64::INFINITY)[4], jump[4]);
 }
+
+#[test]
+fn map_birl_on_onion_demonstrations_learns_the_humans_actions() {
+    use virl_agents::rl::bc::{evaluate as lba, grasp_offset, pairs_of, read_folder};
+    use virl_agents::rl::birl::{BirlConfig, load, save, train_birl};
+    use virl_env::demos::write_demos;
+    use virl_env::fsio::Existing;
+    use virl_scenes::{SceneKind, SceneSpec};
+    let dir = tempfile::tempdir().unwrap();
+    let spec = SceneSpec::defaults(SceneKind::Onion);
+    let subject = &virl_env::expert::subjects()[0];
+    let noise = virl_env::perception::NoiseModel::default();
+    let (train, test) = (dir.path().join("train"), dir.path().join("test"));
+    write_demos(&spec, subject, 0, 8, &train, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    write_demos(&spec, subject, 900, 3, &test, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    let offset = grasp_offset(&train).unwrap().expect("closed grips in view");
+    let demos = read_folder(&train).unwrap().1;
+    let episodes = pairs_of(&demos, offset, false);
+    let cfg = BirlConfig { passes: 2, iterations: 30, ..BirlConfig::default() };
+    let mut stages = Vec::new();
+    let (policy, mut file) = train_birl(&demos, &episodes, &cfg, 0, |s, _, _| stages.push(s.to_string())).unwrap();
+    assert_eq!(stages.first().map(String::as_str), Some("sampling"));
+    assert_eq!(stages.last().map(String::as_str), Some("optimising"));
+    let r = &file.report;
+    assert!(r.samples > 1000 && r.states[1] > 100, "{r:?}");
+    // Gradient ascent raises the log posterior.
+    let lp = &r.log_posterior;
+    assert!(lp.iter().all(|l| l.is_finite()) && lp[lp.len() - 1] > lp[0] + 0.1, "{lp:?}");
+    let held_out = pairs_of(&read_folder(&test).unwrap().1, offset, false);
+    let e = lba(&policy, &held_out, &file.baselines, 0).unwrap();
+    // The floor: well above the majority class on new seeds (measured: 61.6 % against 28.5 %).
+    assert!(e.lba > e.majority_lba + 0.2, "{e:?}");
+    // Same seed, same model, whatever the thread count.
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let (_, again) = one.install(|| train_birl(&demos, &episodes, &cfg, 0, |_, _, _| {})).unwrap();
+    assert_eq!(serde_json::to_value(&again.policy).unwrap(), serde_json::to_value(&file.policy).unwrap());
+    assert_eq!(serde_json::to_value(&again.reward).unwrap(), serde_json::to_value(&file.reward).unwrap());
+    // Saved and loaded, the same actions; a corrupt file is named.
+    file.ee_offset = offset;
+    let model = dir.path().join("birl");
+    save(&model, &file).unwrap();
+    let (loaded, _) = load(&model).unwrap();
+    assert_eq!(lba(&loaded, &held_out, &file.baselines, 0).unwrap().lba, e.lba);
+    std::fs::write(model.join("birl.json"), b"{\"format\": \"virl-birl\"").unwrap();
+    let err = load(&model).unwrap_err().to_string();
+    assert!(err.contains("birl.json"), "{err}");
+}

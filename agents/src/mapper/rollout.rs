@@ -112,8 +112,8 @@ fn object_paths(env: &mut TaskEnv, seed: u64) -> Result<Vec<Vec<[f64; 3]>>> {
 pub enum Actor<'a> {
     /// The simulated human expert (subject 1).
     Expert,
-    /// A cloned policy, on the observation's features (and its previous action if it takes it).
-    Policy(&'a crate::rl::bc::BcPolicy),
+    /// A learned policy, on the observation's features (and its previous action if it takes it).
+    Policy(&'a (dyn crate::rl::bc::StatePolicy + Send + Sync)),
 }
 
 /// Runs `episodes` episodes (seeds `seed`, `seed + 1`, …) of the task of `spec` in arm mode

@@ -244,7 +244,7 @@ pub fn grasp_offset_of(demos: &[Demonstration]) -> Option<[f64; 3]> {
     }))
 }
 
-fn merge(parts: &[Pairs]) -> Pairs {
+pub(crate) fn merge(parts: &[Pairs]) -> Pairs {
     let mut all = Pairs::default();
     for p in parts {
         all.states.extend(&p.states);
@@ -327,13 +327,38 @@ pub struct BcPolicy {
     pub extras: Extras,
 }
 
-impl BcPolicy {
-    /// The policy's input when it acts in an environment: the observation's features, its
-    /// `held`, and the last action taken. `None` when `obs` is not one of the task's.
-    pub fn input_from_obs(&self, kind: virl_scenes::SceneKind, obs: &[f64], previous: &[f64; 3]) -> Option<Vec<f64>> {
+/// A policy over the perceived state and its extras: what LBA and task success evaluate
+/// (cloned and AIRL policies, MAP-BIRL's tabular policy).
+pub trait StatePolicy {
+    /// What its input holds after the state.
+    fn extras(&self) -> Extras;
+
+    /// Its action at an input ([`Extras::input`]).
+    fn act(&self, x: &[f64]) -> [f64; 3];
+
+    /// Its input when it acts in an environment: the observation's features, its `held`, and
+    /// the last action taken. `None` when `obs` is not one of the task's.
+    fn input_from_obs(&self, kind: virl_scenes::SceneKind, obs: &[f64], previous: &[f64; 3]) -> Option<Vec<f64>> {
         let f = observation_features(kind, obs)?;
         let held = obs.get(virl_env::Observation::HELD).copied()?;
-        Some(self.extras.input(&f, held, previous))
+        Some(self.extras().input(&f, held, previous))
+    }
+}
+
+impl StatePolicy for BcPolicy {
+    fn extras(&self) -> Extras {
+        self.extras
+    }
+
+    fn act(&self, x: &[f64]) -> [f64; 3] {
+        BcPolicy::act(self, x)
+    }
+}
+
+impl BcPolicy {
+    /// The policy's input when it acts in an environment (see [`StatePolicy::input_from_obs`]).
+    pub fn input_from_obs(&self, kind: virl_scenes::SceneKind, obs: &[f64], previous: &[f64; 3]) -> Option<Vec<f64>> {
+        StatePolicy::input_from_obs(self, kind, obs, previous)
     }
 
     /// The policy's action at an input (the state, and the previous action if it takes one).
@@ -450,14 +475,19 @@ impl Baselines {
 }
 
 /// Evaluates `policy` on `episodes` (held out), with the baselines of its training data.
-pub fn evaluate(policy: &BcPolicy, episodes: &[Pairs], baselines: &Baselines, seed: u64) -> Result<Evaluation> {
+pub fn evaluate<P: StatePolicy + ?Sized>(
+    policy: &P,
+    episodes: &[Pairs],
+    baselines: &Baselines,
+    seed: u64,
+) -> Result<Evaluation> {
     let test = merge(episodes);
     let keep: Vec<usize> = (0..test.len()).filter(|&i| test.true_actions[i].is_some()).collect();
     if keep.is_empty() {
         return Err(Error::invalid("demos", "no steps with the expert's true action to evaluate against"));
     }
     let expert: Vec<[f64; 3]> = keep.iter().map(|&i| test.true_actions[i].expect("kept")).collect();
-    let prev = policy.extras;
+    let prev = policy.extras();
     let acted: Vec<[f64; 3]> = keep.iter().map(|&i| policy.act(&test.input(i, prev))).collect();
     let a = agreement(&acted, &expert, DEADBAND).expect("non-empty");
     let true_pairs: Vec<([f64; 3], [f64; 3])> =
@@ -547,7 +577,7 @@ pub fn load(dir: &Path, device: &Device) -> Result<(BcPolicy, BcFile)> {
 /// early termination, the policy acting on the environment's observation (and its previous
 /// action if it takes one). Imported recordings have no scene to replay and are left out;
 /// `None` when no episode is left.
-pub fn task_success(policy: &BcPolicy, dir: &Path) -> Result<Option<f64>> {
+pub fn task_success<P: StatePolicy + ?Sized>(policy: &P, dir: &Path) -> Result<Option<f64>> {
     Ok(task_outcome(policy, dir)?.map(|o| o.success))
 }
 
@@ -563,7 +593,7 @@ pub struct TaskOutcome {
 }
 
 /// [`task_success`] with the share of objects dealt with.
-pub fn task_outcome(policy: &BcPolicy, dir: &Path) -> Result<Option<TaskOutcome>> {
+pub fn task_outcome<P: StatePolicy + ?Sized>(policy: &P, dir: &Path) -> Result<Option<TaskOutcome>> {
     use virl_env::{Env, TaskConfig, TaskEnv};
     let summary = validate_dir(dir)?;
     let (mut runs, mut successes, mut dealt, mut objects) = (0usize, 0usize, 0usize, 0usize);

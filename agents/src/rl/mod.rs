@@ -4,6 +4,7 @@
 pub mod actor;
 pub mod airl;
 pub mod bc;
+pub mod birl;
 pub mod gae;
 pub mod lba;
 pub mod policy;
@@ -11,3 +12,44 @@ pub mod ppo;
 pub mod rollout;
 pub mod task_airl;
 pub mod trpo;
+
+/// A saved policy of any learner, with what evaluating it needs.
+pub struct LoadedPolicy {
+    /// The policy.
+    pub policy: Box<dyn bc::StatePolicy + Send + Sync>,
+    /// Its task.
+    pub task: String,
+    /// The learner (`bc`, `airl`, `birl`).
+    pub algo: String,
+    /// The baselines' training statistics.
+    pub baselines: bc::Baselines,
+    /// The hand-to-grasp-point calibration of the perceived end effector, m.
+    pub ee_offset: [f64; 3],
+    /// Whether perceived positions are smoothed before it sees them.
+    pub smooth: bool,
+}
+
+/// Loads the policy in `dir`: MAP-BIRL's (`birl.json`) or a cloned or AIRL network
+/// (`bc.json`, `policy.bpk`); a missing or corrupt file is an error naming it.
+pub fn load_policy(dir: &std::path::Path, device: &burn::prelude::Device) -> crate::Result<LoadedPolicy> {
+    if dir.join("birl.json").exists() {
+        let (p, f) = birl::load(dir)?;
+        return Ok(LoadedPolicy {
+            policy: Box::new(p),
+            task: f.task,
+            algo: "birl".into(),
+            baselines: f.baselines,
+            ee_offset: f.ee_offset,
+            smooth: false,
+        });
+    }
+    let (p, f) = bc::load(dir, device)?;
+    Ok(LoadedPolicy {
+        policy: Box::new(p),
+        task: f.task,
+        algo: f.algo,
+        baselines: f.baselines,
+        ee_offset: f.ee_offset,
+        smooth: f.config.smooth,
+    })
+}

@@ -334,7 +334,7 @@ pub struct RolloutArgs {
     /// A human-IK network folder (`virl train human-ik`), for the mapper's θ0.
     #[arg(long)]
     human_ik: Option<PathBuf>,
-    /// A learned policy's folder (`virl train bc`) to act instead of the simulated expert.
+    /// A learned policy's folder (`virl train bc|airl|birl`) to act instead of the simulated expert.
     #[arg(long)]
     policy: Option<PathBuf>,
     /// Write each controller's first episode to a Rerun recording: FILE itself for one
@@ -371,16 +371,16 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
     let device = virl_agents::nn::device(0);
     let policy = match &args.policy {
         Some(dir) => {
-            let (p, file) = virl_agents::rl::bc::load(dir, &device)?;
-            if file.task != kind.name() {
-                bail!("--policy: {}: a policy for the {} task, not {}", dir.display(), file.task, kind.name());
+            let loaded = virl_agents::rl::load_policy(dir, &device)?;
+            if loaded.task != kind.name() {
+                bail!("--policy: {}: a policy for the {} task, not {}", dir.display(), loaded.task, kind.name());
             }
-            Some(p)
+            Some(loaded.policy)
         }
         None => None,
     };
     let actor = match &policy {
-        Some(p) => virl_agents::mapper::rollout::Actor::Policy(p),
+        Some(p) => virl_agents::mapper::rollout::Actor::Policy(p.as_ref()),
         None => virl_agents::mapper::rollout::Actor::Expert,
     };
     let mut out = serde_json::Map::new();

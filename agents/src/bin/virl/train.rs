@@ -24,6 +24,8 @@ pub enum Algo {
     Airl,
     /// Behaviour cloning from perceived demonstrations.
     Bc,
+    /// MAP-BIRL (Choi & Kim 2011) on a discretised MDP sampled from the hand-mode environment.
+    Birl,
     /// The mapper's restricted forward-kinematics network, from `virl fk-data` samples.
     Fk,
     /// The mapper's human-joint IK network (wrist → hip, shoulder, elbow), from demonstrations.
@@ -144,10 +146,11 @@ pub fn train(args: TrainArgs) -> Result<Report> {
         (Algo::Airl, TrainTask::Pendulum) => return train_airl(args),
         (Algo::Airl, TrainTask::Onion | TrainTask::Pour) => return train_task_airl(args, task),
         (Algo::Bc, TrainTask::Onion | TrainTask::Pour) => return train_bc(args, task),
+        (Algo::Birl, TrainTask::Onion | TrainTask::Pour) => return train_birl(args, task),
         (Algo::Ppo | Algo::Trpo, _) => {
             bail!("--task: ppo and trpo run on pendulum (the task environments come with AIRL)")
         }
-        (Algo::Bc, _) => bail!("--task: bc learns onion or pour from demonstrations"),
+        (Algo::Bc | Algo::Birl, _) => bail!("--task: bc and birl learn onion or pour from demonstrations"),
         (Algo::Fk | Algo::HumanIk, _) => unreachable!("handled above"),
     }
     let (cfg, summary) = setup(&args, PpoConfig::validate)?;
@@ -232,6 +235,93 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
             v["pairs"],
             v["epochs"],
             v["best_validation_loss"].as_f64().unwrap_or(f64::NAN)
+        )
+    }))
+}
+
+fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
+    use virl_agents::rl::bc::{BcConfig, pairs_of, read_folder};
+    use virl_agents::rl::birl::{BirlConfig, save, train_birl};
+    let demos = args.demos.as_ref().ok_or_else(|| anyhow::anyhow!("--demos: birl needs a demonstration folder"))?;
+    if args.out.join("birl.json").exists() && !args.force {
+        bail!("{}: holds a trained model; pass --force to replace it", args.out.display());
+    }
+    let (cfg, summary) = setup(&args, BirlConfig::validate)?;
+    let task = match task {
+        TrainTask::Onion => "onion",
+        _ => "pour",
+    };
+    let (files, read) = read_folder(demos)?;
+    for (f, d) in files.iter().zip(&read) {
+        if d.task != task {
+            bail!("{}: a demonstration of the {} task, not {task}", f.display(), d.task);
+        }
+    }
+    let calibrate = BcConfig { calibrate: cfg.calibrate, ..BcConfig::default() };
+    let ee_offset = calibration(&calibrate, demos, &read)?;
+    let episodes = pairs_of(&read, ee_offset, false);
+    let pb = progress_bar(1, "birl: sampling");
+    let (_, mut file) = train_birl(&read, &episodes, &cfg, args.seed, |stage, done, total| {
+        if pb.length() != Some(total as u64) {
+            pb.reset();
+            pb.set_length(total as u64);
+            pb.set_message(format!("birl: {stage}"));
+        }
+        pb.set_position(done as u64);
+    })?;
+    pb.finish_and_clear();
+    file.ee_offset = ee_offset;
+    let r = &file.report;
+    let steps: Vec<(f64, f64)> = r.validation.iter().map(|(s, a)| (*s as f64, 100.0 * a)).collect();
+    virl_agents::plot::curves(
+        &args.out.join("validation_agreement.png"),
+        &format!("MAP-BIRL on {task}: agreement with validation episodes' perceived actions"),
+        "gradient step",
+        "agreement, %",
+        &[("birl".to_string(), steps)],
+    )?;
+    let post: Vec<(f64, f64)> = r.log_posterior.iter().enumerate().map(|(i, l)| (i as f64, *l)).collect();
+    virl_agents::plot::curves(
+        &args.out.join("log_posterior.png"),
+        &format!("MAP-BIRL on {task}: log posterior per demonstrated pair"),
+        "gradient step",
+        "log posterior / pair",
+        &[("birl".to_string(), post)],
+    )?;
+    save(&args.out, &file)?;
+    let value = json!({
+        "algo": "birl",
+        "task": task,
+        "seed": args.seed,
+        "config": cfg,
+        "episodes": r.episodes,
+        "samples": r.samples,
+        "states": r.states[0],
+        "states_with_actions": r.states[1],
+        "coverage": r.coverage,
+        "validation": r.validation,
+        "best_step": r.best_step,
+        "cell_majority_agreement": r.cell_majority_agreement,
+        "best_validation_agreement": r.validation.iter().find(|(s, _)| *s == r.best_step).map(|(_, a)| *a),
+        "sample_s": r.sample_s,
+        "optimise_s": r.optimise_s,
+        "threads": rayon::current_num_threads(),
+        "out": args.out.display().to_string(),
+    });
+    write_atomic(&summary, &serde_json::to_vec_pretty(&value)?, Existing::Replace)?;
+    Ok(Report::new(value, |v: &Value| {
+        format!(
+            "birl on {}: {} sampled transitions, {} states ({} with actions), {:.1} % of the demonstrated pairs covered; validation agreement {:.1} % (step {}; each cell's most demonstrated class: {:.1} %); sampling {:.1} s, optimising {:.1} s",
+            v["task"],
+            v["samples"],
+            v["states"],
+            v["states_with_actions"],
+            100.0 * v["coverage"].as_f64().unwrap_or(f64::NAN),
+            100.0 * v["best_validation_agreement"].as_f64().unwrap_or(f64::NAN),
+            v["best_step"],
+            100.0 * v["cell_majority_agreement"].as_f64().unwrap_or(f64::NAN),
+            v["sample_s"].as_f64().unwrap_or(f64::NAN),
+            v["optimise_s"].as_f64().unwrap_or(f64::NAN),
         )
     }))
 }
@@ -369,7 +459,7 @@ fn scene_of(
 /// `virl eval`.
 #[derive(Args, Debug)]
 pub struct EvalArgs {
-    /// A policy folder (`virl train bc`).
+    /// A policy folder (`virl train bc|airl|birl`).
     #[arg(long)]
     model: PathBuf,
     /// Held-out demonstrations (other seeds or the other subject).
@@ -379,16 +469,16 @@ pub struct EvalArgs {
 
 /// Runs `virl eval`: LBA of a policy on held-out demonstrations.
 pub fn eval(args: EvalArgs) -> Result<Report> {
-    use virl_agents::rl::bc::{evaluate, load, load_pairs};
+    use virl_agents::rl::bc::{evaluate, load_pairs, task_outcome};
     let device = virl_agents::nn::device(0);
-    let (policy, file) = load(&args.model, &device)?;
-    let episodes = load_pairs(&args.demos, file.ee_offset, file.config.smooth)?;
-    let e = evaluate(&policy, &episodes, &file.baselines, 0)?;
+    let m = virl_agents::rl::load_policy(&args.model, &device)?;
+    let episodes = load_pairs(&args.demos, m.ee_offset, m.smooth)?;
+    let e = evaluate(m.policy.as_ref(), &episodes, &m.baselines, 0)?;
     let mut value = serde_json::to_value(&e)?;
-    let outcome = virl_agents::rl::bc::task_outcome(&policy, &args.demos)?;
+    let outcome = task_outcome(m.policy.as_ref(), &args.demos)?;
     value["task_success"] = json!(outcome.map(|o| o.success));
     value["objects_dealt_with"] = json!(outcome.map(|o| o.objects_dealt_with));
-    value["algo"] = json!(file.algo);
+    value["algo"] = json!(m.algo);
     Ok(Report::new(value, |v: &Value| {
         let pct = |k: &str| v[k].as_f64().map_or("-".into(), |x| format!("{:.1} %", 100.0 * x));
         format!(
