@@ -451,3 +451,135 @@ pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration, existing:
     }
     recorder.finish()
 }
+
+/// What [`record_learned`] draws: a learned reward over the end effector's positions, and the
+/// learned policy acting.
+pub struct Learned<'a> {
+    /// The policy.
+    pub policy: &'a dyn crate::rl::bc::StatePolicy,
+    /// The learned reward at a policy input (the state features and the policy's extras), when
+    /// it has one there.
+    pub reward: &'a dyn Fn(&[f64]) -> Option<f64>,
+    /// The training pairs: the heat map spans their hand positions (1st to 99th percentile per
+    /// axis) and puts the object of each label at its median position among them.
+    pub training: &'a crate::rl::bc::Pairs,
+}
+
+/// Writes a Rerun recording of a learned reward and policy: for each object label, the reward
+/// as a heat map over end-effector positions (`world/reward/<label>`: points coloured from blue,
+/// lowest, to red, highest, over all labels; the object at its median training position for that
+/// label, the hand open and the previous action zero), then one episode of the policy acting in
+/// hand mode in `spec`'s scene with `seed` (the scene as [`SceneRecorder`] logs it, the rules'
+/// events under `events`).
+pub fn record_learned(
+    path: &Path,
+    spec: &virl_scenes::SceneSpec,
+    seed: u64,
+    learned: &Learned,
+    existing: Existing,
+) -> Result<PathBuf> {
+    use virl_env::{Env, TaskConfig, TaskEnv};
+    let kind = spec.kind;
+    let train = learned.training;
+    if train.is_empty() {
+        return Err(Error::invalid("record", "no training pairs to span the heat map"));
+    }
+    let config =
+        TaskConfig { horizon: virl_env::demos::DEMO_HORIZON, early_termination: true, ..TaskConfig::default() };
+    let mut env = TaskEnv::new(spec.clone(), virl_scenes::EffectorMode::Hand, config)?;
+    let (mut obs, _) = env.reset(Some(seed))?;
+    let mut recorder = SceneRecorder::create(path, env.scene().expect("reset"), existing)?;
+    let q = |j: usize, at: f64| {
+        let mut v: Vec<f64> = train.states.iter().map(|s| s[j]).collect();
+        v.sort_by(f64::total_cmp);
+        v[((v.len() - 1) as f64 * at).round() as usize]
+    };
+    let (lo, hi) = ([0, 1, 2].map(|j| q(j, 0.01)), [0, 1, 2].map(|j| q(j, 0.99)));
+    let n = [12usize, 12, 6];
+    let extras = learned.policy.extras();
+    let labels: Vec<(usize, &str)> = std::iter::once((0, "unknown"))
+        .chain(virl_env::Label::classes(kind).iter().enumerate().map(|(i, l)| (i + 1, l.name())))
+        .collect();
+    // Per label: its name, the object's position, and the (end effector, reward) points.
+    type Map = (String, Option<[f64; 3]>, Vec<([f32; 3], f64)>);
+    let mut maps: Vec<Map> = Vec::new();
+    for (code, name) in labels {
+        let mut objects: Vec<[f64; 3]> =
+            train.states.iter().filter(|s| s[6] > 0.5 && s[7 + code] > 0.5).map(|s| [s[3], s[4], s[5]]).collect();
+        let object = (!objects.is_empty()).then(|| {
+            std::array::from_fn(|j| {
+                objects.sort_by(|a, b| a[j].total_cmp(&b[j]));
+                objects[objects.len() / 2][j]
+            })
+        });
+        let mut points = Vec::new();
+        for i in 0..n[0] {
+            for k in 0..n[1] {
+                for m in 0..n[2] {
+                    let t = [i, k, m];
+                    let ee: [f64; 3] =
+                        std::array::from_fn(|j| lo[j] + (hi[j] - lo[j]) * (t[j] as f64 + 0.5) / n[j] as f64);
+                    let x = extras.input(&crate::rl::bc::perceived_features(ee, object, code as u8), 0.0, &[0.0; 3]);
+                    if let Some(r) = (learned.reward)(&x).filter(|r| r.is_finite()) {
+                        points.push((ee.map(|v| v as f32), r));
+                    }
+                }
+            }
+        }
+        maps.push((name.to_string(), object, points));
+    }
+    let all = maps.iter().flat_map(|(_, _, p)| p.iter().map(|(_, r)| *r));
+    let (rmin, rmax) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r), b.max(r)));
+    let span = (rmax - rmin).max(1e-12);
+    let radius = (0..3).map(|j| (hi[j] - lo[j]) / n[j] as f64).fold(f64::INFINITY, f64::min) as f32 / 4.0;
+    let rec = recorder.stream();
+    for (name, object, points) in &maps {
+        let colors = points.iter().map(|(_, r)| {
+            let u = ((r - rmin) / span) as f32;
+            color([u, 0.2, 1.0 - u, 0.8])
+        });
+        rec.log_static(
+            format!("world/reward/{name}").as_str(),
+            &rerun::Points3D::new(points.iter().map(|(p, _)| *p))
+                .with_radii([radius])
+                .with_colors(colors.collect::<Vec<_>>())
+                .with_labels(points.iter().map(|(_, r)| format!("{r:.3}")).collect::<Vec<_>>()),
+        )?;
+        if let Some(o) = object {
+            rec.log_static(
+                format!("world/reward/{name}/object").as_str(),
+                &rerun::Points3D::new([[o[0] as f32, o[1] as f32, o[2] as f32]])
+                    .with_radii([0.03])
+                    .with_colors([color([1.0, 0.9, 0.1, 1.0])]),
+            )?;
+        }
+    }
+    rec.log_static(
+        "events/reward",
+        &rerun::TextLog::new(format!(
+            "learned reward heat maps under world/reward/<label>: {rmin:.3} (blue) to {rmax:.3} (red)"
+        )),
+    )?;
+    let mut previous = [0.0; 3];
+    loop {
+        recorder.log(env.scene().expect("reset"))?;
+        if virl_env::fsio::interrupted() {
+            return Err(Error::invalid("record", "interrupted"));
+        }
+        let x = learned
+            .policy
+            .input_from_obs(kind, &obs, &previous)
+            .ok_or_else(|| Error::invalid("record", "the observation is not the task's"))?;
+        let a = learned.policy.act(&x);
+        let step = env.step(&a)?;
+        for e in &step.info.events {
+            recorder.event(env.scene().expect("reset"), e)?;
+        }
+        (obs, previous) = (step.obs, a);
+        if step.terminated || step.truncated {
+            recorder.log(env.scene().expect("reset"))?;
+            break;
+        }
+    }
+    recorder.finish()
+}

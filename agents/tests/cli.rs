@@ -409,7 +409,10 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
         "768",
         "--json",
     ];
-    let v = json(&args);
+    let arrd = dir.path().join("airl.rrd");
+    let v = json(&[&args[..], &["--record", &s(&arrd)]].concat());
+    let seen = json(&["inspect", &s(&arrd), "--json"]);
+    assert!(seen["entities"]["/world/reward/blemished"].as_u64().is_some_and(|n| n > 0), "{seen}");
     assert_eq!(v["timesteps"], 768, "{v}");
     assert_eq!(v["validation_lba"].as_array().unwrap().len(), 2, "{v}");
     for f in ["policy.bpk", "bc.json", "train.json", "validation_lba.png", "discriminator.png"] {
@@ -422,16 +425,24 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     fails(&["train", "airl", "--task", "pour", "--out", &s(&airl), "--force"], &["--demos"]);
     fails(&["train", "airl", "--task", "pour", "--demos", &s(&train), "--out", &s(&airl), "--force"], &["not pour"]);
     fails(&["train", "ppo", "--task", "onion", "--out", &s(&model)], &["--task"]);
+    fails(&["train", "bc", "--task", "onion", "--out", &s(&model), "--generator", "trpo"], &["--generator"]);
     // MAP-BIRL: its model file and curves, evaluated and rolled out like the others.
     let birl = dir.path().join("birl");
     let bcfg = dir.path().join("birl_cfg.json");
     std::fs::write(&bcfg, r#"{"passes": 1, "iterations": 10}"#).unwrap();
+    let rrd = dir.path().join("birl.rrd");
     let args = ["train", "birl", "--task", "onion", "--demos", &s(&train), "--out", &s(&birl), "--config", &s(&bcfg)];
-    let v = json(&[&args[..], &["--json"]].concat());
+    let v = json(&[&args[..], &["--record", &s(&rrd), "--json"]].concat());
     assert!(v["samples"].as_u64().unwrap() > 500 && v["coverage"].as_f64().unwrap() > 0.0, "{v}");
     for f in ["birl.json", "train.json", "validation_agreement.png", "log_posterior.png"] {
         assert!(birl.join(f).is_file(), "{f}");
     }
+    // The recording: a reward heat map per label, and the policy acting.
+    let seen = json(&["inspect", &s(&rrd), "--json"]);
+    for e in ["/world/reward/unknown", "/world/reward/blemished", "/world/reward/unblemished", "/world/tcp"] {
+        assert!(seen["entities"][e].as_u64().is_some_and(|n| n > 0), "{e}: {seen}");
+    }
+    assert!(seen["entities"]["/world/tcp"].as_u64().unwrap() > 10, "{seen}");
     let eb = json(&["eval", "--model", &s(&birl), "--demos", &s(&test), "--json"]);
     assert_eq!(eb["algo"], "birl", "{eb}");
     assert!((0.0..=1.0).contains(&eb["lba"].as_f64().unwrap()) && eb["steps"] == e["steps"], "{eb}");

@@ -81,7 +81,7 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     cfg.bc.held = true;
     cfg.validate_every = 1;
     let dev = device(0);
-    let (policy, report) = train_task_airl(&episodes, spec.clone(), &cfg, 4096, 0, &dev, |_| {}).unwrap();
+    let (policy, report, reward) = train_task_airl(&episodes, spec.clone(), &cfg, 4096, 0, &dev, |_| {}).unwrap();
     assert_eq!(report.airl.timesteps, 4096);
     assert_eq!(report.validation_lba.len(), 1 + 8);
     assert!(report.airl.disc_loss.iter().all(|l| l.is_finite()), "{:?}", report.airl.disc_loss);
@@ -89,9 +89,13 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     // The floor: well above the majority class on new seeds (measured: 54.5 % against 28.5 %).
     assert!(e.lba > e.majority_lba + 0.15, "{e:?}");
     // Same seed, same policy (a device seeded otherwise changes nothing).
-    let (again, _) = train_task_airl(&episodes, spec, &cfg, 4096, 0, &device(5), |_| {}).unwrap();
+    let (again, _, reward_again) = train_task_airl(&episodes, spec, &cfg, 4096, 0, &device(5), |_| {}).unwrap();
     let probe = policy.snapshot.mean(&[0.1; 14]);
     assert_eq!(probe, again.snapshot.mean(&[0.1; 14]));
+    // The learned reward is finite, varies with the state, and is the same again.
+    let (r0, r1) = (reward.at(&[0.1; 14]), reward.at(&[0.5; 14]));
+    assert!(r0.is_finite() && r1.is_finite() && r0 != r1, "{r0} {r1}");
+    assert_eq!(r0, reward_again.at(&[0.1; 14]));
     assert_eq!(policy.extras, Extras { previous_action: true, held: true });
 }
 
@@ -183,4 +187,41 @@ fn map_birl_on_onion_demonstrations_learns_the_humans_actions() {
     std::fs::write(model.join("birl.json"), b"{\"format\": \"virl-birl\"").unwrap();
     let err = load(&model).unwrap_err().to_string();
     assert!(err.contains("birl.json"), "{err}");
+}
+
+#[test]
+fn airl_with_a_trpo_generator_keeps_each_step_within_the_kl_bound() {
+    use virl_agents::rl::airl::{AirlConfig, GeneratorKind, expert_demos, train_airl};
+    use virl_agents::rl::trpo::TrpoConfig;
+    use virl_env::pendulum::swing_up_expert;
+    let dev = device(0);
+    // The actor-critic's policy and TRPO's flat actor are the same function, both ways.
+    let net = ActorCriticConfig::new(3, 1).init_seeded(4, &dev).with_log_std(-0.5);
+    let flat = net.to_flat().unwrap();
+    let probe = [0.6, 0.8, -1.0];
+    let (a, b) = (net.snapshot().unwrap().mean(&probe)[0] as f64, flat.mean(&probe)[0]);
+    assert!((a - b).abs() < 1e-5, "{a} {b}");
+    assert_eq!(flat.log_std(), &[-0.5]);
+    let mut moved = flat.clone();
+    moved.theta.iter_mut().for_each(|t| *t += 0.01);
+    let back = net.clone().with_flat(&moved).unwrap();
+    assert!((back.snapshot().unwrap().mean(&probe)[0] as f64 - moved.mean(&probe)[0]).abs() < 1e-5);
+    let wrong = virl_agents::rl::trpo::initial_actor(3, &[8], 1, 0);
+    assert!(net.with_flat(&wrong).is_err());
+
+    let demos = expert_demos(&mut Pendulum::new(), |o| vec![swing_up_expert(o)], 10, 50_000).unwrap();
+    let cfg = AirlConfig {
+        generator: GeneratorKind::Trpo,
+        trpo: TrpoConfig { n_steps: 1024, gamma: 0.95, ..TrpoConfig::default() },
+        ..AirlConfig::default()
+    };
+    let (model, _, report) = train_airl(&mut Pendulum::new(), &demos, &cfg, 4096, 0, &dev, |_| {}).unwrap();
+    assert_eq!(report.timesteps, 4096);
+    assert_eq!(report.step_kl.len(), 4);
+    assert!(report.step_kl.iter().all(|k| *k < cfg.trpo.target_kl), "{:?}", report.step_kl);
+    assert!(report.step_kl.iter().any(|k| *k > 0.0), "no step taken: {:?}", report.step_kl);
+    assert!(report.disc_loss.iter().all(|l| l.is_finite()));
+    // Same seed, same generator.
+    let (again, _, _) = train_airl(&mut Pendulum::new(), &demos, &cfg, 4096, 0, &device(3), |_| {}).unwrap();
+    assert_eq!(model.snapshot().unwrap().mean(&probe), again.snapshot().unwrap().mean(&probe));
 }

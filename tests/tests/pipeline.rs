@@ -43,6 +43,7 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
         "models/fk/fk.bpk",
         "models/infill/tables.md",
         "models/policy/bc.json",
+        "models/birl/birl.json",
         "stages/rollouts.json",
     ] {
         assert!(out.join(f).is_file(), "missing {f}");
@@ -53,6 +54,10 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
     }
     let lba = &m["lba"]["new_seeds"];
     assert!(lba["lba"].as_f64().unwrap() > lba["majority_lba"].as_f64().unwrap(), "{lba}");
+    // The paper's baseline learner beside it (measured: MAP-BIRL 60.1 %, majority 30.5 %).
+    let birl = &m["lba"]["birl"]["new_seeds"];
+    assert!(birl["lba"].as_f64().unwrap() > birl["majority_lba"].as_f64().unwrap() + 0.1, "{birl}");
+    assert_eq!(birl["algo"], "birl", "{birl}");
     let stages = m["stages"].as_object().unwrap();
     for s in ["demos", "infill", "imitation", "mapper", "rollouts", "report"] {
         assert!(stages.contains_key(s), "{stages:?}");

@@ -16,10 +16,12 @@ use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 use virl_env::Env;
 
+use super::actor::FlatActor;
 use super::gae::gae;
 use super::policy::{ActorCritic, ActorCriticConfig, Snapshot};
 use super::ppo::{PpoConfig, update};
-use super::rollout::{Runner, normal};
+use super::rollout::{GaussianPolicy, Runner, normal};
+use super::trpo::{TrpoConfig, policy_step, regress_values};
 use crate::nn::{Mlp, MlpConfig};
 use crate::{Error, Result};
 
@@ -38,6 +40,13 @@ pub struct Demos {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AirlConfig {
+    /// The generator's learner: `ppo` (the default, as `imitation`'s tutorial) or `trpo` (the
+    /// paper's; its settings under `trpo`).
+    pub generator: GeneratorKind,
+    /// TRPO's settings when `generator` is `trpo` (sb3-contrib's defaults, γ 0.95 as the
+    /// tutorial's generator): rollout size, discount, GAE, the KL-bounded step, the value
+    /// regression.
+    pub trpo: TrpoConfig,
     /// The generator's PPO settings.
     pub ppo: PpoConfig,
     /// Discriminator steps per round.
@@ -68,6 +77,8 @@ pub struct AirlConfig {
 impl Default for AirlConfig {
     fn default() -> Self {
         AirlConfig {
+            generator: GeneratorKind::Ppo,
+            trpo: TrpoConfig { gamma: 0.95, ..TrpoConfig::default() },
             ppo: PpoConfig {
                 learning_rate: 5e-4,
                 gamma: 0.95,
@@ -84,6 +95,99 @@ impl Default for AirlConfig {
             disc_inputs: None,
             value_warmup_rounds: 0,
             generator_state_noise: None,
+        }
+    }
+}
+
+/// The generator's learner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GeneratorKind {
+    /// PPO, the clipped objective.
+    Ppo,
+    /// TRPO, the natural gradient with a KL-bounded line search.
+    Trpo,
+}
+
+impl AirlConfig {
+    /// Steps per round (the generator's rollout).
+    pub fn rollout_steps(&self) -> usize {
+        match self.generator {
+            GeneratorKind::Ppo => self.ppo.n_steps,
+            GeneratorKind::Trpo => self.trpo.n_steps,
+        }
+    }
+
+    /// Checks the generator's settings.
+    pub fn validate(&self) -> Result<()> {
+        match self.generator {
+            GeneratorKind::Ppo => self.ppo.validate(),
+            GeneratorKind::Trpo => self.trpo.validate(),
+        }
+    }
+}
+
+/// The generator as it learns.
+enum Generator {
+    Ppo(ActorCritic),
+    /// The policy as TRPO's flat actor; the value network is the critic of the actor-critic.
+    Trpo {
+        actor: FlatActor,
+        critic: ActorCritic,
+    },
+}
+
+impl Generator {
+    /// The generator as an actor-critic (its policy and value networks).
+    fn model(&self) -> Result<ActorCritic> {
+        match self {
+            Generator::Ppo(m) => Ok(m.clone()),
+            Generator::Trpo { actor, critic } => critic.clone().with_flat(actor),
+        }
+    }
+
+    /// What acts in the rollouts.
+    fn acting(&self) -> Result<Acting> {
+        Ok(match self {
+            Generator::Ppo(m) => Acting::Net(m.snapshot()?),
+            Generator::Trpo { actor, critic } => Acting::Flat(actor.clone(), critic.snapshot()?),
+        })
+    }
+}
+
+/// A generator's policy and values in plain Rust.
+enum Acting {
+    Net(Snapshot),
+    Flat(FlatActor, Snapshot),
+}
+
+impl Acting {
+    fn value(&self, obs: &[f64]) -> f64 {
+        match self {
+            Acting::Net(s) | Acting::Flat(_, s) => s.value(obs),
+        }
+    }
+}
+
+impl GaussianPolicy for Acting {
+    fn mean(&self, obs: &[f64]) -> Vec<f64> {
+        match self {
+            Acting::Net(s) => GaussianPolicy::mean(s, obs),
+            Acting::Flat(a, _) => a.mean(obs),
+        }
+    }
+
+    fn log_std(&self) -> Vec<f64> {
+        match self {
+            Acting::Net(s) => GaussianPolicy::log_std(s),
+            Acting::Flat(a, _) => a.log_std().to_vec(),
+        }
+    }
+
+    fn log_prob(&self, obs: &[f64], action: &[f64]) -> f64 {
+        match self {
+            Acting::Net(s) => GaussianPolicy::log_prob(s, obs, action),
+            Acting::Flat(a, _) => a.log_prob(obs, action),
         }
     }
 }
@@ -123,6 +227,9 @@ pub struct AirlReport {
     pub disc_accuracy: Vec<f64>,
     /// Mean true return of each rollout's finished episodes (evaluation only).
     pub true_returns: Vec<f64>,
+    /// TRPO generator: each round's policy-step KL (0 when the line search kept the old policy
+    /// or during the value warm-up); empty with PPO.
+    pub step_kl: Vec<f64>,
 }
 
 /// The first `k` components of each row.
@@ -158,14 +265,14 @@ pub fn train_airl_from<E: Env>(
     env: &mut E,
     demos: &Demos,
     cfg: &AirlConfig,
-    mut model: ActorCritic,
+    model: ActorCritic,
     timesteps: usize,
     seed: u64,
     device: &Device,
     mut progress: impl FnMut(usize),
     mut after_round: impl FnMut(usize, &ActorCritic) -> Result<()>,
 ) -> Result<(ActorCritic, Discriminator, AirlReport)> {
-    cfg.ppo.validate()?;
+    cfg.validate()?;
     if demos.states.is_empty() || cfg.disc_batch == 0 || cfg.disc_updates == 0 || cfg.disc_hidden.contains(&0) {
         return Err(Error::invalid(
             "airl",
@@ -190,10 +297,21 @@ pub fn train_airl_from<E: Env>(
             h: net.init_seeded(seed.wrapping_add(2), device),
         }
     };
-    let mut gen_optim = AdamConfig::new()
-        .with_epsilon(1e-5)
-        .with_grad_clipping(Some(burn::grad_clipping::GradientClippingConfig::Norm(cfg.ppo.max_grad_norm as f32)))
-        .init();
+    let mut gen_optim = match cfg.generator {
+        GeneratorKind::Ppo => AdamConfig::new()
+            .with_epsilon(1e-5)
+            .with_grad_clipping(Some(burn::grad_clipping::GradientClippingConfig::Norm(cfg.ppo.max_grad_norm as f32)))
+            .init(),
+        GeneratorKind::Trpo => AdamConfig::new().with_epsilon(1e-5).init(),
+    };
+    let (n_steps, gen_gamma, gae_lambda) = match cfg.generator {
+        GeneratorKind::Ppo => (cfg.ppo.n_steps, cfg.ppo.gamma, cfg.ppo.gae_lambda),
+        GeneratorKind::Trpo => (cfg.trpo.n_steps, cfg.trpo.gamma, cfg.trpo.gae_lambda),
+    };
+    let mut generator = match cfg.generator {
+        GeneratorKind::Ppo => Generator::Ppo(model),
+        GeneratorKind::Trpo => Generator::Trpo { actor: model.to_flat()?, critic: model },
+    };
     let mut disc_optim = AdamConfig::new().init();
     let mut rng = StdRng::seed_from_u64(seed ^ 0xa1e1);
     let mut noise_rng = StdRng::seed_from_u64(seed ^ 0x5e45);
@@ -204,14 +322,15 @@ pub fn train_airl_from<E: Env>(
         disc_loss: Vec::new(),
         disc_accuracy: Vec::new(),
         true_returns: Vec::new(),
+        step_kl: Vec::new(),
     };
     let start = Instant::now();
     while report.timesteps < timesteps {
         if virl_env::fsio::interrupted() {
             return Err(Error::invalid("airl", "interrupted"));
         }
-        let snap = model.snapshot()?;
-        let r = runner.collect(cfg.ppo.n_steps, cfg.ppo.gamma, &snap, |o| snap.value(o), &mut rng)?;
+        let snap = generator.acting()?;
+        let r = runner.collect(n_steps, gen_gamma, &snap, |o| snap.value(o), &mut rng)?;
         if !r.finished.is_empty() {
             report.true_returns.push(r.finished.iter().sum::<f64>() / r.finished.len() as f64);
         }
@@ -276,35 +395,57 @@ pub fn train_airl_from<E: Env>(
         for (i, s) in steps.iter_mut().enumerate() {
             s.reward = learned[i] + r.bootstrap[i];
         }
-        let (mut adv, returns) = gae(&steps, r.last_value, cfg.ppo.gamma, cfg.ppo.gae_lambda);
-        if report.disc_loss.len() <= cfg.value_warmup_rounds {
+        let (mut adv, returns) = gae(&steps, r.last_value, gen_gamma, gae_lambda);
+        let warm_up = report.disc_loss.len() <= cfg.value_warmup_rounds;
+        if warm_up {
             adv.iter_mut().for_each(|a| *a = 0.0);
         }
-        model = update(
-            model,
-            &mut gen_optim,
-            &cfg.ppo,
-            &r.states,
-            &r.actions,
-            &r.log_probs,
-            &adv,
-            &returns,
-            &mut rng,
-            device,
-        )?;
-        report.timesteps += cfg.ppo.n_steps;
+        generator = match generator {
+            Generator::Ppo(model) => Generator::Ppo(update(
+                model,
+                &mut gen_optim,
+                &cfg.ppo,
+                &r.states,
+                &r.actions,
+                &r.log_probs,
+                &adv,
+                &returns,
+                &mut rng,
+                device,
+            )?),
+            Generator::Trpo { actor, critic } => {
+                // sb3-contrib's step: advantages normalised over the rollout, then the value regression.
+                let (actor, kl) = if warm_up {
+                    (actor, 0.0)
+                } else {
+                    let n = adv.len() as f64;
+                    let mean = adv.iter().sum::<f64>() / n;
+                    let sd = (adv.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt();
+                    let normed: Vec<f64> = adv.iter().map(|a| (a - mean) / (sd + 1e-8)).collect();
+                    policy_step(&actor, &cfg.trpo, &r.states, &r.actions, &r.log_probs, &normed)
+                };
+                report.step_kl.push(kl);
+                let critic = regress_values(critic, &mut gen_optim, &cfg.trpo, &r.states, &returns, &mut rng, device);
+                Generator::Trpo { actor, critic }
+            }
+        };
+        report.timesteps += n_steps;
         progress(report.timesteps);
-        after_round(report.disc_loss.len(), &model)?;
+        if let Generator::Ppo(model) = &generator {
+            after_round(report.disc_loss.len(), model)?;
+        } else {
+            after_round(report.disc_loss.len(), &generator.model()?)?;
+        }
     }
     report.timesteps_per_second = report.timesteps as f64 / start.elapsed().as_secs_f64();
-    Ok((model, disc, report))
+    Ok((generator.model()?, disc, report))
 }
 
 /// f(s, s′) − log π(a|s) for each transition (log D − log(1 − D)).
 #[allow(clippy::too_many_arguments)]
 fn learned_rewards(
     disc: &Discriminator,
-    snap: &Snapshot,
+    snap: &impl GaussianPolicy,
     states: &[Vec<f64>],
     acted_at: &[Vec<f64>],
     actions: &[Vec<f64>],

@@ -244,7 +244,8 @@ pub fn grasp_offset_of(demos: &[Demonstration]) -> Option<[f64; 3]> {
     }))
 }
 
-pub(crate) fn merge(parts: &[Pairs]) -> Pairs {
+/// The pairs of several episodes as one.
+pub fn merge(parts: &[Pairs]) -> Pairs {
     let mut all = Pairs::default();
     for p in parts {
         all.states.extend(&p.states);

@@ -244,6 +244,11 @@ impl Grid {
     fn extras(&self) -> Extras {
         Extras { previous_action: false, held: self.held }
     }
+
+    /// The cell key of a policy input (the state features, then `held` when the grid has it).
+    pub fn key_of(&self, x: &[f64]) -> u32 {
+        self.key(self.cell(x))
+    }
 }
 
 /// One sampled transition: (state key, action class, next state key).
@@ -517,6 +522,16 @@ pub struct BirlFile {
     pub seed: u64,
     /// What the run measured.
     pub report: BirlReport,
+}
+
+impl BirlFile {
+    /// The MAP reward at a policy input: its cell's reward (the largest over the classes with
+    /// `reward: state_class`); `None` for a cell the MDP never saw.
+    pub fn reward_at(&self) -> impl Fn(&[f64]) -> Option<f64> + '_ {
+        let map: HashMap<u32, f64> =
+            self.reward.iter().map(|(k, r)| (*k, r.iter().copied().fold(f64::NEG_INFINITY, f64::max))).collect();
+        move |x: &[f64]| map.get(&self.grid.key_of(x)).copied()
+    }
 }
 
 /// The format tag of [`BirlFile`].

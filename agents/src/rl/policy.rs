@@ -129,6 +129,50 @@ impl ActorCritic {
     }
 }
 
+impl ActorCritic {
+    /// The policy (mean network and log σ) as TRPO's flat actor, the same function in f64.
+    pub fn to_flat(&self) -> Result<super::actor::FlatActor> {
+        let snap = self.snapshot()?;
+        let mut widths = vec![snap.actor[0].d_in];
+        let mut theta = Vec::new();
+        for l in &snap.actor {
+            widths.push(l.d_out);
+            theta.extend(l.weight.iter().map(|v| *v as f64));
+            theta.extend(l.bias.iter().map(|v| *v as f64));
+        }
+        theta.extend(snap.log_std.iter().map(|v| *v as f64));
+        Ok(super::actor::FlatActor { widths, theta })
+    }
+
+    /// These networks with the policy (mean network and log σ) replaced by `flat`'s, which must
+    /// have the same widths; the value network is kept.
+    pub fn with_flat(mut self, flat: &super::actor::FlatActor) -> Result<ActorCritic> {
+        let device = self.log_std.val().device();
+        let ours: Vec<usize> = std::iter::once(self.actor[0].weight.shape().dims::<2>()[0])
+            .chain(self.actor.iter().map(|l| l.weight.shape().dims::<2>()[1]))
+            .collect();
+        if ours != flat.widths || flat.theta.len() != super::actor::FlatActor::size(&flat.widths) {
+            return Err(Error::invalid(
+                "policy",
+                format!("a flat actor of widths {:?} does not fit a network of widths {ours:?}", flat.widths),
+            ));
+        }
+        let mut at = 0;
+        let mut take = |n: usize| -> Vec<f32> {
+            let v = flat.theta[at..at + n].iter().map(|v| *v as f32).collect();
+            at += n;
+            v
+        };
+        for (l, w) in self.actor.iter_mut().zip(flat.widths.windows(2)) {
+            l.weight = Param::from_tensor(Tensor::from_data(TensorData::new(take(w[0] * w[1]), [w[0], w[1]]), &device));
+            l.bias = Some(Param::from_tensor(Tensor::from_data(TensorData::new(take(w[1]), [w[1]]), &device)));
+        }
+        let d = flat.d_action();
+        self.log_std = Param::from_tensor(Tensor::from_data(TensorData::new(take(d), [d]), &device));
+        Ok(self)
+    }
+}
+
 fn tensor_vec(d: TensorData) -> Result<Vec<f32>> {
     d.try_to_vec::<f32>().map_err(|e| Error::invalid("tensor", format!("{e:?}")))
 }

@@ -66,6 +66,8 @@ impl Default for TaskAirlConfig {
     fn default() -> Self {
         TaskAirlConfig {
             airl: AirlConfig {
+                generator: super::airl::GeneratorKind::Ppo,
+                trpo: super::trpo::TrpoConfig::default(),
                 ppo: super::ppo::PpoConfig {
                     learning_rate: 1e-4,
                     n_steps: 2048,
@@ -103,7 +105,7 @@ impl Default for TaskAirlConfig {
 impl TaskAirlConfig {
     /// Checks the settings.
     pub fn validate(&self) -> Result<()> {
-        self.airl.ppo.validate()?;
+        self.airl.validate()?;
         if !(0.0..1.0).contains(&self.validation)
             || self.validate_every == 0
             || !self.init_log_std.is_finite()
@@ -288,7 +290,7 @@ pub fn train_task_airl(
     seed: u64,
     device: &Device,
     progress: impl FnMut(usize),
-) -> Result<(BcPolicy, TaskAirlReport)> {
+) -> Result<(BcPolicy, TaskAirlReport, LearnedReward)> {
     cfg.validate()?;
     if episodes.len() < 3 {
         return Err(Error::invalid("demos", format!("{} episodes: AIRL needs at least 3", episodes.len())));
@@ -337,7 +339,8 @@ pub fn train_task_airl(
         }),
         ..cfg.airl.clone()
     };
-    let (last, _, airl) = train_airl_from(
+    let disc_inputs = airl_cfg.disc_inputs.unwrap_or(dim);
+    let (last, disc, airl) = train_airl_from(
         &mut env,
         &demos,
         &airl_cfg,
@@ -363,5 +366,25 @@ pub fn train_task_airl(
     let (kept_round, kept) = if cfg.keep_last { (rounds, policy_of(&last)?) } else { (best.1, best.2) };
     let report =
         TaskAirlReport { airl, validation_lba, best_round: kept_round, episodes, bc_validation_loss: bc_curve };
-    Ok((kept, report))
+    let reward = LearnedReward { disc, input, inputs: disc_inputs, device: device.clone() };
+    Ok((kept, report, reward))
+}
+
+/// The reward AIRL learned (the last discriminator's g), on the policy's inputs.
+pub struct LearnedReward {
+    disc: super::airl::Discriminator,
+    input: Normalizer,
+    inputs: usize,
+    device: Device,
+}
+
+impl LearnedReward {
+    /// g(s) at a policy input (the state features and the extras, unstandardised).
+    pub fn at(&self, x: &[f64]) -> f64 {
+        let mut v: Vec<f32> = x.iter().map(|v| *v as f32).collect();
+        self.input.apply(&mut v);
+        v.truncate(self.inputs);
+        let t = Tensor::<2>::from_data(TensorData::new(v, [1, self.inputs]), &self.device);
+        self.disc.reward(t).into_scalar::<f32>() as f64
+    }
 }

@@ -235,7 +235,7 @@ pub fn train_trpo<E: Env>(
     Ok((actor, critic, report))
 }
 
-fn regress_values(
+pub(crate) fn regress_values(
     mut critic: ActorCritic,
     optim: &mut burn::optim::ModuleOptimizer,
     cfg: &TrpoConfig,

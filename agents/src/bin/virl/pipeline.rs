@@ -47,6 +47,7 @@ struct Budget {
     fk_samples: usize,
     fk_epochs: usize,
     bc_epochs: usize,
+    birl_passes: usize,
     rollout_episodes: usize,
 }
 
@@ -59,6 +60,7 @@ impl Budget {
                 fk_samples: 30_000,
                 fk_epochs: 25,
                 bc_epochs: 40,
+                birl_passes: 2,
                 rollout_episodes: 3,
             }
         } else {
@@ -68,6 +70,7 @@ impl Budget {
                 fk_samples: 200_000,
                 fk_epochs: 300,
                 bc_epochs: 200,
+                birl_passes: 8,
                 rollout_episodes: 10,
             }
         }
@@ -267,6 +270,8 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true}).to_string().as_bytes(),
         Existing::Replace,
     )?;
+    let birl_config = d("models/birl_config.json");
+    write_atomic(&birl_config, json!({"passes": b.birl_passes}).to_string().as_bytes(), Existing::Replace)?;
     let imitation = stage(
         &out,
         "imitation",
@@ -291,6 +296,25 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
             ]),
             line(&["eval", "--model", &s(&d("models/policy")), "--demos", &s(&d("demos/test_filled")), "--json"]),
             line(&["eval", "--model", &s(&d("models/policy")), "--demos", &s(&d("demos/subject2_filled")), "--json"]),
+            // The paper's baseline learner: MAP-BIRL on the same folders.
+            line(&[
+                "train",
+                "birl",
+                "--task",
+                task,
+                "--demos",
+                &s(&d("demos/train_filled")),
+                "--out",
+                &s(&d("models/birl")),
+                "--config",
+                &s(&birl_config),
+                "--seed",
+                &seed_plus(0),
+                "--force",
+                "--json",
+            ]),
+            line(&["eval", "--model", &s(&d("models/birl")), "--demos", &s(&d("demos/test_filled")), "--json"]),
+            line(&["eval", "--model", &s(&d("models/birl")), "--demos", &s(&d("demos/subject2_filled")), "--json"]),
         ],
         &mut walls,
     )?;
@@ -369,7 +393,9 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     eprintln!("stage 6/{n} report");
     let t = Instant::now();
     let tables = std::fs::read_to_string(d("models/infill/tables.md")).unwrap_or_else(|_| "(no tables)".into());
-    let lba = json!({"new_seeds": imitation[1], "subject2": imitation[2], "train": imitation[0]});
+    let at = |i: usize| imitation.get(i).cloned().unwrap_or(Value::Null);
+    let lba = json!({"new_seeds": at(1), "subject2": at(2), "train": at(0),
+        "birl": {"new_seeds": at(4), "subject2": at(5), "train": at(3)}});
     let mut stages = serde_json::Map::new();
     for (name, wall) in &walls {
         stages.insert(name.clone(), json!(wall));
@@ -466,13 +492,17 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     }
     r += "\n## In-fill (the paper's Tables 2 and 4)\n\n";
     r += infill_tables.trim();
-    r += "\n\n## Imitation: LBA (the paper: AIRL 90.4 %)\n\n";
-    r += "The imitation stage is behaviour cloning with the previous action and the perceived grip as Markov extras, the perceived hand calibrated to the grasp point (AIRL on the tasks does not yet improve on it: see the README).\n\n";
-    r += "| held out | LBA | LBA at the true state | majority class | random | cosine | steps | the policy alone completes (hand mode) |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n";
-    for (name, key) in [("subject 1, new seeds", "new_seeds"), ("subject 2", "subject2")] {
-        let e = &m["lba"][key];
+    r += "\n\n## Imitation: LBA (the paper: Visual IRL 90.4 %, MAP-BIRL 83.3 %)\n\n";
+    r += "The imitation stage is behaviour cloning with the previous action and the perceived grip as Markov extras, the perceived hand calibrated to the grasp point (AIRL on the tasks does not yet improve on it: see the README); beside it the paper's baseline learner, MAP-BIRL on a grid MDP sampled from the hand-mode environment.\n\n";
+    r += "| learner | held out | LBA | LBA at the true state | majority class | random | cosine | steps | the policy alone completes (hand mode) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+    for (learner, e, name) in [
+        ("cloning", &m["lba"]["new_seeds"], "subject 1, new seeds"),
+        ("cloning", &m["lba"]["subject2"], "subject 2"),
+        ("MAP-BIRL", &m["lba"]["birl"]["new_seeds"], "subject 1, new seeds"),
+        ("MAP-BIRL", &m["lba"]["birl"]["subject2"], "subject 2"),
+    ] {
         r += &format!(
-            "| {name} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {learner} | {name} | {} | {} | {} | {} | {} | {} | {} |\n",
             pct(&e["lba"]),
             pct(&e["lba_true_state"]),
             pct(&e["majority_lba"]),

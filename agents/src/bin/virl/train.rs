@@ -75,6 +75,61 @@ pub struct TrainArgs {
     /// Replace a model in --out.
     #[arg(long)]
     pub force: bool,
+    /// Write a Rerun recording (birl, airl on a task): the learned reward as a heat map over
+    /// end-effector positions for each object label, and an episode of the learned policy in hand
+    /// mode in the first demonstration's scene.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// AIRL's generator (overrides the config's `generator`).
+    #[arg(long)]
+    pub generator: Option<GeneratorArg>,
+}
+
+/// AIRL's generator learners.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum GeneratorArg {
+    /// PPO (clipped objective).
+    Ppo,
+    /// TRPO (natural gradient, KL-bounded line search), as in the paper.
+    Trpo,
+}
+
+impl From<GeneratorArg> for virl_agents::rl::airl::GeneratorKind {
+    fn from(g: GeneratorArg) -> Self {
+        match g {
+            GeneratorArg::Ppo => virl_agents::rl::airl::GeneratorKind::Ppo,
+            GeneratorArg::Trpo => virl_agents::rl::airl::GeneratorKind::Trpo,
+        }
+    }
+}
+
+/// Fails early when `--record` names a file that exists and `--force` is not given.
+fn check_record(args: &TrainArgs) -> Result<()> {
+    if let Some(r) = &args.record
+        && !args.force
+        && std::fs::symlink_metadata(r).is_ok()
+    {
+        bail!("--record: {}: already exists (pass --force to replace it)", r.display());
+    }
+    Ok(())
+}
+
+/// Writes the `--record` recording of a learned reward and policy, in the scene and seed of the
+/// folder's first simulated episode.
+fn record_learned(
+    args: &TrainArgs,
+    files: &[PathBuf],
+    read: &[virl_env::demos::Demonstration],
+    task: &str,
+    learned: &virl_agents::record::Learned,
+) -> Result<Option<String>> {
+    let Some(path) = &args.record else { return Ok(None) };
+    let demos = args.demos.as_deref().unwrap_or(std::path::Path::new("."));
+    let spec = scene_of(demos, files, read, task)?;
+    let seed = read.iter().find(|d| d.source == "simulated").map_or(0, |d| d.seed);
+    let existing = if args.force { Existing::Replace } else { Existing::Refuse };
+    let out = virl_agents::record::record_learned(path, &spec, seed, learned, existing)?;
+    Ok(Some(out.display().to_string()))
 }
 
 /// Checks `--timesteps` and `--out`, and sets the threads.
@@ -136,6 +191,9 @@ pub fn train(args: TrainArgs) -> Result<Report> {
     }
     if let Algo::HumanIk = args.algo {
         return crate::mapper::train_human_ik(args);
+    }
+    if args.generator.is_some() && !matches!(args.algo, Algo::Airl) {
+        bail!("--generator: only airl has a generator (ppo or trpo)");
     }
     let Some(task) = args.task else {
         bail!("--task: which task to learn (pendulum, onion or pour)");
@@ -246,6 +304,7 @@ fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     if args.out.join("birl.json").exists() && !args.force {
         bail!("{}: holds a trained model; pass --force to replace it", args.out.display());
     }
+    check_record(&args)?;
     let (cfg, summary) = setup(&args, BirlConfig::validate)?;
     let task = match task {
         TrainTask::Onion => "onion",
@@ -261,7 +320,7 @@ fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     let ee_offset = calibration(&calibrate, demos, &read)?;
     let episodes = pairs_of(&read, ee_offset, false);
     let pb = progress_bar(1, "birl: sampling");
-    let (_, mut file) = train_birl(&read, &episodes, &cfg, args.seed, |stage, done, total| {
+    let (policy, mut file) = train_birl(&read, &episodes, &cfg, args.seed, |stage, done, total| {
         if pb.length() != Some(total as u64) {
             pb.reset();
             pb.set_length(total as u64);
@@ -289,7 +348,13 @@ fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
         &[("birl".to_string(), post)],
     )?;
     save(&args.out, &file)?;
+    let reward = file.reward_at();
+    let training = virl_agents::rl::bc::merge(&episodes);
+    let learned = virl_agents::record::Learned { policy: &policy, reward: &reward, training: &training };
+    let recording = record_learned(&args, &files, &read, task, &learned)?;
+    let r = &file.report;
     let value = json!({
+        "recording": recording,
         "algo": "birl",
         "task": task,
         "seed": args.seed,
@@ -334,7 +399,11 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     if args.out.join("bc.json").exists() && !args.force {
         bail!("{}: holds a trained model; pass --force to replace it", args.out.display());
     }
-    let (cfg, summary) = setup(&args, TaskAirlConfig::validate)?;
+    check_record(&args)?;
+    let (mut cfg, summary) = setup(&args, TaskAirlConfig::validate)?;
+    if let Some(g) = args.generator {
+        cfg.airl.generator = g.into();
+    }
     let task = match task {
         TrainTask::Onion => "onion",
         _ => "pour",
@@ -345,10 +414,10 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     let spec = scene_of(demos, &files, &read, task)?;
     let device = virl_agents::nn::device(args.seed);
     let pb = progress_bar(args.timesteps as u64, "airl");
-    let (policy, report) =
+    let (policy, report, reward) =
         train_task_airl(&episodes, spec, &cfg, args.timesteps, args.seed, &device, |d| pb.set_position(d as u64))?;
     pb.finish_and_clear();
-    let n = cfg.airl.ppo.n_steps;
+    let n = cfg.airl.rollout_steps();
     plot_returns(&args.out, "airl", n, &report.airl.true_returns)?;
     let lba: Vec<(f64, f64)> = report.validation_lba.iter().map(|(r, l)| ((r * n) as f64, 100.0 * l)).collect();
     virl_agents::plot::curves(
@@ -381,6 +450,10 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
         algo: "airl".into(),
     };
     save(&args.out, &policy, &file)?;
+    let at = |x: &[f64]| Some(reward.at(x));
+    let training = virl_agents::rl::bc::merge(&episodes);
+    let learned = virl_agents::record::Learned { policy: &policy, reward: &at, training: &training };
+    let recording = record_learned(&args, &files, &read, task, &learned)?;
     let best = report.validation_lba.iter().find(|(r, _)| *r == report.best_round).map(|(_, l)| *l);
     let value = json!({
         "algo": "airl",
@@ -396,6 +469,8 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
         "disc_loss_last": report.airl.disc_loss.last(),
         "disc_accuracy_last": report.airl.disc_accuracy.last(),
         "true_returns": report.airl.true_returns,
+        "max_step_kl": report.airl.step_kl.iter().copied().fold(0.0, f64::max),
+        "recording": recording,
         "threads": rayon::current_num_threads(),
         "out": args.out.display().to_string(),
     });
@@ -549,7 +624,10 @@ fn train_trpo(args: TrainArgs) -> Result<Report> {
 fn train_airl(args: TrainArgs) -> Result<Report> {
     use virl_agents::rl::airl::{AirlConfig, expert_demos, train_airl};
     use virl_env::pendulum::swing_up_expert;
-    let (cfg, summary) = setup(&args, |c: &AirlConfig| c.ppo.validate())?;
+    let (mut cfg, summary) = setup(&args, AirlConfig::validate)?;
+    if let Some(g) = args.generator {
+        cfg.generator = g.into();
+    }
     // 60 expert episodes on seeds the evaluation never uses.
     let demos = expert_demos(&mut Pendulum::new(), |o| vec![swing_up_expert(o)], 60, 50_000)?;
     let device = virl_agents::nn::device(args.seed);
@@ -559,7 +637,7 @@ fn train_airl(args: TrainArgs) -> Result<Report> {
             pb.set_position(d as u64)
         })?;
     pb.finish_and_clear();
-    plot_returns(&args.out, "airl", cfg.ppo.n_steps, &report.true_returns)?;
+    plot_returns(&args.out, "airl", cfg.rollout_steps(), &report.true_returns)?;
     let snap = model.snapshot()?;
     let episodes = 10;
     let eval = evaluate(&mut Pendulum::new(), &snap, episodes, 1000)?;
@@ -573,6 +651,8 @@ fn train_airl(args: TrainArgs) -> Result<Report> {
         "timesteps_per_second": report.timesteps_per_second,
         "disc_loss": report.disc_loss,
         "disc_accuracy": report.disc_accuracy,
+        "generator": cfg.generator,
+        "max_step_kl": report.step_kl.iter().copied().fold(0.0, f64::max),
         "eval_return_mean": eval,
         "eval_episodes": episodes,
     });
