@@ -444,6 +444,10 @@ pub struct Evaluation {
     pub lba_true_state: Option<f64>,
     /// Mean cosine similarity with the expert's true actions.
     pub cosine: Option<f64>,
+    /// For comparison with measurements on real video, where the expert's true action is not
+    /// known: the agreement at the perceived state with the perceived (filled) action's class,
+    /// over the steps that have one.
+    pub lba_perceived_action: f64,
     /// LBA of always answering the training actions' most frequent class.
     pub majority_lba: f64,
     /// LBA of uniform random actions in the training actions' range.
@@ -498,10 +502,13 @@ pub fn evaluate<P: StatePolicy + ?Sized>(
         agreement(&p, &e, DEADBAND).expect("non-empty").lba
     });
     let (majority, limit) = (baselines.majority_class, baselines.action_limit);
+    let all: Vec<[f64; 3]> = (0..test.len()).map(|i| policy.act(&test.input(i, prev))).collect();
+    let lba_perceived_action = agreement(&all, &test.actions, DEADBAND).map_or(0.0, |a| a.lba);
     Ok(Evaluation {
         lba: a.lba,
         lba_true_state,
         cosine: a.cosine,
+        lba_perceived_action,
         majority_lba: class_share(&expert, majority, DEADBAND),
         random_lba: random_lba(&expert, limit, DEADBAND, seed),
         steps: keep.len(),
