@@ -32,6 +32,22 @@ pub struct SceneRecorder {
     link_paths: Vec<String>,
     joint_names: Vec<String>,
     finished: bool,
+    /// The scene's entity root (`world`, or `world/<name>` for a placed copy).
+    root: String,
+    /// The joint plots' root (`plots`, or `plots/<name>`).
+    plots: String,
+    /// The events' path (`events`, or `events/<name>`).
+    events: String,
+}
+
+/// Where a recording's scene goes when several recordings are viewed together (see
+/// [`SceneRecorder::create_placed`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Placement {
+    /// The copy's name: its entities are under `world/<name>`, `plots/<name>`, `events/<name>`.
+    pub name: String,
+    /// Where its scene sits in the shared world, m.
+    pub offset: [f64; 3],
 }
 
 impl Drop for SceneRecorder {
@@ -83,6 +99,19 @@ impl SceneRecorder {
     /// [`SceneRecorder::finish`] renames it) and logs the scene's static parts. An existing `path`
     /// is an error unless `existing` is [`Existing::Replace`].
     pub fn create(path: &Path, scene: &Scene, existing: Existing) -> Result<SceneRecorder> {
+        Self::create_placed(path, scene, existing, None)
+    }
+
+    /// [`SceneRecorder::create`] with the scene under `world/<name>`, moved by `offset`: the
+    /// recordings of one scene and seed share a recording id, so files opened together in the
+    /// viewer (`rerun a.rrd b.rrd`) merge into one recording, each placed copy beside the others,
+    /// on the same timelines.
+    pub fn create_placed(
+        path: &Path,
+        scene: &Scene,
+        existing: Existing,
+        placement: Option<&Placement>,
+    ) -> Result<SceneRecorder> {
         if existing != Existing::Replace && std::fs::symlink_metadata(path).is_ok() {
             return Err(Error::file(path, "already exists (pass --force to replace it)"));
         }
@@ -102,7 +131,14 @@ impl SceneRecorder {
             link_paths: Vec::new(),
             joint_names: Vec::new(),
             finished: false,
+            root: placement.map_or("world".into(), |p| format!("world/{}", p.name)),
+            plots: placement.map_or("plots".into(), |p| format!("plots/{}", p.name)),
+            events: placement.map_or("events".into(), |p| format!("events/{}", p.name)),
         };
+        if let Some(p) = placement {
+            let o = p.offset.map(|v| v as f32);
+            me.rec.log_static(me.root.as_str(), &rerun::Transform3D::from_translation(o))?;
+        }
         me.log_static(scene)?;
         send_layout(&me.rec)?;
         Ok(me)
@@ -112,7 +148,7 @@ impl SceneRecorder {
         let rec = &self.rec;
         rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
         for f in scene.fixtures() {
-            let path = format!("world/fixtures/{}", f.name);
+            let path = format!("{}/fixtures/{}", self.root, f.name);
             rec.log_static(path.as_str(), &transform(&f.pose))?;
             match f.shape {
                 FixtureShape::Box(h) => rec.log_static(
@@ -129,7 +165,7 @@ impl SceneRecorder {
             }
         }
         for (i, o) in scene.objects().iter().enumerate() {
-            let path = format!("world/objects/{}", o.name);
+            let path = format!("{}/objects/{}", self.root, o.name);
             let [hx, hy, hz] = o.half_extents.map(|v| v as f32);
             match o.kind {
                 ObjectKind::Onion { blemished, blemish_dir } => {
@@ -174,13 +210,14 @@ impl SceneRecorder {
             let _ = i;
         }
         let camera = scene.camera_pose();
-        rec.log_static("world/camera", &transform(&camera))?;
+        let camera_path = format!("{}/camera", self.root);
+        rec.log_static(camera_path.as_str(), &transform(&camera))?;
         // The L515-like colour camera, logged at a tenth of its resolution (as its depth images are).
         let k = virl_env::perception::Intrinsics::l515();
         let (w, h) = (k.width / DEPTH_SCALE, k.height / DEPTH_SCALE);
         let s = DEPTH_SCALE as f64;
         rec.log_static(
-            "world/camera",
+            camera_path.as_str(),
             &rerun::Pinhole::from_focal_length_and_resolution(
                 [(k.fx / s) as f32, (k.fy / s) as f32],
                 [w as f32, h as f32],
@@ -191,7 +228,7 @@ impl SceneRecorder {
         )?;
         if let Some(arm) = scene.arm() {
             let robot = &arm.robot;
-            self.link_paths = link_entity_paths(robot, "world/robot");
+            self.link_paths = link_entity_paths(robot, &format!("{}/robot", self.root));
             self.joint_names = robot.actuated_joints().map(|j| j.name.clone()).collect();
             for (l, link) in robot.links().iter().enumerate() {
                 for (k, shape) in link.visuals.iter().enumerate() {
@@ -209,7 +246,7 @@ impl SceneRecorder {
         rec.set_time_sequence("step", scene.steps() as i64);
         rec.set_duration_secs("sim_time", scene.time());
         for (i, o) in scene.objects().iter().enumerate() {
-            rec.log(format!("world/objects/{}", o.name).as_str(), &transform(&scene.object_pose(i)))?;
+            rec.log(format!("{}/objects/{}", self.root, o.name).as_str(), &transform(&scene.object_pose(i)))?;
         }
         let particles = scene.particle_positions();
         if !particles.is_empty() {
@@ -223,7 +260,7 @@ impl SceneRecorder {
                 })
                 .collect();
             rec.log(
-                "world/liquid",
+                format!("{}/liquid", self.root).as_str(),
                 &rerun::Points3D::new(particles.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]))
                     .with_radii([pr])
                     .with_colors(colors),
@@ -231,7 +268,7 @@ impl SceneRecorder {
         }
         let tcp = scene.tcp_pose();
         rec.log(
-            "world/tcp",
+            format!("{}/tcp", self.root).as_str(),
             &rerun::Points3D::new([translation(&tcp)]).with_radii([0.01]).with_colors([color([1.0, 0.9, 0.1, 1.0])]),
         )?;
         if let Some(arm) = scene.arm() {
@@ -243,7 +280,7 @@ impl SceneRecorder {
                 rec.log(self.link_paths[joint.child].as_str(), &transform(&robot.joint_transform(j, v)))?;
             }
             for (name, v) in self.joint_names.iter().zip(&q) {
-                rec.log(format!("plots/joints/{name}").as_str(), &rerun::Scalars::single(*v))?;
+                rec.log(format!("{}/joints/{name}", self.plots).as_str(), &rerun::Scalars::single(*v))?;
             }
         }
         Ok(())
@@ -253,7 +290,7 @@ impl SceneRecorder {
     pub fn event(&self, scene: &Scene, text: &str) -> Result<()> {
         self.rec.set_time_sequence("step", scene.steps() as i64);
         self.rec.set_duration_secs("sim_time", scene.time());
-        self.rec.log("events", &rerun::TextLog::new(text))?;
+        self.rec.log(self.events.as_str(), &rerun::TextLog::new(text))?;
         Ok(())
     }
 

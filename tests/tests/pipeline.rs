@@ -62,6 +62,16 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
     for s in ["demos", "infill", "imitation", "mapper", "rollouts", "report"] {
         assert!(stages.contains_key(s), "{stages:?}");
     }
+    // Each controller's recording has its scene under its own root, to be played side by side.
+    for c in ["mapper", "rrt"] {
+        let rrd = out.join(format!("recordings/expert-{c}.rrd"));
+        let o = Command::new(virl_path()).args(["inspect", rrd.to_str().unwrap(), "--json"]).output().unwrap();
+        let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+        let entities = v["entities"].as_object().unwrap();
+        let root = format!("/world/expert-{c}/robot/");
+        assert!(entities.keys().any(|k| k.starts_with(&root)), "{c}: {:?}", entities.keys().collect::<Vec<_>>());
+        assert!(entities.keys().any(|k| k.starts_with(&format!("/plots/expert-{c}/joints/"))), "{c}");
+    }
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("Table 2") && report.contains("Table 5") && report.contains("30.87"), "{report}");
     // Interrupted after the mapper stage: the rerun skips the first four and redoes the rollouts,

@@ -138,17 +138,18 @@ pub fn rollout_recorded(
     record: Option<&std::path::Path>,
     progress: impl FnMut(usize),
 ) -> Result<ControllerMetrics> {
-    rollout_with(spec, controller, &Actor::Expert, episodes, seed, record, progress)
+    rollout_with(spec, controller, &Actor::Expert, episodes, seed, record.map(|p| (p, None)), progress)
 }
 
-/// [`rollout_recorded`] with `actor` acting.
+/// [`rollout_recorded`] with `actor` acting; the recording's scene placed as `record` says
+/// ([`crate::record::SceneRecorder::create_placed`]).
 pub fn rollout_with(
     spec: &SceneSpec,
     controller: Box<dyn ArmController + Send>,
     actor: &Actor<'_>,
     episodes: usize,
     seed: u64,
-    record: Option<&std::path::Path>,
+    record: Option<(&std::path::Path, Option<&crate::record::Placement>)>,
     mut progress: impl FnMut(usize),
 ) -> Result<ControllerMetrics> {
     if episodes == 0 || episodes > 10_000 {
@@ -168,10 +169,11 @@ pub fn rollout_with(
         let (mut obs, _) = env.reset(Some(seed + e as u64))?;
         let mut previous = [0.0; 3];
         let mut recorder = match record {
-            Some(path) if e == 0 => Some(crate::record::SceneRecorder::create(
+            Some((path, placement)) if e == 0 => Some(crate::record::SceneRecorder::create_placed(
                 path,
                 env.scene().expect("reset"),
                 virl_env::fsio::Existing::Replace,
+                placement,
             )?),
             _ => None,
         };

@@ -338,7 +338,10 @@ pub struct RolloutArgs {
     #[arg(long)]
     policy: Option<PathBuf>,
     /// Write each controller's first episode to a Rerun recording: FILE itself for one
-    /// controller, FILE's stem + `-<controller>.rrd` beside it for several.
+    /// controller, FILE's stem + `-<controller>.rrd` beside it for several, each scene then
+    /// under `world/<stem>-<controller>`, the controllers 2 m apart along x (a learned policy's
+    /// 2.5 m along −y from the expert's), so the files opened together (`rerun STEM-*.rrd`)
+    /// play side by side in one recording.
     #[arg(long, value_name = "FILE.rrd")]
     record: Option<PathBuf>,
     /// Draw each controller's first episode's joint angles over time into this PNG (one chart
@@ -384,7 +387,7 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         None => virl_agents::mapper::rollout::Actor::Expert,
     };
     let mut out = serde_json::Map::new();
-    for c in &args.controller {
+    for (k, c) in args.controller.iter().enumerate() {
         let (name, controller): (&str, Box<dyn virl_env::ArmController + Send>) = match c {
             ControllerName::Dls => ("dls", Box::new(virl_env::DlsIkController::default())),
             ControllerName::Rrt | ControllerName::RrtConnect => {
@@ -432,9 +435,21 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         {
             bail!("--record: {}: already exists (pass --force to replace it)", r.display());
         }
-        let m = rollout_with(&spec, controller, &actor, args.episodes, args.seed, record.as_deref(), |d| {
-            pb.set_position(d as u64)
-        })?;
+        let placement = (args.controller.len() > 1).then(|| {
+            let stem =
+                args.record.as_ref().and_then(|f| f.file_stem()).map_or("rollout".into(), |s| s.to_string_lossy());
+            let y = if args.policy.is_some() { -2.5 } else { 0.0 };
+            virl_agents::record::Placement { name: format!("{stem}-{name}"), offset: [2.0 * k as f64, y, 0.0] }
+        });
+        let m = rollout_with(
+            &spec,
+            controller,
+            &actor,
+            args.episodes,
+            args.seed,
+            record.as_deref().map(|r| (r, placement.as_ref())),
+            |d| pb.set_position(d as u64),
+        )?;
         if let Some(r) = &record {
             recordings.push(r.display().to_string());
         }

@@ -525,6 +525,6 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     }
     r += "\nHere the baselines plan every 100 ms towards the policy's next target and take the straight joint motion when it is free; see the README (arm rollouts) for what that means for the comparison.\n\n";
     r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), the FK network (`fk/`, with its loss curve `fk_loss.png`).
-- `figures/`: the joint angles over time of each controller's first rollout episode, beside the human's arm angles in the same episode (the paper's trajectory figure). Not drawn yet: the in-fill sweep.\n- `recordings/`: the first rollout episode of each controller (`expert-<controller>.rrd`, `policy-<controller>.rrd`); open with `rerun FILE`.\n- `stages/`: each stage's commands and reports.\n";
+- `figures/`: the joint angles over time of each controller's first rollout episode, beside the human's arm angles in the same episode (the paper's trajectory figure). Not drawn yet: the in-fill sweep.\n- `recordings/`: the first rollout episode of each controller (`expert-<controller>.rrd`, `policy-<controller>.rrd`); open one with `rerun FILE`, or all together, `rerun recordings/*.rrd`, to play them side by side in one recording (the controllers 2 m apart, the cloned policy's row 2.5 m behind the expert's, the joint angles of all in one plot).\n- `stages/`: each stage's commands and reports.\n";
     r
 }
