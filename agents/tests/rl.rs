@@ -86,7 +86,7 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     assert_eq!(report.validation_lba.len(), 1 + 8);
     assert!(report.airl.disc_loss.iter().all(|l| l.is_finite()), "{:?}", report.airl.disc_loss);
     let e = lba(&policy, &load_pairs(&test, offset, false).unwrap(), &Baselines::of(&episodes), 0).unwrap();
-    // The floor: well above the majority class on new seeds (measured: 54.5 % against 28.5 %).
+    // The floor: well above the majority class on new seeds (measured: about 50 % against 28.5 %).
     assert!(e.lba > e.majority_lba + 0.15, "{e:?}");
     // Same seed, same policy (a device seeded otherwise changes nothing).
     let (again, _, reward_again) = train_task_airl(&episodes, spec, &cfg, 4096, 0, &device(5), |_| {}).unwrap();

@@ -63,6 +63,10 @@ pub struct AirlConfig {
     /// null): a policy's input may carry extras that would tell expert from generator for the
     /// wrong reason (e.g. the jitter of a perceived previous action).
     pub disc_inputs: Option<usize>,
+    /// What the reward and the potential see instead, when set: each row a weight per state
+    /// component, the discriminator's input j the row's weighted sum (e.g. the object's position
+    /// relative to the end effector). Overrides `disc_inputs`.
+    pub disc_projection: Option<Vec<Vec<f64>>>,
     /// Rounds at the start in which the generator's update trains only its value network (the
     /// advantages zeroed): a generator started from a cloned policy is not pushed around by a
     /// critic that has not learnt anything yet.
@@ -93,6 +97,7 @@ impl Default for AirlConfig {
             gamma: 0.95,
             disc_hidden: vec![32, 32],
             disc_inputs: None,
+            disc_projection: None,
             value_warmup_rounds: 0,
             generator_state_noise: None,
         }
@@ -233,6 +238,20 @@ pub struct AirlReport {
 }
 
 /// The first `k` components of each row.
+/// The discriminator's view of states: projected, or their first `k` components.
+fn disc_rows(v: &[&Vec<f64>], projection: Option<&[Vec<f64>]>, k: usize, device: &Device) -> Tensor<2> {
+    match projection {
+        Some(p) => {
+            let flat: Vec<f32> = v
+                .iter()
+                .flat_map(|r| p.iter().map(|w| w.iter().zip(r.iter()).map(|(a, b)| a * b).sum::<f64>() as f32))
+                .collect();
+            Tensor::from_data(TensorData::new(flat, [v.len(), p.len()]), device)
+        }
+        None => rows_upto(v, k, device),
+    }
+}
+
 fn rows_upto(v: &[&Vec<f64>], k: usize, device: &Device) -> Tensor<2> {
     let d = v.first().map_or(0, |r| r.len().min(k));
     let flat: Vec<f32> = v.iter().flat_map(|r| r[..d].iter().map(|x| *x as f32)).collect();
@@ -280,8 +299,14 @@ pub fn train_airl_from<E: Env>(
         ));
     }
     let d_obs = env.observation_space().dim();
-    let k = cfg.disc_inputs.unwrap_or(d_obs);
-    if k == 0 || k > d_obs {
+    let projection = cfg.disc_projection.as_deref();
+    if let Some(p) = projection
+        && (p.is_empty() || p.iter().any(|w| w.len() != d_obs || w.iter().any(|x| !x.is_finite())))
+    {
+        return Err(Error::invalid("airl", format!("disc_projection: needs rows of {d_obs} finite weights")));
+    }
+    let k = projection.map_or(cfg.disc_inputs.unwrap_or(d_obs), <[Vec<f64>]>::len);
+    if k == 0 || (projection.is_none() && k > d_obs) {
         return Err(Error::invalid("airl", format!("disc_inputs = {k}: must be in 1..={d_obs}")));
     }
     if demos.states[0].len() != d_obs {
@@ -362,7 +387,8 @@ pub fn train_airl_from<E: Env>(
                          actions: Vec<&Vec<f64>>,
                          disc: &Discriminator| {
                 let lp: Vec<f64> = acted_at.iter().zip(&actions).map(|(s, a)| snap.log_prob(s, a)).collect();
-                disc.f(rows_upto(&states, k, device), rows_upto(&next, k, device), cfg.gamma) - col(&lp, device)
+                disc.f(disc_rows(&states, projection, k, device), disc_rows(&next, projection, k, device), cfg.gamma)
+                    - col(&lp, device)
             };
             let le = logit(
                 e.iter().map(|&i| &demos.states[i]).collect(),
@@ -390,7 +416,17 @@ pub fn train_airl_from<E: Env>(
         report.disc_loss.push(loss);
         report.disc_accuracy.push(acc);
         // Relabel: the generator's reward is the discriminator's logit.
-        let learned = learned_rewards(&disc, &snap, &seen, &r.states, &r.actions, &seen_next, cfg.gamma, k, device)?;
+        let learned = learned_rewards(
+            &disc,
+            &snap,
+            &seen,
+            &r.states,
+            &r.actions,
+            &seen_next,
+            cfg.gamma,
+            (projection, k),
+            device,
+        )?;
         let mut steps = r.steps.clone();
         for (i, s) in steps.iter_mut().enumerate() {
             s.reward = learned[i] + r.bootstrap[i];
@@ -451,14 +487,14 @@ fn learned_rewards(
     actions: &[Vec<f64>],
     next: &[Vec<f64>],
     gamma: f64,
-    k: usize,
+    (projection, k): (Option<&[Vec<f64>]>, usize),
     device: &Device,
 ) -> Result<Vec<f64>> {
     let d = disc.valid();
     let dev = device.clone().without_autodiff();
     let f = d.f(
-        rows_upto(&states.iter().collect::<Vec<_>>(), k, &dev),
-        rows_upto(&next.iter().collect::<Vec<_>>(), k, &dev),
+        disc_rows(&states.iter().collect::<Vec<_>>(), projection, k, &dev),
+        disc_rows(&next.iter().collect::<Vec<_>>(), projection, k, &dev),
         gamma,
     );
     let f: Vec<f32> = f.into_data().try_to_vec().map_err(|e| Error::invalid("tensor", format!("{e:?}")))?;

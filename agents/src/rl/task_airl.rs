@@ -60,6 +60,15 @@ pub struct TaskAirlConfig {
     /// blurred by this much where the discriminator sees them (`airl.generator_state_noise`,
     /// unless that is set). 0: none.
     pub perception_noise_m: f64,
+    /// The discriminator sees the object of interest relative to the end effector (its
+    /// position minus the end effector's, per axis), the presence flag, the label and `held`,
+    /// not the end effector's own position (unless `airl.disc_projection` is set): the
+    /// perceived hand, calibrated, still sits a centimetre or two from the grasp point the
+    /// generator's end effector is, which alone tells expert from generator. On by default
+    /// (measured on onions, 61,440 steps, seeds 0 and 1: the kept generator completes 50.0 and
+    /// 53.3 % of new-seed episodes, 52.5 and 70.0 % of subject 2's, against 33.3 and 50.0 %, 30.0
+    /// and 60.0 % with the absolute state; LBA within 0.3 points; subject 2 +1.8, +0.1).
+    pub disc_relative: bool,
 }
 
 impl Default for TaskAirlConfig {
@@ -86,6 +95,7 @@ impl Default for TaskAirlConfig {
                 gamma: 0.99,
                 disc_hidden: vec![64, 64],
                 disc_inputs: None,
+                disc_projection: None,
                 value_warmup_rounds: 5,
                 generator_state_noise: None,
             },
@@ -98,6 +108,7 @@ impl Default for TaskAirlConfig {
             horizon: 300,
             pad_expert: false,
             perception_noise_m: 0.008,
+            disc_relative: true,
         }
     }
 }
@@ -331,8 +342,26 @@ pub fn train_task_airl(
     let mut validation_lba = vec![(0usize, best.0)];
     let mut env = PolicyEnv::new(spec, input.clone(), output.clone(), prev, cfg.horizon)?;
     // The discriminator sees the state and `held`, not the previous action (see the module docs).
+    let seen = Extras { previous_action: false, ..prev }.dim();
+    // Relative positions in m / 0.1 from the standardised features; the rest as they are.
+    let relative = || -> Vec<Vec<f64>> {
+        let mut rows = Vec::new();
+        for j in 0..3 {
+            let mut w = vec![0.0; dim];
+            w[j] = -input.std[j] / 0.1;
+            w[3 + j] = input.std[3 + j] / 0.1;
+            rows.push(w);
+        }
+        for j in 6..seen {
+            let mut w = vec![0.0; dim];
+            w[j] = 1.0;
+            rows.push(w);
+        }
+        rows
+    };
     let airl_cfg = AirlConfig {
-        disc_inputs: cfg.airl.disc_inputs.or(Some(Extras { previous_action: false, ..prev }.dim())),
+        disc_projection: cfg.airl.disc_projection.clone().or_else(|| cfg.disc_relative.then(relative)),
+        disc_inputs: cfg.airl.disc_inputs.or(Some(seen)),
         generator_state_noise: cfg.airl.generator_state_noise.clone().or_else(|| {
             (cfg.perception_noise_m > 0.0)
                 .then(|| (0..dim).map(|j| if j < 6 { cfg.perception_noise_m / input.std[j] } else { 0.0 }).collect())
@@ -340,6 +369,7 @@ pub fn train_task_airl(
         ..cfg.airl.clone()
     };
     let disc_inputs = airl_cfg.disc_inputs.unwrap_or(dim);
+    let projection = airl_cfg.disc_projection.clone();
     let (last, disc, airl) = train_airl_from(
         &mut env,
         &demos,
@@ -366,7 +396,7 @@ pub fn train_task_airl(
     let (kept_round, kept) = if cfg.keep_last { (rounds, policy_of(&last)?) } else { (best.1, best.2) };
     let report =
         TaskAirlReport { airl, validation_lba, best_round: kept_round, episodes, bc_validation_loss: bc_curve };
-    let reward = LearnedReward { disc, input, inputs: disc_inputs, device: device.clone() };
+    let reward = LearnedReward { disc, input, inputs: disc_inputs, projection, device: device.clone() };
     Ok((kept, report, reward))
 }
 
@@ -375,6 +405,7 @@ pub struct LearnedReward {
     disc: super::airl::Discriminator,
     input: Normalizer,
     inputs: usize,
+    projection: Option<Vec<Vec<f64>>>,
     device: Device,
 }
 
@@ -383,8 +414,12 @@ impl LearnedReward {
     pub fn at(&self, x: &[f64]) -> f64 {
         let mut v: Vec<f32> = x.iter().map(|v| *v as f32).collect();
         self.input.apply(&mut v);
-        v.truncate(self.inputs);
-        let t = Tensor::<2>::from_data(TensorData::new(v, [1, self.inputs]), &self.device);
+        let v: Vec<f32> = match &self.projection {
+            Some(p) => p.iter().map(|w| w.iter().zip(&v).map(|(a, b)| a * *b as f64).sum::<f64>() as f32).collect(),
+            None => v[..self.inputs.min(v.len())].to_vec(),
+        };
+        let n = v.len();
+        let t = Tensor::<2>::from_data(TensorData::new(v, [1, n]), &self.device);
         self.disc.reward(t).into_scalar::<f32>() as f64
     }
 }
