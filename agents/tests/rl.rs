@@ -58,20 +58,26 @@ fn airl_learns_from_the_swing_up_expert_without_the_reward() {
     assert!(report.disc_loss.iter().all(|l| l.is_finite()));
 }
 
+/// Onion demonstrations of subject 1 under `dir`: 8 training episodes (seeds from 0) and 3
+/// held-out ones on new seeds (from 900); returns the scene and the two folders.
+fn onion_folders(dir: &std::path::Path) -> (virl_scenes::SceneSpec, std::path::PathBuf, std::path::PathBuf) {
+    use virl_env::demos::write_demos;
+    use virl_env::fsio::Existing;
+    let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
+    let subject = &virl_env::expert::subjects()[0];
+    let noise = virl_env::perception::NoiseModel::default();
+    let (train, test) = (dir.join("train"), dir.join("test"));
+    write_demos(&spec, subject, 0, 8, &train, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    write_demos(&spec, subject, 900, 3, &test, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    (spec, train, test)
+}
+
 #[test]
 fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     use virl_agents::rl::bc::{Baselines, Extras, evaluate as lba, grasp_offset, load_pairs};
     use virl_agents::rl::task_airl::{TaskAirlConfig, train_task_airl};
-    use virl_env::demos::write_demos;
-    use virl_env::fsio::Existing;
-    use virl_scenes::{SceneKind, SceneSpec};
     let dir = tempfile::tempdir().unwrap();
-    let spec = SceneSpec::defaults(SceneKind::Onion);
-    let subject = &virl_env::expert::subjects()[0];
-    let noise = virl_env::perception::NoiseModel::default();
-    let (train, test) = (dir.path().join("train"), dir.path().join("test"));
-    write_demos(&spec, subject, 0, 8, &train, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
-    write_demos(&spec, subject, 900, 3, &test, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    let (spec, train, test) = onion_folders(dir.path());
     let offset = grasp_offset(&train).unwrap().expect("closed grips in view");
     let episodes = load_pairs(&train, offset, false).unwrap();
     let mut cfg = TaskAirlConfig::default();
@@ -146,16 +152,8 @@ fn the_hand_is_calibrated_to_the_grasp_point_from_perception_alone() {
 fn map_birl_on_onion_demonstrations_learns_the_humans_actions() {
     use virl_agents::rl::bc::{evaluate as lba, grasp_offset, pairs_of, read_folder};
     use virl_agents::rl::birl::{BirlConfig, load, save, train_birl};
-    use virl_env::demos::write_demos;
-    use virl_env::fsio::Existing;
-    use virl_scenes::{SceneKind, SceneSpec};
     let dir = tempfile::tempdir().unwrap();
-    let spec = SceneSpec::defaults(SceneKind::Onion);
-    let subject = &virl_env::expert::subjects()[0];
-    let noise = virl_env::perception::NoiseModel::default();
-    let (train, test) = (dir.path().join("train"), dir.path().join("test"));
-    write_demos(&spec, subject, 0, 8, &train, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
-    write_demos(&spec, subject, 900, 3, &test, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    let (_, train, test) = onion_folders(dir.path());
     let offset = grasp_offset(&train).unwrap().expect("closed grips in view");
     let demos = read_folder(&train).unwrap().1;
     let episodes = pairs_of(&demos, offset, false);
