@@ -6,6 +6,9 @@
 //! colour and label), `world/liquid` for the liquid particles, `world/tcp` for the tool centre
 //! point, `world/camera` for the camera rig, `plots/joints/<joint>` for joint angles (rad) and
 //! `events` for the script's phase changes. Timelines: `step` (physics steps) and `sim_time`.
+//! A placed recording ([`SceneRecorder::create_placed`]) puts the same under `world/<name>`
+//! (moved by its offset), `plots/<name>` and `events/<name>`, so that several of one scene and
+//! seed, opened together, play side by side.
 //! Every recording carries its layout ([`send_layout`]): the viewer opens on a large 3D view of
 //! `world`, with the plots and the events in a column beside it.
 //!
