@@ -159,7 +159,7 @@ fn map_birl_on_onion_demonstrations_learns_the_humans_actions() {
     let episodes = pairs_of(&demos, offset, false);
     let cfg = BirlConfig { passes: 2, iterations: 30, ..BirlConfig::default() };
     let mut stages = Vec::new();
-    let (policy, mut file) = train_birl(&demos, &episodes, &cfg, 0, |s, _, _| stages.push(s.to_string())).unwrap();
+    let (policy, file) = train_birl(&demos, &episodes, offset, &cfg, 0, |s, _, _| stages.push(s.to_string())).unwrap();
     assert_eq!(stages.first().map(String::as_str), Some("sampling"));
     assert_eq!(stages.last().map(String::as_str), Some("optimising"));
     let r = &file.report;
@@ -169,15 +169,15 @@ fn map_birl_on_onion_demonstrations_learns_the_humans_actions() {
     assert!(lp.iter().all(|l| l.is_finite()) && lp[lp.len() - 1] > lp[0] + 0.1, "{lp:?}");
     let held_out = pairs_of(&read_folder(&test).unwrap().1, offset, false);
     let e = lba(&policy, &held_out, &file.baselines, 0).unwrap();
-    // The floor: well above the majority class on new seeds (measured: 61.6 % against 28.5 %).
+    // The floor: well above the majority class on new seeds (measured: 60.5 % against 28.5 %).
     assert!(e.lba > e.majority_lba + 0.2, "{e:?}");
     // Same seed, same model, whatever the thread count.
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    let (_, again) = one.install(|| train_birl(&demos, &episodes, &cfg, 0, |_, _, _| {})).unwrap();
+    let (_, again) = one.install(|| train_birl(&demos, &episodes, offset, &cfg, 0, |_, _, _| {})).unwrap();
     assert_eq!(serde_json::to_value(&again.policy).unwrap(), serde_json::to_value(&file.policy).unwrap());
     assert_eq!(serde_json::to_value(&again.reward).unwrap(), serde_json::to_value(&file.reward).unwrap());
     // Saved and loaded, the same actions; a corrupt file is named.
-    file.ee_offset = offset;
+    assert_eq!(file.ee_offset, offset);
     let model = dir.path().join("birl");
     save(&model, &file).unwrap();
     let (loaded, _) = load(&model).unwrap();

@@ -54,7 +54,7 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
     }
     let lba = &m["lba"]["new_seeds"];
     assert!(lba["lba"].as_f64().unwrap() > lba["majority_lba"].as_f64().unwrap(), "{lba}");
-    // The paper's baseline learner beside it (measured: MAP-BIRL 60.1 %, majority 30.5 %).
+    // The paper's baseline learner beside it (measured: MAP-BIRL 59.7 %, majority 30.5 %).
     let birl = &m["lba"]["birl"]["new_seeds"];
     assert!(birl["lba"].as_f64().unwrap() > birl["majority_lba"].as_f64().unwrap() + 0.1, "{birl}");
     assert_eq!(birl["algo"], "birl", "{birl}");

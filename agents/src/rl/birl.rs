@@ -10,9 +10,10 @@
 //!   a class is the mean perceived action of the training demonstrations in that class.
 //! - **Transitions**: estimated by sampling the hand-mode environment, counting (cell, class,
 //!   next cell). The sampler replays each training episode's scene (its settings and seed) and
-//!   follows the expert's recorded end-effector path, with exploratory detours: with
-//!   probability `explore` per step it takes a random class for 1 to `detour_max` steps, then
-//!   steers back to the path (at most `track_max` per axis and step). A state's action set is
+//!   follows the demonstrator's perceived, calibrated hand path (frames without a perceived
+//!   hand interpolated linearly), with exploratory detours: with probability `explore` per step
+//!   it takes a random class for 1 to `detour_max` steps, then steers back to the path (at most
+//!   `track_max` per axis and step). A state's action set is
 //!   the classes sampled there; a state with none is absorbing.
 //! - **Likelihood**: Boltzmann-rational, P(a | s) ∝ exp(α Q*(s, a)), over the perceived
 //!   (state, action class) pairs of the training demonstrations whose class was sampled in
@@ -88,7 +89,7 @@ pub struct BirlConfig {
     pub explore: f64,
     /// Longest detour, steps.
     pub detour_max: usize,
-    /// Largest step back towards the expert's path per axis, m.
+    /// Largest step back towards the demonstrator's perceived path per axis, m.
     pub track_max: f64,
     /// Move the perceived hand to the grasp point before learning (as behaviour cloning does).
     pub calibrate: bool,
@@ -370,6 +371,7 @@ fn sample_episode(
     grid: &Grid,
     actions: &[[f64; 3]; CLASSES],
     cfg: &BirlConfig,
+    ee_offset: [f64; 3],
     explore: f64,
     seed: u64,
 ) -> Result<Vec<Sample>> {
@@ -378,10 +380,27 @@ fn sample_episode(
     for (k, v) in &demo.spec {
         spec.set(k, *v, "the demonstration's scene")?;
     }
-    let path: Vec<[f64; 3]> = demo.steps.iter().filter_map(|s| s.s_star.as_ref().map(|v| [v[0], v[1], v[2]])).collect();
-    if path.len() != demo.steps.len() || path.len() < 2 {
+    // The perceived hand, calibrated; gaps interpolated linearly (held at the ends).
+    let seen: Vec<(usize, [f64; 3])> =
+        demo.steps.iter().enumerate().filter_map(|(f, s)| s.s.ee.map(|e| (f, e))).collect();
+    if seen.is_empty() || demo.steps.len() < 2 {
         return Ok(Vec::new());
     }
+    let path: Vec<[f64; 3]> = (0..demo.steps.len())
+        .map(|f| {
+            let after = seen.partition_point(|(g, _)| *g < f);
+            let p = match (after.checked_sub(1).map(|i| seen[i]), seen.get(after).copied()) {
+                (_, Some((g, e))) if g == f => e,
+                (Some((a, pa)), Some((b, pb))) => {
+                    let t = (f - a) as f64 / (b - a) as f64;
+                    [0, 1, 2].map(|j| pa[j] + t * (pb[j] - pa[j]))
+                }
+                (Some((_, e)), None) | (None, Some((_, e))) => e,
+                (None, None) => unreachable!("seen is not empty"),
+            };
+            [0, 1, 2].map(|j| p[j] + ee_offset[j])
+        })
+        .collect();
     let config = TaskConfig { horizon: DEMO_HORIZON.max(path.len()), ..TaskConfig::default() };
     let mut env = TaskEnv::new(spec, EffectorMode::Hand, config)?;
     let (mut obs, _) = env.reset(Some(demo.seed))?;
@@ -598,11 +617,13 @@ fn agreement_with(policy: &BirlPolicy, pairs: &Pairs) -> f64 {
     same as f64 / pairs.len().max(1) as f64
 }
 
-/// Learns a MAP-BIRL policy from demonstrations (`pairs` are `demos`' pairs, in order).
+/// Learns a MAP-BIRL policy from demonstrations (`pairs` are `demos`' pairs, in order, with
+/// the perceived hand moved by `ee_offset`, the calibration).
 /// `progress(stage, done, total)` is told of the sampling passes, then of the gradient steps.
 pub fn train_birl(
     demos: &[Demonstration],
     pairs: &[Pairs],
+    ee_offset: [f64; 3],
     cfg: &BirlConfig,
     seed: u64,
     mut progress: impl FnMut(&str, usize, usize),
@@ -649,7 +670,7 @@ pub fn train_birl(
             .par_iter()
             .map(|&(i, p)| {
                 let explore = if p == 0 { 0.0 } else { cfg.explore };
-                let s = sample_episode(&demos[i], &grid, &actions, cfg, explore, job_seed(seed, i, p));
+                let s = sample_episode(&demos[i], &grid, &actions, cfg, ee_offset, explore, job_seed(seed, i, p));
                 done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 s
             })
@@ -795,7 +816,7 @@ pub fn train_birl(
         class_actions: actions.to_vec(),
         majority_class: majority,
         baselines,
-        ee_offset: [0.0; 3],
+        ee_offset,
         seed,
         report,
     };

@@ -320,7 +320,7 @@ fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     let ee_offset = calibration(&calibrate, demos, &read)?;
     let episodes = pairs_of(&read, ee_offset, false);
     let pb = progress_bar(1, "birl: sampling");
-    let (policy, mut file) = train_birl(&read, &episodes, &cfg, args.seed, |stage, done, total| {
+    let (policy, file) = train_birl(&read, &episodes, ee_offset, &cfg, args.seed, |stage, done, total| {
         if pb.length() != Some(total as u64) {
             pb.reset();
             pb.set_length(total as u64);
@@ -329,7 +329,6 @@ fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
         pb.set_position(done as u64);
     })?;
     pb.finish_and_clear();
-    file.ee_offset = ee_offset;
     let r = &file.report;
     let steps: Vec<(f64, f64)> = r.validation.iter().map(|(s, a)| (*s as f64, 100.0 * a)).collect();
     virl_agents::plot::curves(
