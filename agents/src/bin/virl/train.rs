@@ -266,7 +266,7 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
         _ => "pour",
     };
     let (_, read) = read_folder(demos)?;
-    let ee_offset = calibration(&cfg, demos, &read)?;
+    let ee_offset = calibration(cfg.calibrate, demos, &read)?;
     let episodes = pairs_of(&read, ee_offset, cfg.smooth);
     let device = virl_agents::nn::device(args.seed);
     let (policy, curve) = train_bc(&episodes, &cfg, args.seed, &device)?;
@@ -298,7 +298,7 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
 }
 
 fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
-    use virl_agents::rl::bc::{BcConfig, pairs_of, read_folder};
+    use virl_agents::rl::bc::{pairs_of, read_folder};
     use virl_agents::rl::birl::{BirlConfig, save, train_birl};
     let demos = args.demos.as_ref().ok_or_else(|| anyhow::anyhow!("--demos: birl needs a demonstration folder"))?;
     if args.out.join("birl.json").exists() && !args.force {
@@ -316,8 +316,7 @@ fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
             bail!("{}: a demonstration of the {} task, not {task}", f.display(), d.task);
         }
     }
-    let calibrate = BcConfig { calibrate: cfg.calibrate, ..BcConfig::default() };
-    let ee_offset = calibration(&calibrate, demos, &read)?;
+    let ee_offset = calibration(cfg.calibrate, demos, &read)?;
     let episodes = pairs_of(&read, ee_offset, false);
     let pb = progress_bar(1, "birl: sampling");
     let (policy, file) = train_birl(&read, &episodes, ee_offset, &cfg, args.seed, |stage, done, total| {
@@ -351,7 +350,6 @@ fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     let training = virl_agents::rl::bc::merge(&episodes);
     let learned = virl_agents::record::Learned { policy: &policy, reward: &reward, training: &training };
     let recording = record_learned(&args, &files, &read, task, &learned)?;
-    let r = &file.report;
     let value = json!({
         "recording": recording,
         "algo": "birl",
@@ -408,7 +406,7 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
         _ => "pour",
     };
     let (files, read) = read_folder(demos)?;
-    let ee_offset = calibration(&cfg.bc, demos, &read)?;
+    let ee_offset = calibration(cfg.bc.calibrate, demos, &read)?;
     let episodes = pairs_of(&read, ee_offset, cfg.bc.smooth);
     let spec = scene_of(demos, &files, &read, task)?;
     let device = virl_agents::nn::device(args.seed);
@@ -490,12 +488,8 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
 
 /// The hand-to-grasp-point calibration of a training folder (zeros when `calibrate` is off);
 /// an error when it is on and the folder has too few steps with a closed grip to estimate it.
-fn calibration(
-    cfg: &virl_agents::rl::bc::BcConfig,
-    demos: &std::path::Path,
-    read: &[virl_env::demos::Demonstration],
-) -> Result<[f64; 3]> {
-    if !cfg.calibrate {
+fn calibration(calibrate: bool, demos: &std::path::Path, read: &[virl_env::demos::Demonstration]) -> Result<[f64; 3]> {
+    if !calibrate {
         return Ok([0.0; 3]);
     }
     virl_agents::rl::bc::grasp_offset_of(read).ok_or_else(|| {
