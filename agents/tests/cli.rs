@@ -295,6 +295,30 @@ fn trace_steps_the_pendulum_like_gymnasium() {
 }
 
 #[test]
+fn trace_steps_a_seeded_task_episode_and_reports_each_state_hash() {
+    let actions = "0.01,0,-0.02,0.5,0,0,0,0.03,0";
+    let run = |seed: &str| json(&["trace", "onion", "--seed", seed, "--actions", actions, "--json"]);
+    let (a, b, c) = (run("4"), run("4"), run("5"));
+    assert_eq!(a, b, "same seed, same trace");
+    let hashes = a["state_hashes"].as_array().unwrap();
+    assert_eq!(hashes.len(), 3);
+    assert_eq!(a["obs"].as_array().unwrap().len(), 3);
+    assert_ne!(hashes[0], hashes[1], "the hand moved: {a}");
+    assert_ne!(a["reset_state_hash"], c["reset_state_hash"]);
+    assert_eq!(a["task"], "onion-hand");
+    // The second action is clipped to 0.1 m: the TCP moves 10 cm in x, not 50.
+    let x = |i: usize| a["obs"][i][0].as_f64().unwrap();
+    assert!((x(1) - x(0) - 0.1).abs() < 1e-6, "{a}");
+    fails(&["trace", "onion", "--actions", "0,0,0"], &["--seed"]);
+    fails(&["trace", "pour", "--seed", "1", "--actions", "0,0"], &["--actions", "three"]);
+    fails(&["trace", "onion", "--seed", "1", "--state", "0,0", "--actions", "0,0,0"], &["--state", "pendulum"]);
+    fails(&["trace", "pendulum", "--seed", "1", "--state", "0,0", "--actions", "0"], &["pendulum", "seed"]);
+    fails(&["trace", "onion", "--seed", "1", "--set", "conveyor.speed=9", "--actions", "0,0,0"], &["conveyor.speed"]);
+    let too_many = vec!["0"; 3 * 301].join(",");
+    fails(&["trace", "onion", "--seed", "1", "--actions", &too_many], &["--actions", "300"]);
+}
+
+#[test]
 fn train_ppo_writes_its_model_and_refuses_to_replace_it() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("ppo");
