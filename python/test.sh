@@ -20,8 +20,12 @@ if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
 fi
 "$venv/bin/pip" install -q --disable-pip-version-check -r "$requirements"
-# The command line the Python-equals-Rust tests compare with.
-cargo build --locked -q -p virl-agents --bin virl
+if [ "$requirements" = requirements-ml.txt ]; then
+  "$venv/bin/pip" install -q --disable-pip-version-check --no-deps -r requirements-ml-nodeps.txt
+fi
+# The command line the Python-equals-Rust tests compare with, built as the test command builds
+# it (the same packages and features, so nothing is rebuilt after `cargo test --workspace`).
+cargo test --workspace --locked --no-run -q 2>/dev/null || cargo test --workspace --locked --no-run
 export VIRL_BIN="$CARGO_TARGET_DIR/debug/virl"
 VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH" "$venv/bin/maturin" develop --locked -q
 "$venv/bin/python" -m pytest -q tests "${args[@]}"

@@ -396,11 +396,104 @@ fn bench_rust_steps(py: Python<'_>, task: &str, steps: usize, mode: &str, seed: 
     .map_err(value_error)
 }
 
+/// One contiguous run of steps with a perceived state and action.
+struct Segment {
+    file: String,
+    start: usize,
+    obs: Vec<Vec<f64>>,
+    acts: Vec<[f64; 3]>,
+}
+
+/// The perceived state as the environment's 12-number observation (`fill` is not perceived:
+/// 0).
+fn perceived_obs(kind: SceneKind, s: &virl_env::demos::PerceivedState, ee: [f64; 3], offset: [f64; 3]) -> Vec<f64> {
+    use nalgebra::Vector3;
+    virl_env::Observation {
+        ee: Vector3::new(ee[0] + offset[0], ee[1] + offset[1], ee[2] + offset[2]),
+        object: s.object.map(|o| Vector3::new(o[0], o[1], o[2])),
+        label: virl_env::Label::from_code(kind, s.label),
+        held: s.held.unwrap_or(false),
+        fill: 0.0,
+    }
+    .to_vec()
+}
+
+/// Reads and validates a demonstration folder and returns its perceived (state, action)
+/// trajectories in the environment's observation layout: `(task, ee_offset, [(file, start,
+/// obs (n + 1, 12), acts (n, 3))])`. A trajectory is a run of steps that each have a perceived
+/// end effector and action (the whole episode once the folder is filled); with `calibrate`
+/// the hand is moved to the grasp point by `virl_env::demos::grasp_offset_of`.
+#[pyfunction]
+#[pyo3(signature = (dir, calibrate = true))]
+#[allow(clippy::type_complexity)]
+fn load_demos<'py>(
+    py: Python<'py>,
+    dir: std::path::PathBuf,
+    calibrate: bool,
+) -> PyResult<(String, [f64; 3], Vec<(String, usize, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)>)> {
+    use virl_env::demos::{grasp_offset_of, read_demo, validate_dir};
+    let (task, offset, segments) = py
+        .detach(|| -> Result<_, String> {
+            let files = validate_dir(&dir).map_err(|e| e.to_string())?.files;
+            let demos = files.iter().map(|f| read_demo(f)).collect::<Result<Vec<_>, _>>().map_err(|e| e.to_string())?;
+            let Some(first) = demos.first() else {
+                return Err(format!("{}: the folder has no episodes", dir.display()));
+            };
+            let task = first.task.clone();
+            let kind = SceneKind::from_name(&task).map_err(|e| e.to_string())?;
+            let offset = if calibrate {
+                grasp_offset_of(&demos).ok_or_else(|| {
+                    format!(
+                        "{}: fewer than 20 steps with the grip seen closed and the object in view, too few to calibrate the hand (pass calibrate=False)",
+                        dir.display()
+                    )
+                })?
+            } else {
+                [0.0; 3]
+            };
+            let mut segments = Vec::new();
+            for (file, demo) in files.iter().zip(&demos) {
+                let name = file.file_name().map(|f| f.to_string_lossy().to_string()).unwrap_or_default();
+                let mut current: Option<Segment> = None;
+                let steps = &demo.steps;
+                for (k, step) in steps.iter().enumerate() {
+                    let next_ee = steps.get(k + 1).and_then(|n| n.s.ee);
+                    match (step.s.ee, step.a, next_ee) {
+                        (Some(ee), Some(a), Some(next)) => {
+                            let seg = current.get_or_insert_with(|| Segment {
+                                file: name.clone(),
+                                start: k,
+                                obs: vec![perceived_obs(kind, &step.s, ee, offset)],
+                                acts: Vec::new(),
+                            });
+                            seg.acts.push(a);
+                            seg.obs.push(perceived_obs(kind, &steps[k + 1].s, next, offset));
+                        }
+                        _ => segments.extend(current.take()),
+                    }
+                }
+                segments.extend(current.take());
+            }
+            Ok((task, offset, segments))
+        })
+        .map_err(value_error)?;
+    let dim = virl_env::Observation::DIM;
+    let out = segments
+        .into_iter()
+        .map(|seg| {
+            let acts: Vec<Vec<f64>> = seg.acts.iter().map(|a| a.to_vec()).collect();
+            Ok((seg.file, seg.start, rows(py, seg.obs, dim)?, rows(py, acts, 3)?))
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    Ok((task, offset, out))
+}
+
 #[pymodule]
 fn _virl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEnv>()?;
     m.add_class::<PyVecEnv>()?;
     m.add_function(wrap_pyfunction!(bench_rust_steps, m)?)?;
+    m.add_function(wrap_pyfunction!(load_demos, m)?)?;
     m.add("TASKS", TASKS)?;
     Ok(())
 }

@@ -14,9 +14,10 @@ both with `mode="hand"` or `"arm"` and any scene setting as a keyword (`conveyor
 import gymnasium as _gym
 
 from . import _virl
+from . import demos
 from .envs import TASK_OF_ID, VirlEnv, VirlVectorEnv
 
-__all__ = ["VirlEnv", "VirlVectorEnv", "TASK_OF_ID", "register_envs"]
+__all__ = ["VirlEnv", "VirlVectorEnv", "TASK_OF_ID", "demos", "register_envs"]
 
 
 def register_envs() -> None:

@@ -1,9 +1,26 @@
-//! Conversion of a validated [`Robot`] to `urdf_rs::Robot` (for `rapier3d-urdf`).
+//! Conversion of a validated [`Robot`] to `urdf_rs::Robot` (for `rapier3d-urdf`), and to a URDF
+//! that standard parsers load (capsules, which the URDF standard lacks, as cylinders and spheres).
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Translation3};
 
 use crate::Robot;
-use crate::model::{Geometry, JointKind, Limits};
+use crate::model::{Geometry, JointKind, Limits, Shape};
+
+/// A shape in standard URDF geometry: a capsule becomes its cylinder and the two spheres that
+/// cap it (the same solid); other shapes stay as they are.
+fn standard_shapes(shape: &Shape) -> Vec<(Isometry3<f64>, Geometry)> {
+    match shape.geometry {
+        Geometry::Capsule { radius, length } => {
+            let end = |z: f64| shape.origin * Translation3::new(0.0, 0.0, z);
+            vec![
+                (shape.origin, Geometry::Cylinder { radius, length }),
+                (end(length / 2.0), Geometry::Sphere { radius }),
+                (end(-length / 2.0), Geometry::Sphere { radius }),
+            ]
+        }
+        ref g => vec![(shape.origin, g.clone())],
+    }
+}
 
 impl Robot {
     /// The model as a `urdf_rs::Robot` (urdf-rs 0.9, the type `rapier3d-urdf` takes).
@@ -99,5 +116,61 @@ impl Robot {
             })
             .collect();
         urdf_rs::Robot { name: self.name.clone(), links, joints, materials: Vec::new() }
+    }
+
+    /// The model as URDF text that standard parsers (ROS's urdfdom, yourdfpy) load unchanged:
+    /// the same links, joints, limits and inertials, every capsule written as a cylinder and two
+    /// spheres, visual colours inline. The kinematics are the same; the collision solids are the
+    /// same (a capsule is that union).
+    pub fn to_standard_urdf(&self) -> Result<String, crate::Error> {
+        let mut robot = self.to_urdf_rs();
+        let pose = |iso: &Isometry3<f64>| {
+            let (r, p, y) = iso.rotation.euler_angles();
+            let t = iso.translation.vector;
+            urdf_rs::Pose { xyz: urdf_rs::Vec3([t.x, t.y, t.z]), rpy: urdf_rs::Vec3([r, p, y]) }
+        };
+        let geometry = |g: &Geometry| match g {
+            Geometry::Box { size } => urdf_rs::Geometry::Box { size: urdf_rs::Vec3(*size) },
+            Geometry::Cylinder { radius, length } => urdf_rs::Geometry::Cylinder { radius: *radius, length: *length },
+            Geometry::Sphere { radius } => urdf_rs::Geometry::Sphere { radius: *radius },
+            Geometry::Capsule { .. } => unreachable!("standard_shapes splits capsules"),
+            Geometry::Mesh { filename, scale } => {
+                urdf_rs::Geometry::Mesh { filename: filename.clone(), scale: Some(urdf_rs::Vec3(*scale)) }
+            }
+        };
+        for (link, model) in robot.links.iter_mut().zip(&self.links) {
+            link.visual = model
+                .visuals
+                .iter()
+                .flat_map(|s| standard_shapes(s).into_iter().map(move |(o, g)| (s.rgba, o, g)))
+                .enumerate()
+                .map(|(k, (rgba, origin, g))| urdf_rs::Visual {
+                    name: None,
+                    origin: pose(&origin),
+                    geometry: geometry(&g),
+                    material: rgba.map(|c| urdf_rs::Material {
+                        name: format!("{}_{k}", link.name),
+                        color: Some(urdf_rs::Color { rgba: urdf_rs::Vec4(c) }),
+                        texture: None,
+                    }),
+                })
+                .collect();
+            link.collision = model
+                .collisions
+                .iter()
+                .flat_map(standard_shapes)
+                .map(|(origin, g)| urdf_rs::Collision { name: None, origin: pose(&origin), geometry: geometry(&g) })
+                .collect();
+        }
+        let body = urdf_rs::write_to_string(&robot).map_err(|e| crate::Error::File {
+            file: format!("{} (standard URDF)", self.name),
+            message: format!("could not write the URDF: {e}"),
+        })?;
+        Ok(format!(
+            "<?xml version=\"1.0\"?>\n<!-- {} in standard URDF geometry (each capsule as a cylinder and two spheres), \
+             written by `virl robots` (its export-standard option) from {}. -->\n{body}",
+            self.name,
+            self.source()
+        ))
     }
 }

@@ -223,26 +223,7 @@ pub fn grasp_offset(dir: &Path) -> Result<Option<[f64; 3]>> {
     Ok(grasp_offset_of(&read_folder(dir)?.1))
 }
 
-/// [`grasp_offset`] of episodes already read.
-pub fn grasp_offset_of(demos: &[Demonstration]) -> Option<[f64; 3]> {
-    let mut d: [Vec<f64>; 3] = Default::default();
-    for demo in demos {
-        for s in &demo.steps {
-            if let (Some(true), Some(e), Some(o)) = (s.s.held, s.s.ee, s.s.object) {
-                for j in 0..3 {
-                    d[j].push(o[j] - e[j]);
-                }
-            }
-        }
-    }
-    if d[0].len() < 20 {
-        return None;
-    }
-    Some(d.map(|mut v| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    }))
-}
+pub use virl_env::demos::grasp_offset_of;
 
 /// The pairs of several episodes as one.
 pub fn merge(parts: &[Pairs]) -> Pairs {

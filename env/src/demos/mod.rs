@@ -803,6 +803,30 @@ impl Folder {
     }
 }
 
+/// The perceived hand (the mean of the index and thumb tips) is not the grasp point a robot's
+/// end effector stands for: this calibration is where held objects are relative to the hand
+/// (the per-axis median of object − hand over the steps perception saw the grip closed with
+/// both in view), from perception alone. `None` with fewer than 20 such steps.
+pub fn grasp_offset_of(demos: &[Demonstration]) -> Option<[f64; 3]> {
+    let mut d: [Vec<f64>; 3] = Default::default();
+    for demo in demos {
+        for s in &demo.steps {
+            if let (Some(true), Some(e), Some(o)) = (s.s.held, s.s.ee, s.s.object) {
+                for j in 0..3 {
+                    d[j].push(o[j] - e[j]);
+                }
+            }
+        }
+    }
+    if d[0].len() < 20 {
+        return None;
+    }
+    Some(d.map(|mut v| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    }))
+}
+
 /// Validates a demonstration folder: its index (readable version, no duplicate or unsafe file
 /// names, step counts and hashes that agree with the files) and every episode file.
 pub fn validate_dir(dir: &Path) -> Result<DemoSummary, DemoError> {

@@ -2,9 +2,10 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::{Value, json};
+use virl_env::fsio::{Existing, write_atomic};
 use virl_robots::{Builtin, Robot};
 
 use crate::Report;
@@ -15,6 +16,13 @@ pub struct RobotsArgs {
     /// A URDF file to validate and describe.
     #[arg(long)]
     urdf: Option<PathBuf>,
+    /// Write each robot (the built-ins, or `--urdf`) as `DIR/<name>.urdf` in standard URDF
+    /// geometry, which ROS's urdfdom and yourdfpy load (capsules as a cylinder and two spheres).
+    #[arg(long, value_name = "DIR")]
+    export_standard: Option<PathBuf>,
+    /// Replace files `--export-standard` finds in place.
+    #[arg(long, requires = "export_standard")]
+    force: bool,
 }
 
 /// `virl fk`.
@@ -78,9 +86,26 @@ pub fn robots(args: RobotsArgs) -> Result<Report> {
         Some(path) => vec![Robot::from_file(&path)?],
         None => Builtin::ALL.iter().map(|&b| Robot::builtin(b)).collect(),
     };
-    let described: Vec<Value> = robots.iter().map(describe).collect();
+    let mut described: Vec<Value> = robots.iter().map(describe).collect();
+    if let Some(dir) = &args.export_standard {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("--export-standard {}: cannot create the folder", dir.display()))?;
+        let existing = if args.force { Existing::Replace } else { Existing::Refuse };
+        for (robot, v) in robots.iter().zip(&mut described) {
+            let path = dir.join(format!("{}.urdf", robot.name()));
+            let text = robot.to_standard_urdf()?;
+            write_atomic(&path, text.as_bytes(), existing).context("--export-standard")?;
+            v["standard_urdf"] = json!(path.display().to_string());
+        }
+    }
     Ok(Report::new(json!({"robots": described}), |v| {
-        v["robots"].as_array().into_iter().flatten().map(describe_text).collect::<Vec<_>>().join("\n")
+        let mut s = v["robots"].as_array().into_iter().flatten().map(describe_text).collect::<Vec<_>>().join("\n");
+        for r in v["robots"].as_array().into_iter().flatten() {
+            if let Some(p) = r["standard_urdf"].as_str() {
+                s += &format!("wrote {p} (standard URDF geometry)\n");
+            }
+        }
+        s
     }))
 }
 
