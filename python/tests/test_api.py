@@ -43,11 +43,24 @@ def test_same_seed_same_episode_other_seed_other_scene(param):
 def test_reset_info_and_step_info_have_the_rust_fields():
     env = gym.make("virl/BottlePour-v0")
     _, info = env.reset(seed=1)
-    assert set(info) == {"episode_seed", "state_hash"} and isinstance(info["state_hash"], int)
+    assert set(info) == {"episode_seed", "state_hash"} and isinstance(info["state_hash"], np.uint64)
     _, _, _, _, info = env.step(np.zeros(3))
     for key in ["success", "events", "state_hash", "regions", "dealt_with", "objects", "routine", "sim_time"]:
         assert key in info, key
     assert info["success"] is False and info["objects"] >= 1
+    assert info["routine"] == "free" and info["routine_steps"] == 0
+
+
+def test_gymnasiums_own_vector_env_batches_the_infos():
+    # SyncVectorEnv batches each info key into an array: the 64-bit hashes need uint64.
+    vec = gym.make_vec("virl/OnionSort-v0", num_envs=2, vectorization_mode="sync")
+    _, infos = vec.reset(seed=3)
+    assert infos["state_hash"].dtype == np.uint64
+    singles = [virl.VirlEnv("onion") for _ in range(2)]
+    assert list(infos["state_hash"]) == [s.reset(seed=3 + i)[1]["state_hash"] for i, s in enumerate(singles)]
+    for _ in range(3):
+        _, _, _, _, infos = vec.step(np.zeros((2, 3)))
+    assert infos["routine"].tolist() == ["free", "free"] and infos["state_hash"].dtype == np.uint64
 
 
 @pytest.mark.parametrize(

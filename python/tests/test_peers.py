@@ -72,3 +72,21 @@ def test_imitation_airl_runs_on_the_demonstration_files(virl_bin, tmp_path):
     assert learner.num_timesteps >= 1024
     moved = sum(not torch.equal(a, b) for a, b in zip(before, reward_net.parameters()))
     assert moved > 0, "the discriminator's reward network trained"
+
+
+def test_rllib_ppo_runs_on_two_env_runners_of_a_local_ray_instance():
+    needs("ray")
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "examples" / "rllib_ppo.py"
+    spec = importlib.util.spec_from_file_location("rllib_ppo", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    results = example.train(iterations=2, env_runners=2)  # ray.init() locally, ray.shutdown() after
+    assert [r["iteration"] for r in results] == [1, 2]
+    assert results[-1]["env_steps_sampled"] >= 800
+    assert all(r["healthy_env_runners"] == 2 for r in results)
+    import ray
+
+    assert not ray.is_initialized()

@@ -50,12 +50,30 @@ def _action_array(action, shape) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
+def _info(info: dict) -> dict:
+    """The Rust info with types that Gymnasium's vector wrappers can batch: the 64-bit hashes
+    and seeds as `numpy.uint64` (a Python int above 2**63 overflows their int64 arrays), and the
+    routine as a name (`free`, `inspecting`, `tilting`, `pouring`, `untilting`) with its steps
+    done in `routine_steps`."""
+    for key in ("state_hash", "episode_seed"):
+        if key in info and info[key] is not None:
+            info[key] = np.uint64(info[key])
+    routine = info.get("routine")
+    if isinstance(routine, dict):
+        ((name, steps),) = routine.items()
+        info["routine"], info["routine_steps"] = name, int(steps)
+    elif routine is not None:
+        info["routine_steps"] = 0
+    return info
+
+
 class VirlEnv(gym.Env):
     """One virl task (`onion`, `pour` in `hand` or `arm` mode, or `pendulum`).
 
     `observation_names` and `action_names` give each component's name, as in the Rust spaces.
-    `info` after `reset` has `episode_seed` and `state_hash`; after `step`, everything of the
-    Rust `StepInfo` (`success`, `events`, `state_hash`, `regions`, …)."""
+    `info` after `reset` has `episode_seed` and `state_hash` (`numpy.uint64`); after `step`,
+    everything of the Rust `StepInfo` (`success`, `events`, `state_hash`, `regions`,
+    `routine` and `routine_steps`, …)."""
 
     metadata = {"render_modes": []}
 
@@ -88,11 +106,11 @@ class VirlEnv(gym.Env):
         if seed is not None and not 0 <= seed < 2**64:
             raise ValueError(f"seed {seed} is out of range (0 to 2**64 - 1)")
         obs, info = self._env.reset(seed)
-        return obs, info
+        return obs, _info(info)
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self._env.step(_action_array(action, self.action_space.shape))
-        return obs, float(reward), bool(terminated), bool(truncated), info
+        return obs, float(reward), bool(terminated), bool(truncated), _info(info)
 
     def state_hash(self) -> int | None:
         """Hash of the full physical state (the Rust environment's)."""

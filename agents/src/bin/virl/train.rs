@@ -533,6 +533,20 @@ pub struct EvalArgs {
     /// Held-out demonstrations (other seeds or the other subject).
     #[arg(long)]
     demos: PathBuf,
+    /// The hand-to-grasp-point calibration for these demonstrations: `model` reuses the training
+    /// folder's, saved with the policy; `folder` computes it from their own perception (a new
+    /// subject's hand is another size). A policy trained without calibration uses none.
+    #[arg(long, value_enum, default_value = "model")]
+    calibration: Calibration,
+}
+
+/// Where `virl eval` takes the hand calibration from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Calibration {
+    /// From the evaluated folder's own perception.
+    Folder,
+    /// The one saved with the policy (from its training folder).
+    Model,
 }
 
 /// Runs `virl eval`: LBA of a policy on held-out demonstrations.
@@ -540,9 +554,21 @@ pub fn eval(args: EvalArgs) -> Result<Report> {
     use virl_agents::rl::bc::{evaluate, load_pairs, task_outcome};
     let device = virl_agents::nn::device(0);
     let m = virl_agents::rl::load_policy(&args.model, &device)?;
-    let episodes = load_pairs(&args.demos, m.ee_offset, m.smooth)?;
+    let calibrated = m.ee_offset != [0.0; 3];
+    let ee_offset = match args.calibration {
+        Calibration::Folder if calibrated => virl_agents::rl::bc::grasp_offset(&args.demos)?.ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: fewer than 20 steps with the grip seen closed and the object in view, too few to calibrate the hand; pass --calibration model",
+                args.demos.display()
+            )
+        })?,
+        _ => m.ee_offset,
+    };
+    let episodes = load_pairs(&args.demos, ee_offset, m.smooth)?;
     let e = evaluate(m.policy.as_ref(), &episodes, &m.baselines, 0)?;
     let mut value = serde_json::to_value(&e)?;
+    value["calibration"] = json!(if calibrated { format!("{:?}", args.calibration).to_lowercase() } else { "none".into() });
+    value["ee_offset"] = json!(ee_offset);
     let outcome = task_outcome(m.policy.as_ref(), &args.demos)?;
     value["task_success"] = json!(outcome.map(|o| o.success));
     value["objects_dealt_with"] = json!(outcome.map(|o| o.objects_dealt_with));
