@@ -375,6 +375,13 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     let off: Vec<f64> = file["ee_offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     let norm = off.iter().map(|v| v * v).sum::<f64>().sqrt();
     assert!((0.03..0.07).contains(&norm), "{off:?}");
+    // By default the evaluation uses that offset; `--calibration folder` the test folder's own.
+    assert_eq!(e["calibration"], "model");
+    assert_eq!(e["ee_offset"], file["ee_offset"]);
+    let ef = json(&["eval", "--model", &s(&model), "--demos", &s(&test), "--calibration", "folder", "--json"]);
+    assert_eq!(ef["calibration"], "folder");
+    assert_ne!(ef["ee_offset"], file["ee_offset"], "another folder, another median");
+    assert_eq!(ef["steps"], e["steps"]);
     // With the previous action as a Markov extra: a 13-number input, saved and reloaded as such.
     let prev = dir.path().join("bc_prev");
     std::fs::write(&cfg, r#"{"max_epochs": 5, "previous_action": true}"#).unwrap();
