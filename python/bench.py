@@ -1,10 +1,13 @@
 """Env steps/s of the virl tasks through Python (one env, and the native vector env) against
-the same environment stepped in Rust, in one process, one after the other:
+the same environments stepped in Rust (one env, and `VecEnv`), in one process, one after the
+other:
 
     python python/bench.py [--steps N] [--num-envs K] [--threads T] [--json]
 
-Every side takes uniform random actions and resets at each episode's end. The Rust side is
-`virl._virl.bench_rust_steps` (the same loop with no Python in it)."""
+Both sides step the same episodes: the same seeds and the same uniform random actions (drawn
+once in Python), resetting at each episode's end; the last state hashes must agree. The Rust
+side is `virl._virl.bench_rust_steps` / `bench_rust_vector_steps` (the same loops with no
+Python in them)."""
 
 import argparse
 import json
@@ -16,31 +19,24 @@ import numpy as np
 import virl
 
 
-def python_single(task, mode, steps, seed=0):
+def python_single(task, mode, actions, seed=0):
     env = virl.VirlEnv(task, mode=mode)
-    rng = np.random.default_rng(seed)
-    low, high = env.action_space.low, env.action_space.high
-    actions = rng.uniform(low, high, (steps, len(low)))
     env.reset(seed=seed)
     start = time.perf_counter()
     for a in actions:
         _, _, terminated, truncated, _ = env.step(a)
         if terminated or truncated:
             env.reset()
-    return time.perf_counter() - start
+    return time.perf_counter() - start, int(env.state_hash())
 
 
-def python_vector(task, mode, steps, num_envs, threads, seed=0):
-    vec = virl.VirlVectorEnv(task, num_envs, mode=mode, threads=threads)
-    rng = np.random.default_rng(seed)
-    high = vec.single_action_space.high
-    rounds = max(1, steps // num_envs)
-    actions = rng.uniform(-high, high, (rounds, num_envs, len(high)))
+def python_vector(task, mode, actions, threads, seed=0):
+    vec = virl.VirlVectorEnv(task, actions.shape[1], mode=mode, threads=threads)
     vec.reset(seed=seed)
     start = time.perf_counter()
     for a in actions:
-        vec.step(a)
-    return time.perf_counter() - start, rounds * num_envs
+        _, _, _, _, infos = vec.step(a)
+    return time.perf_counter() - start, [int(h) for h in infos["state_hash"]]
 
 
 def main():
@@ -52,22 +48,35 @@ def main():
     a = p.parse_args()
     out = {"steps": a.steps, "num_envs": a.num_envs, "threads": a.threads, "loadavg": os.getloadavg()[0], "tasks": {}}
     for task, mode in [("onion", "hand"), ("pour", "hand"), ("onion", "arm"), ("pendulum", "hand")]:
-        rust = virl._virl.bench_rust_steps(task, a.steps, mode, 0)
-        single = python_single(task, mode, a.steps)
-        vec_s, vec_n = python_vector(task, mode, a.steps, a.num_envs, a.threads)
+        # The same actions and seeds on both sides, so both step the same episodes (checked by
+        # the last state hashes).
+        rng = np.random.default_rng(0)
+        high = virl.VirlEnv(task, mode=mode).action_space.high
+        actions = rng.uniform(-high, high, (a.steps, len(high)))
+        rounds = rng.uniform(-high, high, (max(1, a.steps // a.num_envs), a.num_envs, len(high)))
+        n_vec = rounds.shape[0] * rounds.shape[1]
+        rust, rust_hash = virl._virl.bench_rust_steps(task, actions, mode, 0)
+        single, py_hash = python_single(task, mode, actions)
+        rvec, rvec_hashes = virl._virl.bench_rust_vector_steps(task, rounds, mode, a.threads, 0)
+        pvec, pvec_hashes = python_vector(task, mode, rounds, a.threads)
+        if rust_hash != py_hash or rvec_hashes != pvec_hashes:
+            raise SystemExit(f"{task}-{mode}: the Python and Rust runs ended in different states")
         out["tasks"][f"{task}-{mode}" if task != "pendulum" else task] = {
             "rust_steps_per_s": a.steps / rust,
             "python_steps_per_s": a.steps / single,
-            "python_vector_steps_per_s": vec_n / vec_s,
             "python_over_rust": rust / single,
+            "rust_vector_steps_per_s": n_vec / rvec,
+            "python_vector_steps_per_s": n_vec / pvec,
+            "python_vector_over_rust_vector": rvec / pvec,
         }
     if a.json:
         print(json.dumps(out, indent=2))
     else:
-        print(f"{'task':<12} {'Rust':>10} {'Python':>10} {'vector':>10}  steps/s (Python / Rust)")
+        print(f"{'task':<12} {'Rust':>10} {'Python':>10} {'ratio':>6} {'Rust vec':>10} {'Py vec':>10} {'ratio':>6}  steps/s")
         for name, r in out["tasks"].items():
             print(f"{name:<12} {r['rust_steps_per_s']:>10.0f} {r['python_steps_per_s']:>10.0f} "
-                  f"{r['python_vector_steps_per_s']:>10.0f}  {r['python_over_rust']:.2f}")
+                  f"{r['python_over_rust']:>6.2f} {r['rust_vector_steps_per_s']:>10.0f} "
+                  f"{r['python_vector_steps_per_s']:>10.0f} {r['python_vector_over_rust_vector']:>6.2f}")
         print(f"(vector: {a.num_envs} copies on {a.threads} thread(s); load average {out['loadavg']:.2f})")
 
 

@@ -336,6 +336,18 @@ fn train_ppo_writes_its_model_and_refuses_to_replace_it() {
     fails(&["train", "ppo", "--task", "pendulum", "--out", o, "--config", c, "--force"], &["gamma"]);
     std::fs::write(&cfg, r#"{"no_such": 2}"#).unwrap();
     fails(&["train", "ppo", "--task", "pendulum", "--out", o, "--config", c, "--force"], &["ppo.json", "no_such"]);
+    // On a task in hand mode, with its ground-truth reward (the work SB3's PPO does on virl/OnionSort-v0).
+    std::fs::write(&cfg, r#"{"n_steps": 256, "n_epochs": 2}"#).unwrap();
+    let onion = dir.path().join("ppo_onion");
+    let args =
+        ["train", "ppo", "--task", "onion", "--timesteps", "512", "--out", onion.to_str().unwrap(), "--config", c];
+    let v = json(&[&args[..], &["--json", "--threads", "1"]].concat());
+    assert_eq!((v["task"].as_str(), v["timesteps"].as_u64()), (Some("onion"), Some(512)), "{v}");
+    assert!(v["eval_return_mean"].as_f64().unwrap().is_finite() && onion.join("returns.png").is_file());
+    assert_eq!(
+        json(&[&args[..], &["--json", "--threads", "2", "--force"]].concat())["eval_return_mean"],
+        v["eval_return_mean"]
+    );
 }
 
 #[test]
@@ -455,7 +467,7 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     fails(&args, &["--force"]);
     fails(&["train", "airl", "--task", "pour", "--out", &s(&airl), "--force"], &["--demos"]);
     fails(&["train", "airl", "--task", "pour", "--demos", &s(&train), "--out", &s(&airl), "--force"], &["not pour"]);
-    fails(&["train", "ppo", "--task", "onion", "--out", &s(&model)], &["--task"]);
+    fails(&["train", "trpo", "--task", "onion", "--out", &s(&model)], &["--task", "--generator trpo"]);
     fails(&["train", "bc", "--task", "onion", "--out", &s(&model), "--generator", "trpo"], &["--generator"]);
     // MAP-BIRL: its model file and curves, evaluated and rolled out like the others.
     let birl = dir.path().join("birl");

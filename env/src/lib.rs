@@ -159,3 +159,28 @@ pub trait Env {
     /// The fixed horizon in steps, if the episodes have one.
     fn horizon(&self) -> Option<usize>;
 }
+
+/// A boxed environment is one (so `Box<dyn Env>` serves where an `E: Env` is asked for).
+impl<E: Env + ?Sized> Env for Box<E> {
+    fn observation_space(&self) -> &BoxSpace {
+        (**self).observation_space()
+    }
+    fn action_space(&self) -> &BoxSpace {
+        (**self).action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f64>, ResetInfo), EnvError> {
+        (**self).reset(seed)
+    }
+    fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
+        (**self).step(action)
+    }
+    fn state_hash(&self) -> Option<u64> {
+        (**self).state_hash()
+    }
+    fn name(&self) -> String {
+        (**self).name()
+    }
+    fn horizon(&self) -> Option<usize> {
+        (**self).horizon()
+    }
+}

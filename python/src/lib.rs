@@ -372,26 +372,65 @@ impl PyVecEnv {
     }
 }
 
-/// Runs `steps` steps of one environment entirely in Rust (actions drawn from the seed,
-/// uniform in the action space; reset at each episode's end) and returns the seconds taken:
-/// the Rust side of the Python throughput benchmark, measured in the same process.
+/// Steps one environment in Rust through the given actions (`(steps, action dim)`), from
+/// `reset(seed)`, resetting (`reset(None)`) at each episode's end; returns `(seconds, last
+/// state hash)`: the Rust side of the Python throughput benchmark, on the same actions, in the
+/// same process.
 #[pyfunction]
-#[pyo3(signature = (task, steps, mode = "hand", seed = 0))]
-fn bench_rust_steps(py: Python<'_>, task: &str, steps: usize, mode: &str, seed: u64) -> PyResult<f64> {
+#[pyo3(signature = (task, actions, mode = "hand", seed = 0))]
+fn bench_rust_steps(
+    py: Python<'_>,
+    task: &str,
+    actions: PyReadonlyArray2<'_, f64>,
+    mode: &str,
+    seed: u64,
+) -> PyResult<(f64, u64)> {
     let mut env = build(task, mode, &BTreeMap::new(), None, false)?;
+    let actions: Vec<Vec<f64>> = actions.as_array().rows().into_iter().map(|r| r.to_vec()).collect();
     py.detach(|| {
-        use rand::{SeedableRng, rngs::StdRng};
-        let mut rng = StdRng::seed_from_u64(seed);
-        let start = std::time::Instant::now();
         env.reset(Some(seed))?;
-        for _ in 0..steps {
-            let a = env.action_space().sample(&mut rng);
-            let s = env.step(&a)?;
+        let start = std::time::Instant::now();
+        for a in &actions {
+            let s = env.step(a)?;
             if s.terminated || s.truncated {
                 env.reset(None)?;
             }
         }
-        Ok::<f64, EnvError>(start.elapsed().as_secs_f64())
+        Ok::<_, EnvError>((start.elapsed().as_secs_f64(), env.state_hash().unwrap_or(0)))
+    })
+    .map_err(value_error)
+}
+
+/// Steps `num_envs` copies together in Rust (`virl_env::vector::VecEnv` on `threads` threads)
+/// through the given actions (`(rounds, num_envs, action dim)`), from `reset(seed)`; returns
+/// `(seconds, each copy's last state hash)`: the Rust side of the vector benchmark.
+#[pyfunction]
+#[pyo3(signature = (task, actions, mode = "hand", threads = 1, seed = 0))]
+fn bench_rust_vector_steps(
+    py: Python<'_>,
+    task: &str,
+    actions: numpy::PyReadonlyArray3<'_, f64>,
+    mode: &str,
+    threads: usize,
+    seed: u64,
+) -> PyResult<(f64, Vec<u64>)> {
+    let a = actions.as_array();
+    let num_envs = a.shape()[1];
+    if num_envs == 0 || num_envs > 4096 || threads == 0 || threads > 256 {
+        return Err(value_error(format!("num_envs {num_envs} or threads {threads} is out of range")));
+    }
+    let rounds: Vec<Vec<Vec<f64>>> =
+        a.outer_iter().map(|round| round.rows().into_iter().map(|r| r.to_vec()).collect()).collect();
+    let envs = (0..num_envs).map(|_| build(task, mode, &BTreeMap::new(), None, false)).collect::<PyResult<Vec<_>>>()?;
+    let mut vec = RustVecEnv::new(envs, threads);
+    py.detach(|| {
+        vec.reset(Some(seed))?;
+        let start = std::time::Instant::now();
+        for round in &rounds {
+            vec.step(round)?;
+        }
+        let seconds = start.elapsed().as_secs_f64();
+        Ok::<_, virl_env::vector::VecEnvError>((seconds, vec.envs().iter().map(|e| e.state_hash().unwrap_or(0)).collect()))
     })
     .map_err(value_error)
 }
@@ -494,6 +533,7 @@ fn _virl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyVecEnv>()?;
     m.add_function(wrap_pyfunction!(bench_rust_steps, m)?)?;
     m.add_function(wrap_pyfunction!(load_demos, m)?)?;
+    m.add_function(wrap_pyfunction!(bench_rust_vector_steps, m)?)?;
     m.add("TASKS", TASKS)?;
     Ok(())
 }

@@ -148,6 +148,10 @@ fn prepare(args: &TrainArgs, summary: &std::path::Path) -> Result<()> {
 
 /// Plots the training return per rollout into `dir/returns.png`.
 fn plot_returns(dir: &std::path::Path, algo: &str, n_steps: usize, returns: &[f64]) -> Result<()> {
+    plot_task_returns(dir, algo, "pendulum", n_steps, returns)
+}
+
+fn plot_task_returns(dir: &std::path::Path, algo: &str, task: &str, n_steps: usize, returns: &[f64]) -> Result<()> {
     let pts: Vec<(f64, f64)> = returns
         .iter()
         .enumerate()
@@ -157,7 +161,7 @@ fn plot_returns(dir: &std::path::Path, algo: &str, n_steps: usize, returns: &[f6
     if pts.is_empty() {
         return Ok(());
     }
-    let title = format!("{algo} on pendulum: training return");
+    let title = format!("{algo} on {task}: training return");
     Ok(virl_agents::plot::curves(
         &dir.join("returns.png"),
         &title,
@@ -199,32 +203,58 @@ pub fn train(args: TrainArgs) -> Result<Report> {
         bail!("--task: which task to learn (pendulum, onion or pour)");
     };
     match (args.algo, task) {
-        (Algo::Ppo, TrainTask::Pendulum) => {}
+        (Algo::Ppo, _) => {}
         (Algo::Trpo, TrainTask::Pendulum) => return train_trpo(args),
         (Algo::Airl, TrainTask::Pendulum) => return train_airl(args),
         (Algo::Airl, TrainTask::Onion | TrainTask::Pour) => return train_task_airl(args, task),
         (Algo::Bc, TrainTask::Onion | TrainTask::Pour) => return train_bc(args, task),
         (Algo::Birl, TrainTask::Onion | TrainTask::Pour) => return train_birl(args, task),
-        (Algo::Ppo | Algo::Trpo, _) => {
-            bail!("--task: ppo and trpo run on pendulum (the task environments come with AIRL)")
+        (Algo::Trpo, _) => {
+            bail!("--task: trpo runs on pendulum (on the tasks it is AIRL's generator: --generator trpo)")
         }
         (Algo::Bc | Algo::Birl, _) => bail!("--task: bc and birl learn onion or pour from demonstrations"),
         (Algo::Fk | Algo::HumanIk, _) => unreachable!("handled above"),
     }
     let (cfg, summary) = setup(&args, PpoConfig::validate)?;
+    if let Some(k) = args.threads {
+        virl_agents::nn::set_threads(k)?;
+    }
     let device = virl_agents::nn::device(args.seed);
     let pb = progress_bar(args.timesteps as u64, "ppo");
-    let (model, report) =
-        train_ppo(&mut Pendulum::new(), &cfg, args.timesteps, args.seed, &device, |done| pb.set_position(done as u64))?;
+    // Pendulum, or a task in hand mode with its ground-truth reward (the work SB3's PPO does on
+    // `virl/OnionSort-v0`; the learners from demonstrations never see that reward).
+    let run = |env: &mut dyn FnMut() -> Result<Box<dyn virl_env::Env>>| -> Result<_> {
+        let (model, report) =
+            train_ppo(&mut env()?, &cfg, args.timesteps, args.seed, &device, |done| pb.set_position(done as u64))?;
+        let snap = model.snapshot()?;
+        let eval = evaluate(&mut env()?, &snap, 10, 1000)?;
+        Ok((model, report, eval))
+    };
+    let (model, report, eval) = match task {
+        TrainTask::Pendulum => run(&mut || Ok(Box::new(Pendulum::new())))?,
+        TrainTask::Onion | TrainTask::Pour => {
+            let kind = if matches!(task, TrainTask::Onion) {
+                virl_scenes::SceneKind::Onion
+            } else {
+                virl_scenes::SceneKind::Pour
+            };
+            run(&mut || {
+                Ok(Box::new(virl_env::TaskEnv::new(
+                    virl_scenes::SceneSpec::defaults(kind),
+                    virl_scenes::EffectorMode::Hand,
+                    virl_env::TaskConfig::default(),
+                )?))
+            })?
+        }
+    };
     pb.finish_and_clear();
-    plot_returns(&args.out, "ppo", cfg.n_steps, &report.returns)?;
-    let snap = model.snapshot()?;
+    let task_name = format!("{task:?}").to_lowercase();
+    plot_task_returns(&args.out, "ppo", &task_name, cfg.n_steps, &report.returns)?;
     let episodes = 10;
-    let eval = evaluate(&mut Pendulum::new(), &snap, episodes, 1000)?;
     virl_agents::nn::train::save_weights(&model, &args.out.join("policy.bpk"))?;
     let value = json!({
         "algo": "ppo",
-        "task": "pendulum",
+        "task": task_name,
         "seed": args.seed,
         "config": cfg,
         "timesteps": report.timesteps,
@@ -239,7 +269,8 @@ pub fn train(args: TrainArgs) -> Result<Report> {
     write_atomic(&summary, &serde_json::to_vec_pretty(&value)?, Existing::Replace)?;
     Ok(Report::new(value, |v: &Value| {
         format!(
-            "ppo on pendulum: {} steps at {:.0} steps/s; evaluation return {:.1} over {} episodes",
+            "ppo on {}: {} steps at {:.0} steps/s; evaluation return {:.1} over {} episodes",
+            v["task"].as_str().unwrap_or(""),
             v["timesteps"],
             v["timesteps_per_second"].as_f64().unwrap_or(0.0),
             v["eval_return_mean"].as_f64().unwrap_or(f64::NAN),
@@ -567,7 +598,8 @@ pub fn eval(args: EvalArgs) -> Result<Report> {
     let episodes = load_pairs(&args.demos, ee_offset, m.smooth)?;
     let e = evaluate(m.policy.as_ref(), &episodes, &m.baselines, 0)?;
     let mut value = serde_json::to_value(&e)?;
-    value["calibration"] = json!(if calibrated { format!("{:?}", args.calibration).to_lowercase() } else { "none".into() });
+    value["calibration"] =
+        json!(if calibrated { format!("{:?}", args.calibration).to_lowercase() } else { "none".into() });
     value["ee_offset"] = json!(ee_offset);
     let outcome = task_outcome(m.policy.as_ref(), &args.demos)?;
     value["task_success"] = json!(outcome.map(|o| o.success));
