@@ -430,7 +430,10 @@ fn bench_rust_vector_steps(
             vec.step(round)?;
         }
         let seconds = start.elapsed().as_secs_f64();
-        Ok::<_, virl_env::vector::VecEnvError>((seconds, vec.envs().iter().map(|e| e.state_hash().unwrap_or(0)).collect()))
+        Ok::<_, virl_env::vector::VecEnvError>((
+            seconds,
+            vec.envs().iter().map(|e| e.state_hash().unwrap_or(0)).collect(),
+        ))
     })
     .map_err(value_error)
 }
