@@ -22,27 +22,29 @@ fn standard_shapes(shape: &Shape) -> Vec<(Isometry3<f64>, Geometry)> {
     }
 }
 
+/// A pose as urdf-rs writes it (xyz, roll-pitch-yaw).
+fn pose(iso: &Isometry3<f64>) -> urdf_rs::Pose {
+    let (r, p, y) = iso.rotation.euler_angles();
+    let t = iso.translation.vector;
+    urdf_rs::Pose { xyz: urdf_rs::Vec3([t.x, t.y, t.z]), rpy: urdf_rs::Vec3([r, p, y]) }
+}
+
+/// A shape's geometry as urdf-rs writes it.
+fn geometry(g: &Geometry) -> urdf_rs::Geometry {
+    match g {
+        Geometry::Box { size } => urdf_rs::Geometry::Box { size: urdf_rs::Vec3(*size) },
+        Geometry::Cylinder { radius, length } => urdf_rs::Geometry::Cylinder { radius: *radius, length: *length },
+        Geometry::Capsule { radius, length } => urdf_rs::Geometry::Capsule { radius: *radius, length: *length },
+        Geometry::Sphere { radius } => urdf_rs::Geometry::Sphere { radius: *radius },
+        Geometry::Mesh { filename, scale } => {
+            urdf_rs::Geometry::Mesh { filename: filename.clone(), scale: Some(urdf_rs::Vec3(*scale)) }
+        }
+    }
+}
+
 impl Robot {
     /// The model as a `urdf_rs::Robot` (urdf-rs 0.9, the type `rapier3d-urdf` takes).
     pub fn to_urdf_rs(&self) -> urdf_rs::Robot {
-        fn pose(iso: &Isometry3<f64>) -> urdf_rs::Pose {
-            let (r, p, y) = iso.rotation.euler_angles();
-            let t = iso.translation.vector;
-            urdf_rs::Pose { xyz: urdf_rs::Vec3([t.x, t.y, t.z]), rpy: urdf_rs::Vec3([r, p, y]) }
-        }
-        fn geometry(g: &Geometry) -> urdf_rs::Geometry {
-            match g {
-                Geometry::Box { size } => urdf_rs::Geometry::Box { size: urdf_rs::Vec3(*size) },
-                Geometry::Cylinder { radius, length } => {
-                    urdf_rs::Geometry::Cylinder { radius: *radius, length: *length }
-                }
-                Geometry::Capsule { radius, length } => urdf_rs::Geometry::Capsule { radius: *radius, length: *length },
-                Geometry::Sphere { radius } => urdf_rs::Geometry::Sphere { radius: *radius },
-                Geometry::Mesh { filename, scale } => {
-                    urdf_rs::Geometry::Mesh { filename: filename.clone(), scale: Some(urdf_rs::Vec3(*scale)) }
-                }
-            }
-        }
         let links = self
             .links
             .iter()
@@ -124,20 +126,6 @@ impl Robot {
     /// same (a capsule is that union).
     pub fn to_standard_urdf(&self) -> Result<String, crate::Error> {
         let mut robot = self.to_urdf_rs();
-        let pose = |iso: &Isometry3<f64>| {
-            let (r, p, y) = iso.rotation.euler_angles();
-            let t = iso.translation.vector;
-            urdf_rs::Pose { xyz: urdf_rs::Vec3([t.x, t.y, t.z]), rpy: urdf_rs::Vec3([r, p, y]) }
-        };
-        let geometry = |g: &Geometry| match g {
-            Geometry::Box { size } => urdf_rs::Geometry::Box { size: urdf_rs::Vec3(*size) },
-            Geometry::Cylinder { radius, length } => urdf_rs::Geometry::Cylinder { radius: *radius, length: *length },
-            Geometry::Sphere { radius } => urdf_rs::Geometry::Sphere { radius: *radius },
-            Geometry::Capsule { .. } => unreachable!("standard_shapes splits capsules"),
-            Geometry::Mesh { filename, scale } => {
-                urdf_rs::Geometry::Mesh { filename: filename.clone(), scale: Some(urdf_rs::Vec3(*scale)) }
-            }
-        };
         for (link, model) in robot.links.iter_mut().zip(&self.links) {
             link.visual = model
                 .visuals
