@@ -24,6 +24,9 @@ pub struct RecordingSummary {
     pub messages: usize,
     /// Application id(s) of the stores.
     pub application_ids: BTreeSet<String>,
+    /// The recording id (of the recording store, not the blueprint's): files with the same one
+    /// merge into one recording when the viewer opens them together. `None` if there is none.
+    pub recording_id: Option<String>,
 }
 
 /// Largest recording `virl inspect` reads, bytes.
@@ -120,6 +123,9 @@ fn decode(path: &Path, bytes: Vec<u8>) -> Result<RecordingSummary> {
         match msg {
             re_log_types::LogMsg::SetStoreInfo(info) => {
                 summary.application_ids.insert(info.info.application_id().to_string());
+                if info.info.store_id.is_recording() {
+                    summary.recording_id = Some(info.info.store_id.recording_id().to_string());
+                }
             }
             re_log_types::LogMsg::ArrowMsg(_, arrow) => {
                 let chunk = re_chunk::Chunk::from_arrow_msg(&arrow).map_err(|e| {

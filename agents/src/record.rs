@@ -383,14 +383,28 @@ fn log_shape(rec: &rerun::RecordingStream, path: &str, shape: &Shape) -> Result<
 /// keypoints, detected keypoints deprojected, and the true positions of missed ones in red), the
 /// objects, the object of interest, and the state/action time series (`plots/s/*`, `plots/a/*`).
 pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration, existing: Existing) -> Result<PathBuf> {
+    record_demo_placed(path, demo, existing, None)
+}
+
+/// [`record_demo`] with the scene and the human under `world/<name>`, moved by the placement's
+/// offset (its plots under `plots/<name>`, its events under `events/<name>`), so that it plays
+/// beside arm rollouts of the same scene and seed recorded with [`SceneRecorder::create_placed`]
+/// (`rerun human.rrd mapper.rrd rrt.rrd`: one recording, on the `sim_time` timeline).
+pub fn record_demo_placed(
+    path: &Path,
+    demo: &virl_env::demos::Demonstration,
+    existing: Existing,
+    placement: Option<&Placement>,
+) -> Result<PathBuf> {
     let kind = virl_scenes::SceneKind::from_name(&demo.task)?;
     let mut spec = virl_scenes::SceneSpec::defaults(kind);
     for (k, v) in &demo.spec {
         spec.set(k, *v, "demonstration file")?;
     }
     let scene = Scene::new(&spec, demo.episode_seed, virl_scenes::EffectorMode::Hand)?;
-    let recorder = SceneRecorder::create(path, &scene, existing)?;
+    let recorder = SceneRecorder::create_placed(path, &scene, existing, placement)?;
     let rec = recorder.stream();
+    let (world, plots, events) = (recorder.root.clone(), recorder.plots.clone(), recorder.events.clone());
     // Simulated demonstrations are re-run (bit for bit) to ray cast a depth image every 0.5 s.
     let subject =
         virl_env::expert::subjects().into_iter().find(|s| s.name == demo.subject && demo.source == "simulated");
@@ -417,7 +431,10 @@ pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration, existing:
                 rec.set_time_sequence("step", v.index as i64);
                 rec.set_duration_secs("sim_time", scene.time());
                 result = rec
-                    .log("world/camera/depth", &rerun::DepthImage::from_gray16(mm, [w, h]).with_meter(1000.0))
+                    .log(
+                        format!("{world}/camera/depth").as_str(),
+                        &rerun::DepthImage::from_gray16(mm, [w, h]).with_meter(1000.0),
+                    )
                     .map_err(Error::from);
             },
         )?;
@@ -437,56 +454,56 @@ pub fn record_demo(path: &Path, demo: &virl_env::demos::Demonstration, existing:
         if let Some(kt) = &s.keypoints_true {
             let truth: Vec<[f32; 3]> = kt.iter().map(f).collect();
             rec.log(
-                "world/human/keypoints_true",
+                format!("{world}/human/keypoints_true").as_str(),
                 &rerun::Points3D::new(truth.clone())
                     .with_radii([0.012])
                     .with_colors([color([0.9, 0.9, 0.9, 1.0])])
                     .with_labels(demo.keypoint_names.clone()),
             )?;
             rec.log(
-                "world/human/skeleton",
+                format!("{world}/human/skeleton").as_str(),
                 &rerun::LineStrips3D::new(bones.iter().map(|(a, b)| vec![truth[*a], truth[*b]]))
                     .with_colors([color([0.95, 0.75, 0.55, 1.0])]),
             )?;
             let missed: Vec<[f32; 3]> =
                 kt.iter().zip(&s.keypoints_3d).filter(|(_, d)| d.is_none()).map(|(t, _)| f(t)).collect();
             rec.log(
-                "world/human/keypoints_missed",
+                format!("{world}/human/keypoints_missed").as_str(),
                 &rerun::Points3D::new(missed).with_radii([0.015]).with_colors([color([0.9, 0.1, 0.1, 1.0])]),
             )?;
         }
         let seen: Vec<[f32; 3]> = s.keypoints_3d.iter().flatten().map(f).collect();
         rec.log(
-            "world/human/keypoints_detected",
+            format!("{world}/human/keypoints_detected").as_str(),
             &rerun::Points3D::new(seen).with_radii([0.01]).with_colors([color([0.1, 0.8, 0.3, 1.0])]),
         )?;
         for o in &s.objects {
             if let Some(p) = o.true_position.or(o.position) {
-                rec.log(format!("world/objects/{}", o.name).as_str(), &rerun::Transform3D::from_translation(f(&p)))?;
+                rec.log(format!("{world}/objects/{}", o.name).as_str(), &rerun::Transform3D::from_translation(f(&p)))?;
             }
         }
         if let Some(p) = s.s.object {
             rec.log(
-                "world/object_of_interest",
+                format!("{world}/object_of_interest").as_str(),
                 &rerun::Points3D::new([f(&p)]).with_radii([0.05]).with_colors([color([1.0, 0.9, 0.1, 0.5])]),
             )?;
         }
         for (i, name) in ["ee_x", "ee_y", "ee_z"].iter().enumerate() {
             if let Some(e) = s.s.ee {
-                rec.log(format!("plots/s/{name}").as_str(), &rerun::Scalars::single(e[i]))?;
+                rec.log(format!("{plots}/s/{name}").as_str(), &rerun::Scalars::single(e[i]))?;
             }
             if let Some(star) = &s.s_star {
-                rec.log(format!("plots/s_star/{name}").as_str(), &rerun::Scalars::single(star[i]))?;
+                rec.log(format!("{plots}/s_star/{name}").as_str(), &rerun::Scalars::single(star[i]))?;
             }
             if let Some(a) = s.a_star {
-                rec.log(format!("plots/a_star/{}", ["dx", "dy", "dz"][i]).as_str(), &rerun::Scalars::single(a[i]))?;
+                rec.log(format!("{plots}/a_star/{}", ["dx", "dy", "dz"][i]).as_str(), &rerun::Scalars::single(a[i]))?;
             }
             if let Some(a) = s.a {
-                rec.log(format!("plots/a/{}", ["dx", "dy", "dz"][i]).as_str(), &rerun::Scalars::single(a[i]))?;
+                rec.log(format!("{plots}/a/{}", ["dx", "dy", "dz"][i]).as_str(), &rerun::Scalars::single(a[i]))?;
             }
         }
         if let Some(phase) = s.phase {
-            rec.log("events/phase", &rerun::TextLog::new(format!("{phase:?}")))?;
+            rec.log(format!("{events}/phase").as_str(), &rerun::TextLog::new(format!("{phase:?}")))?;
         }
     }
     recorder.finish()

@@ -24,6 +24,13 @@ fn pipeline(task: &str, out: &Path) -> String {
     stderr
 }
 
+/// The recording id of the run's human recording.
+fn human_id(out: &Path) -> Value {
+    let rrd = out.join("recordings/expert-human.rrd");
+    let o = Command::new(virl_path()).args(["inspect", rrd.to_str().unwrap(), "--json"]).output().unwrap();
+    serde_json::from_slice::<Value>(&o.stdout).unwrap()["recording_id"].clone()
+}
+
 fn metrics(out: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap()
 }
@@ -71,6 +78,15 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
         let root = format!("/world/expert-{c}/robot/");
         assert!(entities.keys().any(|k| k.starts_with(&root)), "{c}: {:?}", entities.keys().collect::<Vec<_>>());
         assert!(entities.keys().any(|k| k.starts_with(&format!("/plots/expert-{c}/joints/"))), "{c}");
+        assert_eq!(v["recording_id"], human_id(&out), "{c}: one recording with the human's");
+    }
+    // The human demonstrating the same episode, beside the arms.
+    let rrd = out.join("recordings/expert-human.rrd");
+    let o = Command::new(virl_path()).args(["inspect", rrd.to_str().unwrap(), "--json"]).output().unwrap();
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let entities = v["entities"].as_object().unwrap();
+    for e in ["/world/expert-human/human/skeleton", "/world/expert-human/human/keypoints_true"] {
+        assert!(entities.get(e).and_then(Value::as_u64).is_some_and(|rows| rows > 50), "{e}: {entities:?}");
     }
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("Table 2") && report.contains("Table 5") && report.contains("30.87"), "{report}");

@@ -386,6 +386,17 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         Some(p) => virl_agents::mapper::rollout::Actor::Policy(p.as_ref()),
         None => virl_agents::mapper::rollout::Actor::Expert,
     };
+    let human_row = args.record.is_some() && args.controller.len() > 1 && args.policy.is_none();
+    let human_path = args.record.as_ref().filter(|_| human_row).map(|f| {
+        let stem = f.file_stem().map_or("rollout".into(), |s| s.to_string_lossy().into_owned());
+        (f.with_file_name(format!("{stem}-human.rrd")), format!("{stem}-human"))
+    });
+    if let Some((h, _)) = &human_path
+        && !args.force
+        && std::fs::symlink_metadata(h).is_ok()
+    {
+        bail!("--record: {}: already exists (pass --force to replace it)", h.display());
+    }
     let mut out = serde_json::Map::new();
     for (k, c) in args.controller.iter().enumerate() {
         let (name, controller): (&str, Box<dyn virl_env::ArmController + Send>) = match c {
@@ -468,15 +479,28 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         pb.finish_and_clear();
         out.insert(name.into(), serde_json::to_value(&m)?);
     }
-    if let Some(p) = &args.plot {
-        // The human's arm angles in the same episode (hand mode, the true keypoints), first.
-        let demo = virl_env::demos::record_episode(
+    // The human demonstrating the first episode (subject 1, the scene and seed the arms replay).
+    let demo = if args.plot.is_some() || human_row {
+        Some(virl_env::demos::record_episode(
             &spec,
             &virl_env::expert::subjects()[0],
             args.seed,
             &virl_env::perception::NoiseModel::default(),
             virl_env::demos::DEMO_HORIZON,
-        )?;
+        )?)
+    } else {
+        None
+    };
+    if let (Some((path, name)), Some(demo)) = (&human_path, &demo) {
+        // Beside the arms, 2 m before the first: `rerun FILE-*.rrd` plays the human and every
+        // controller in one scene.
+        let existing = if args.force { virl_env::fsio::Existing::Replace } else { virl_env::fsio::Existing::Refuse };
+        let placement = virl_agents::record::Placement { name: name.clone(), offset: [-2.0, 0.0, 0.0] };
+        virl_agents::record::record_demo_placed(path, demo, existing, Some(&placement))?;
+        recordings.push(path.display().to_string());
+    }
+    if let (Some(p), Some(demo)) = (&args.plot, &demo) {
+        // The human's arm angles in the same episode (hand mode, the true keypoints), first.
         let mut human: Vec<(String, Vec<(f64, f64)>)> =
             virl_robots::symbolic::HumanAngle::ALL.iter().map(|a| (a.name().to_string(), Vec::new())).collect();
         for st in &demo.steps {
