@@ -140,6 +140,16 @@ fn numeric_option_cases() -> Vec<Case> {
     v.push(case(&["fk", "sawyer", "--joints", &vec!["0"; 1000].join(",")], &["7 joints", "1000 values"]));
     v.push(case(&["fk", "sawyer", "--joints", "0"], &["7 joints"]));
     v.push(case(&["fk", "r2d2", "--joints", "0"], &["r2d2"]));
+    for (task, key) in [("onion", "conveyor.speed"), ("pour", "table.height")] {
+        for bad in ["nan,0,0", "1e400,0,0", "", "0,0", "a,b,c", "0,0,0,inf,0,0"] {
+            v.push(case(&["trace", task, "--seed", "1", "--actions", bad], &["--actions"]));
+        }
+        v.push(case(&["trace", task, "--seed", "abc", "--actions", "0,0,0"], &["--seed"]));
+        let set = format!("{key}=nan");
+        v.push(case(&["trace", task, "--seed", "1", "--set", &set, "--actions", "0,0,0"], &[key]));
+    }
+    v.push(case(&["robots", "--export-standard", "/dev/null/standard"], &["--export-standard", "/dev/null/standard"]));
+    v.push(case(&["robots", "--force"], &["--export-standard"]));
     v
 }
 
