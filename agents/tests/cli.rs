@@ -387,6 +387,33 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     let off: Vec<f64> = file["ee_offset"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     let norm = off.iter().map(|v| v * v).sum::<f64>().sqrt();
     assert!((0.03..0.07).contains(&norm), "{off:?}");
+    // Every epoch leaves a checkpoint; --resume continues from it (here: a finished run, so the
+    // same model again); other learners have none.
+    assert!(model.join("checkpoints/state.json").is_file());
+    let resumed = json(&[
+        "train",
+        "bc",
+        "--task",
+        "onion",
+        "--demos",
+        &s(&train),
+        "--out",
+        &s(&model),
+        "--config",
+        &s(&cfg),
+        "--resume",
+        "--json",
+    ]);
+    assert_eq!(resumed["best_validation_loss"], v["best_validation_loss"], "{resumed}");
+    let again: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model.join("bc.json")).unwrap()).unwrap();
+    assert_eq!(again, file);
+    let fresh = dir.path().join("fresh");
+    fails(
+        &["train", "bc", "--task", "onion", "--demos", &s(&train), "--out", &s(&fresh), "--resume"],
+        &["state.json missing"],
+    );
+    fails(&["train", "ppo", "--task", "pendulum", "--out", &s(&fresh), "--resume"], &["--resume", "only bc"]);
     // By default the evaluation uses that offset; `--calibration folder` the test folder's own.
     assert_eq!(e["calibration"], "model");
     assert_eq!(e["ee_offset"], file["ee_offset"]);

@@ -223,3 +223,46 @@ fn airl_with_a_trpo_generator_keeps_each_step_within_the_kl_bound() {
     let (again, _, _) = train_airl(&mut Pendulum::new(), &demos, &cfg, 4096, 0, &device(3), |_| {}).unwrap();
     assert_eq!(model.snapshot().unwrap().mean(&probe), again.snapshot().unwrap().mean(&probe));
 }
+
+#[test]
+fn behaviour_cloning_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
+    use virl_agents::rl::bc::{BcCheckpoint, BcConfig, grasp_offset, load_pairs, train_bc, train_bc_with};
+    use virl_env::demos::write_demos;
+    use virl_env::fsio::Existing;
+    let dir = tempfile::tempdir().unwrap();
+    let demos = dir.path().join("d");
+    let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
+    let noise = virl_env::perception::NoiseModel::default();
+    write_demos(&spec, &virl_env::expert::subjects()[0], 3, 4, &demos, &noise, Existing::Refuse, |_| {}, |_, _| Ok(()))
+        .unwrap();
+    let episodes = load_pairs(&demos, grasp_offset(&demos).unwrap().unwrap(), false).unwrap();
+    let cfg = BcConfig { max_epochs: 6, patience: 100, held: true, previous_action: true, ..BcConfig::default() };
+    let dev = device(0);
+    let probe = [0.2; 14];
+    let (full, curve) = train_bc(&episodes, &cfg, 0, &dev).unwrap();
+    // Interrupted after 3 epochs (its checkpoint), then resumed to 6.
+    let ck = dir.path().join("ck");
+    let first = BcConfig { max_epochs: 3, ..cfg.clone() };
+    train_bc_with(&episodes, &first, 0, &dev, Some(BcCheckpoint { dir: &ck, resume: false })).unwrap();
+    let (resumed, resumed_curve) =
+        train_bc_with(&episodes, &cfg, 0, &dev, Some(BcCheckpoint { dir: &ck, resume: true })).unwrap();
+    assert_eq!(curve.len(), 6);
+    assert_eq!(resumed_curve, curve, "the same validation losses, epoch for epoch");
+    assert_eq!(resumed.snapshot.mean(&probe), full.snapshot.mean(&probe), "the same weights");
+    // Another seed, another policy.
+    let (other, _) = train_bc(&episodes, &cfg, 1, &dev).unwrap();
+    assert_ne!(other.snapshot.mean(&probe), full.snapshot.mean(&probe));
+    // A checkpoint of other settings, a damaged one, or none, is an error naming the file.
+    let resume = |c: &BcConfig, at: &std::path::Path| {
+        train_bc_with(&episodes, c, 0, &dev, Some(BcCheckpoint { dir: at, resume: true })).err().unwrap().to_string()
+    };
+    let e = resume(&BcConfig { learning_rate: 2e-3, ..cfg.clone() }, &ck);
+    assert!(e.contains("state.json") && e.contains("other settings"), "{e}");
+    let latest = ck.join("latest.bpk");
+    let bytes = std::fs::read(&latest).unwrap();
+    std::fs::write(&latest, &bytes[..bytes.len() / 2]).unwrap();
+    let e = resume(&cfg, &ck);
+    assert!(e.contains("latest.bpk"), "{e}");
+    let e = resume(&cfg, &dir.path().join("none"));
+    assert!(e.contains("state.json missing"), "{e}");
+}

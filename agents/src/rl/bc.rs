@@ -356,6 +356,44 @@ impl BcPolicy {
 
 /// Fits a policy to the episodes' pairs; returns it and the validation loss per epoch.
 pub fn train_bc(episodes: &[Pairs], cfg: &BcConfig, seed: u64, device: &Device) -> Result<(BcPolicy, Vec<f64>)> {
+    train_bc_with(episodes, cfg, seed, device, None)
+}
+
+/// Where [`train_bc_with`] keeps its checkpoint, and whether it continues from it.
+#[derive(Clone, Copy, Debug)]
+pub struct BcCheckpoint<'a> {
+    /// The folder: `latest.bpk`, `best.bpk`, `optimizer.bpk` and `state.json`, written after
+    /// every epoch (each beside its name and renamed; `state.json` last).
+    pub dir: &'a Path,
+    /// Continue from the checkpoint there (an error if there is none, or if it was made with
+    /// other settings or another seed).
+    pub resume: bool,
+}
+
+/// The cloning loop's state between epochs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct BcLoopState {
+    config: BcConfig,
+    seed: u64,
+    pairs: usize,
+    epochs: usize,
+    best_loss: f64,
+    stalled: usize,
+    curve: Vec<f64>,
+    stopped: bool,
+}
+
+/// [`train_bc`] with a checkpoint after every epoch; with `resume`, the run continues from it
+/// to the same weights, bit for bit, as an uninterrupted run (the minibatch shuffles of the
+/// epochs done are replayed); a resumed run may set another `max_epochs` (to train on). An interrupt (Ctrl-C, SIGTERM) stops after the epoch in progress
+/// with the checkpoint kept, and is an error that says so.
+pub fn train_bc_with(
+    episodes: &[Pairs],
+    cfg: &BcConfig,
+    seed: u64,
+    device: &Device,
+    checkpoint: Option<BcCheckpoint<'_>>,
+) -> Result<(BcPolicy, Vec<f64>)> {
     if episodes.len() < 2 {
         return Err(Error::invalid(
             "demos",
@@ -385,15 +423,75 @@ pub fn train_bc(episodes: &[Pairs], cfg: &BcConfig, seed: u64, device: &Device) 
     let mut net = net_cfg.init_seeded(seed, device);
     let mut best = net.clone();
     let mut optim = AdamConfig::new().init();
+    let mut state = BcLoopState {
+        config: cfg.clone(),
+        seed,
+        pairs: train.len(),
+        epochs: 0,
+        best_loss: f64::INFINITY,
+        stalled: 0,
+        curve: Vec::new(),
+        stopped: false,
+    };
+    if let Some(c) = checkpoint.filter(|c| c.resume) {
+        let state_path = c.dir.join("state.json");
+        if !state_path.is_file() {
+            return Err(Error::file(c.dir, "--resume: no checkpoint here (state.json missing)"));
+        }
+        let saved: BcLoopState = serde_json::from_str(&virl_env::fsio::read_text(&state_path, 64 << 20)?)
+            .map_err(|e| Error::file(&state_path, format!("not a cloning checkpoint: {e}")))?;
+        // A resumed run may go on for more (or fewer) epochs; everything else must match.
+        let same = BcConfig { max_epochs: cfg.max_epochs, ..saved.config.clone() };
+        if (&same, saved.seed, saved.pairs) != (cfg, seed, train.len()) {
+            return Err(Error::file(
+                &state_path,
+                "the checkpoint was made with other settings, another seed or other demonstrations: train afresh (--force) instead",
+            ));
+        }
+        let load = |name: &str| -> Result<ActorCritic> {
+            let path = c.dir.join(name);
+            if !path.is_file() {
+                return Err(Error::file(&path, "missing (or not a regular file)"));
+            }
+            net_cfg.init_seeded(0, device).try_load_file(&path).map_err(|e| {
+                Error::file(&path, format!("cannot load the weights (truncated, edited, or of another network): {e:?}"))
+            })
+        };
+        (net, best) = (load("latest.bpk")?, load("best.bpk")?);
+        let optim_path = c.dir.join("optimizer.bpk");
+        optim =
+            optim.load(&optim_path).map_err(|e| Error::file(&optim_path, format!("not an optimiser state: {e:?}")))?;
+        state = saved;
+    }
     let rows = |x: &[f32], idx: &[usize], d: usize| -> Tensor<2> {
         let v: Vec<f32> = idx.iter().flat_map(|&i| x[i * d..(i + 1) * d].iter().copied()).collect();
         Tensor::from_data(TensorData::new(v, [idx.len(), d]), device)
     };
     let val_idx: Vec<usize> = (0..val.len()).collect();
-    let (mut best_loss, mut stalled, mut curve) = (f64::INFINITY, 0, Vec::new());
     let mut shuffle = StdRng::seed_from_u64(seed ^ 0xbc);
     let mut idx: Vec<usize> = (0..train.len()).collect();
-    for _ in 0..cfg.max_epochs {
+    // A resumed run replays the shuffles of the epochs done, so its minibatches are the
+    // uninterrupted run's.
+    for _ in 0..state.epochs {
+        idx.shuffle(&mut shuffle);
+    }
+    for _ in state.epochs..cfg.max_epochs {
+        if state.stopped {
+            break;
+        }
+        if virl_env::fsio::interrupted() {
+            return Err(Error::invalid(
+                "interrupted",
+                format!(
+                    "after {} epochs{}",
+                    state.epochs,
+                    checkpoint.map_or(String::new(), |c| format!(
+                        "; continue with --resume (checkpoint in {})",
+                        c.dir.display()
+                    ))
+                ),
+            ));
+        }
         idx.shuffle(&mut shuffle);
         for chunk in idx.chunks(cfg.batch_size.max(1)) {
             let loss = (net.mean(rows(&xt, chunk, dim)) - rows(&yt, chunk, 3)).powi_scalar(2).mean();
@@ -402,18 +500,42 @@ pub fn train_bc(episodes: &[Pairs], cfg: &BcConfig, seed: u64, device: &Device) 
         }
         let v = (net.mean(rows(&xv, &val_idx, dim)) - rows(&yv, &val_idx, 3)).powi_scalar(2).mean();
         let v = v.into_scalar::<f32>() as f64;
-        curve.push(v);
-        if v < best_loss {
-            (best_loss, best, stalled) = (v, net.clone(), 0);
+        state.curve.push(v);
+        state.epochs += 1;
+        if v < state.best_loss {
+            (state.best_loss, best, state.stalled) = (v, net.clone(), 0);
         } else {
-            stalled += 1;
-            if stalled >= cfg.patience {
-                break;
-            }
+            state.stalled += 1;
+            state.stopped = state.stalled >= cfg.patience;
+        }
+        if let Some(c) = checkpoint {
+            save_checkpoint(c.dir, &net, &best, &optim, &state)?;
         }
     }
     let snapshot = best.snapshot()?;
-    Ok((BcPolicy { net: best, snapshot, input, output, extras }, curve))
+    Ok((BcPolicy { net: best, snapshot, input, output, extras }, state.curve))
+}
+
+fn save_checkpoint(
+    dir: &Path,
+    net: &ActorCritic,
+    best: &ActorCritic,
+    optim: &burn::optim::ModuleOptimizer,
+    state: &BcLoopState,
+) -> Result<()> {
+    use virl_env::fsio::{Existing, temp_sibling, write_atomic};
+    std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, format!("cannot create: {e}")))?;
+    crate::nn::train::save_weights(net, &dir.join("latest.bpk"))?;
+    crate::nn::train::save_weights(best, &dir.join("best.bpk"))?;
+    let path = dir.join("optimizer.bpk");
+    let tmp = temp_sibling(&path, "tmp");
+    optim.save(&tmp).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::file(&path, format!("cannot write: {e:?}"))
+    })?;
+    std::fs::rename(&tmp, &path).map_err(|e| Error::file(&path, format!("cannot write: {e}")))?;
+    let text = serde_json::to_vec_pretty(state).expect("the loop state serialises");
+    Ok(write_atomic(&dir.join("state.json"), &text, Existing::Replace)?)
 }
 
 /// LBA of a policy on held-out pairs, with its baselines.

@@ -83,6 +83,10 @@ pub struct TrainArgs {
     /// AIRL's generator (overrides the config's `generator`).
     #[arg(long)]
     pub generator: Option<GeneratorArg>,
+    /// Continue an interrupted run from its checkpoint in `--out/checkpoints` (bc), to the same
+    /// model as an uninterrupted run.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 /// AIRL's generator learners.
@@ -196,6 +200,9 @@ pub fn train(args: TrainArgs) -> Result<Report> {
     if let Algo::HumanIk = args.algo {
         return crate::mapper::train_human_ik(args);
     }
+    if args.resume && !matches!(args.algo, Algo::Bc) {
+        bail!("--resume: only bc keeps checkpoints so far (the others train from the start)");
+    }
     if args.generator.is_some() && !matches!(args.algo, Algo::Airl) {
         bail!("--generator: only airl has a generator (ppo or trpo)");
     }
@@ -280,7 +287,7 @@ pub fn train(args: TrainArgs) -> Result<Report> {
 }
 
 fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
-    use virl_agents::rl::bc::{Baselines, BcConfig, BcFile, pairs_of, read_folder, save, train_bc};
+    use virl_agents::rl::bc::{Baselines, BcCheckpoint, BcConfig, BcFile, pairs_of, read_folder, save, train_bc_with};
     if let Some(k) = args.threads {
         virl_agents::nn::set_threads(k)?;
     }
@@ -289,7 +296,7 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
         Some(p) => read_config(p)?,
         None => BcConfig::default(),
     };
-    if args.out.join("bc.json").exists() && !args.force {
+    if args.out.join("bc.json").exists() && !args.force && !args.resume {
         bail!("{}: holds a trained model; pass --force to replace it", args.out.display());
     }
     let task = match task {
@@ -300,7 +307,9 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
     let ee_offset = calibration(cfg.calibrate, demos, &read)?;
     let episodes = pairs_of(&read, ee_offset, cfg.smooth);
     let device = virl_agents::nn::device(args.seed);
-    let (policy, curve) = train_bc(&episodes, &cfg, args.seed, &device)?;
+    let checkpoints = args.out.join("checkpoints");
+    let checkpoint = BcCheckpoint { dir: &checkpoints, resume: args.resume };
+    let (policy, curve) = train_bc_with(&episodes, &cfg, args.seed, &device, Some(checkpoint))?;
     let file = BcFile {
         task: task.into(),
         config: cfg,
@@ -424,7 +433,7 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     use virl_agents::rl::task_airl::{TaskAirlConfig, train_task_airl};
     let demos =
         args.demos.as_ref().ok_or_else(|| anyhow::anyhow!("--demos: airl on a task needs a demonstration folder"))?;
-    if args.out.join("bc.json").exists() && !args.force {
+    if args.out.join("bc.json").exists() && !args.force && !args.resume {
         bail!("{}: holds a trained model; pass --force to replace it", args.out.display());
     }
     check_record(&args)?;
