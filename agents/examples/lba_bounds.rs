@@ -16,7 +16,7 @@
 //! cargo run --release -p virl-agents --example lba_bounds -- TRAIN_DIR TEST_DIR [K]
 //! ```
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use rand::rngs::StdRng;
@@ -27,7 +27,7 @@ use virl_agents::rl::lba::{DEADBAND, agreement};
 
 const EXTRAS: Extras = Extras { previous_action: true, held: true };
 
-fn load(dir: &PathBuf, offset: Option<[f64; 3]>) -> Result<(Pairs, [f64; 3])> {
+fn load(dir: &Path, offset: Option<[f64; 3]>) -> Result<(Pairs, [f64; 3])> {
     let (_, demos) = read_folder(dir).with_context(|| dir.display().to_string())?;
     let offset = match offset {
         Some(o) => o,

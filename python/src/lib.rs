@@ -32,21 +32,21 @@ const MODES: &str = "hand, arm";
 /// Either kind of environment, behind one `Env` implementation.
 enum AnyEnv {
     Task(Box<TaskEnv>),
-    Pendulum(Pendulum),
+    Pendulum(Box<Pendulum>),
 }
 
 impl AnyEnv {
     fn inner(&self) -> &dyn virl_env::Env {
         match self {
             AnyEnv::Task(e) => e.as_ref(),
-            AnyEnv::Pendulum(e) => e,
+            AnyEnv::Pendulum(e) => e.as_ref(),
         }
     }
 
     fn inner_mut(&mut self) -> &mut dyn virl_env::Env {
         match self {
             AnyEnv::Task(e) => e.as_mut(),
-            AnyEnv::Pendulum(e) => e,
+            AnyEnv::Pendulum(e) => e.as_mut(),
         }
     }
 
@@ -108,7 +108,7 @@ fn build(
                     "task 'pendulum' has Gymnasium's fixed 200-step limit: horizon and early_termination do not apply",
                 ));
             }
-            return Ok(AnyEnv::Pendulum(Pendulum::new()));
+            return Ok(AnyEnv::Pendulum(Box::new(Pendulum::new())));
         }
         other => return Err(value_error(format!("unknown task '{other}' (tasks: {TASKS})"))),
     };
@@ -168,6 +168,12 @@ fn info_dict(py: Python<'_>, info: &impl serde::Serialize) -> PyResult<Py<PyAny>
 fn space_tuple(space: &BoxSpace) -> (Vec<f64>, Vec<f64>, Vec<String>) {
     (space.low.clone(), space.high.clone(), space.names.clone())
 }
+
+/// What a step returns to Python: `(obs, reward, terminated, truncated, info)`.
+type StepOut<'py> = (Bound<'py, PyArray1<f64>>, f64, bool, bool, Py<PyAny>);
+
+/// What a vector reset returns to Python: `(obs, state_hash)`.
+type VecResetOut<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<u64>>);
 
 /// One environment.
 #[pyclass(module = "virl._virl", name = "Env")]
@@ -231,11 +237,7 @@ impl PyEnv {
     }
 
     /// One control step: `(obs, reward, terminated, truncated, info)`.
-    fn step<'py>(
-        &self,
-        py: Python<'py>,
-        action: PyReadonlyArray1<'py, f64>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, bool, Py<PyAny>)> {
+    fn step<'py>(&self, py: Python<'py>, action: PyReadonlyArray1<'py, f64>) -> PyResult<StepOut<'py>> {
         let action = action.as_array().to_vec();
         let mut env = self.lock()?;
         let e: &mut AnyEnv = &mut env;
@@ -323,11 +325,7 @@ impl PyVecEnv {
 
     /// Resets every copy (copy `i` with `seed + i`): `(obs, state_hash)`.
     #[pyo3(signature = (seed = None))]
-    fn reset<'py>(
-        &self,
-        py: Python<'py>,
-        seed: Option<u64>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<u64>>)> {
+    fn reset<'py>(&self, py: Python<'py>, seed: Option<u64>) -> PyResult<VecResetOut<'py>> {
         let mut envs = self.lock()?;
         let v: &mut RustVecEnv<AnyEnv> = &mut envs;
         let obs = py.detach(|| v.reset(seed)).map_err(value_error)?;
