@@ -359,19 +359,10 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     json(&["demos", "--task", "onion", "--episodes", "2", "--seed", "50", "--out", &s(&test), "--json"]);
     let cfg = dir.path().join("bc.json");
     std::fs::write(&cfg, r#"{"max_epochs": 5}"#).unwrap();
-    let v = json(&[
-        "train",
-        "bc",
-        "--task",
-        "onion",
-        "--demos",
-        &s(&train),
-        "--out",
-        &s(&model),
-        "--config",
-        &s(&cfg),
-        "--json",
-    ]);
+    let (train_s, model_s, cfg_s) = (s(&train), s(&model), s(&cfg));
+    let train_bc =
+        ["train", "bc", "--task", "onion", "--demos", &train_s, "--out", &model_s, "--config", &cfg_s, "--json"];
+    let v = json(&train_bc);
     assert_eq!(v["episodes"], 4);
     assert!(v["pairs"].as_u64().unwrap() > 100);
     let e = json(&["eval", "--model", &s(&model), "--demos", &s(&test), "--json"]);
@@ -390,20 +381,7 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     // Every epoch leaves a checkpoint; --resume continues from it (here: a finished run, so the
     // same model again); other learners have none.
     assert!(model.join("checkpoints/state.json").is_file());
-    let resumed = json(&[
-        "train",
-        "bc",
-        "--task",
-        "onion",
-        "--demos",
-        &s(&train),
-        "--out",
-        &s(&model),
-        "--config",
-        &s(&cfg),
-        "--resume",
-        "--json",
-    ]);
+    let resumed = json(&[&train_bc[..], &["--resume"]].concat());
     assert_eq!(resumed["best_validation_loss"], v["best_validation_loss"], "{resumed}");
     let again: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(model.join("bc.json")).unwrap()).unwrap();

@@ -75,29 +75,25 @@ impl<E: Env + Send> VecEnv<E> {
         let n = self.envs.len();
         let chunk = n.div_ceil(self.threads).max(1);
         let mut out: Vec<Option<Result<T, EnvError>>> = (0..n).map(|_| None).collect();
-        if chunk >= n {
-            // One chunk: this thread does it (a spawned thread per step costs more than a
-            // hand-mode step).
-            for (i, ((e, done), slot)) in
-                self.envs.iter_mut().zip(self.ended.iter_mut()).zip(out.iter_mut()).enumerate()
-            {
-                *slot = Some(f(i, e, done));
+        // Each chunk's copies in order; the first chunk on this thread (with one thread, no
+        // thread is spawned: a spawn per step costs more than a hand-mode step).
+        let run = |c: usize, envs: &mut [E], ended: &mut [bool], slots: &mut [Option<Result<T, EnvError>>]| {
+            for (j, ((e, done), slot)) in envs.iter_mut().zip(ended.iter_mut()).zip(slots.iter_mut()).enumerate() {
+                *slot = Some(f(c * chunk + j, e, done));
             }
-        } else {
-            std::thread::scope(|scope| {
-                let parts = self.envs.chunks_mut(chunk).zip(self.ended.chunks_mut(chunk)).zip(out.chunks_mut(chunk));
-                for (c, ((envs, ended), slots)) in parts.enumerate() {
-                    let f = &f;
-                    scope.spawn(move || {
-                        for (j, ((e, done), slot)) in
-                            envs.iter_mut().zip(ended.iter_mut()).zip(slots.iter_mut()).enumerate()
-                        {
-                            *slot = Some(f(c * chunk + j, e, done));
-                        }
-                    });
-                }
-            });
-        }
+        };
+        std::thread::scope(|scope| {
+            let mut parts =
+                self.envs.chunks_mut(chunk).zip(self.ended.chunks_mut(chunk)).zip(out.chunks_mut(chunk)).enumerate();
+            let first = parts.next();
+            for (c, ((envs, ended), slots)) in parts {
+                let run = &run;
+                scope.spawn(move || run(c, envs, ended, slots));
+            }
+            if let Some((c, ((envs, ended), slots))) = first {
+                run(c, envs, ended, slots);
+            }
+        });
         out.into_iter()
             .enumerate()
             .map(|(index, r)| r.expect("every copy ran").map_err(|source| VecEnvError { index, source }))
