@@ -347,7 +347,8 @@ pub struct LearnBench {
     pub outputs: usize,
     /// Trainable parameters.
     pub params: usize,
-    /// Loss of the first timed step and of the last, of the last run (it must go down).
+    /// Loss on the same 256 windows before the warm-up steps and after the timed ones, of the
+    /// last run (it must go down).
     pub loss_first: f64,
     /// See `loss_first`.
     pub loss_last: f64,
@@ -393,37 +394,36 @@ fn window_pool(
     s
 }
 
-fn time_training<M: burn::module::Module>(
-    mut model: M,
+type GradsFn<N> = fn(&N, &crate::nn::Samples, &[usize], &burn::prelude::Device) -> Result<(f64, burn::optim::GradientsParams)>;
+
+fn time_training<N: crate::nn::train::Regressor>(
+    mut model: N,
     pool: &crate::nn::Samples,
     batch: usize,
     cfg: &LearnBenchConfig,
     seed: u64,
     device: &burn::prelude::Device,
-    forward: impl Fn(&M, burn::prelude::Tensor<3>) -> burn::prelude::Tensor<2>,
-) -> (f64, f64, f64) {
-    use burn::optim::{AdamConfig, GradientsParams};
+    grads_of: GradsFn<N>,
+) -> Result<(f64, f64, f64)> {
+    use burn::optim::AdamConfig;
     use rand::{RngExt, SeedableRng};
     let mut optim = AdamConfig::new().init();
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let (mut first, mut last, mut start) = (f64::NAN, f64::NAN, Instant::now());
+    // The loss before and after, on the same 256 windows (untimed).
+    let probe: Vec<usize> = (0..256.min(pool.len())).collect();
+    let first = grads_of(&model, pool, &probe, device)?.0;
+    let mut start = Instant::now();
     for step in 0..cfg.warmup + cfg.steps {
         if step == cfg.warmup {
             start = Instant::now();
         }
         let idx: Vec<usize> = (0..batch).map(|_| rng.random_range(0..pool.len())).collect();
-        let pred = forward(&model, pool.x_tensor(&idx, device));
-        let loss = (pred - pool.y_tensor(&idx, device)).powi_scalar(2).mean();
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        let (_, grads) = grads_of(&model, pool, &idx, device)?;
         model = optim.step(1e-3, model, grads);
-        if step == cfg.warmup {
-            first = loss.into_scalar::<f32>() as f64;
-        } else if step + 1 == cfg.warmup + cfg.steps {
-            last = loss.into_scalar::<f32>() as f64;
-        }
     }
-    let samples = (cfg.steps * batch) as f64;
-    (samples / start.elapsed().as_secs_f64(), first, last)
+    let rate = (cfg.steps * batch) as f64 / start.elapsed().as_secs_f64();
+    let last = grads_of(&model, pool, &probe, device)?.0;
+    Ok((rate, first, last))
 }
 
 /// Training throughput of the keypoint in-fill LSTM (10 × 12 → 12, batch 64), the object LSTM
@@ -469,7 +469,16 @@ pub fn bench_learn(
         fk_pool.push(&q, &y);
     }
     let mut out = std::collections::BTreeMap::new();
-    let nets: [(&str, usize); 3] = [("infill_lstm", 64), ("object_lstm", 64), ("fk_mlp", 256)];
+    use crate::nn::train::{autodiff_grads, minibatch_grads};
+    // The training loop's path (the LSTMs' direct kernel) and, for the LSTMs, burn's autodiff
+    // on the same network.
+    let nets: [(&str, usize); 5] = [
+        ("infill_lstm", 64),
+        ("infill_lstm_autodiff", 64),
+        ("object_lstm", 64),
+        ("object_lstm_autodiff", 64),
+        ("fk_mlp", 256),
+    ];
     for (name, batch) in nets {
         let mut runs = Vec::new();
         let (mut first, mut last, mut params) = (0.0, 0.0, 0);
@@ -477,23 +486,22 @@ pub fn bench_learn(
             let seed = 1000 + run as u64;
             let d = device(seed);
             let r = match name {
-                "infill_lstm" => {
+                "infill_lstm" | "infill_lstm_autodiff" => {
                     let net = SeqRegressorConfig::new(12, 12).init_seeded(seed, &d);
                     params = net.num_params();
-                    time_training(net, &infill_pool, batch, cfg, seed, &d, |m, x| m.forward(x))
+                    let f = if name == "infill_lstm" { minibatch_grads } else { autodiff_grads };
+                    time_training(net, &infill_pool, batch, cfg, seed, &d, f)?
                 }
-                "object_lstm" => {
+                "object_lstm" | "object_lstm_autodiff" => {
                     let net = SeqRegressorConfig::new(9, 3).with_hidden2(32).init_seeded(seed, &d);
                     params = net.num_params();
-                    time_training(net, &object_pool, batch, cfg, seed, &d, |m, x| m.forward(x))
+                    let f = if name == "object_lstm" { minibatch_grads } else { autodiff_grads };
+                    time_training(net, &object_pool, batch, cfg, seed, &d, f)?
                 }
                 _ => {
                     let net = MlpConfig::new(4, vec![256, 64], 3).init_seeded(seed, &d);
                     params = net.num_params();
-                    time_training(net, &fk_pool, batch, cfg, seed, &d, |m, x| {
-                        let [b, _, f] = x.dims();
-                        m.forward(x.reshape([b, f]))
-                    })
+                    time_training(net, &fk_pool, batch, cfg, seed, &d, minibatch_grads)?
                 }
             };
             runs.push(r.0);
@@ -501,8 +509,8 @@ pub fn bench_learn(
             progress.inc(1);
         }
         let (shape, outputs) = match name {
-            "infill_lstm" => (vec![10, 12], 12),
-            "object_lstm" => (vec![10, 9], 3),
+            "infill_lstm" | "infill_lstm_autodiff" => (vec![10, 12], 12),
+            "object_lstm" | "object_lstm_autodiff" => (vec![10, 9], 3),
             _ => (vec![4], 3),
         };
         let median = summarize(&runs).map_or(0.0, |s| s.median);

@@ -264,9 +264,15 @@ fn recordings_and_demonstration_folders_are_not_overwritten_unless_asked() {
 }
 
 #[test]
-fn bench_learn_reports_the_three_networks_and_their_loss_goes_down() {
+fn bench_learn_reports_the_networks_and_their_loss_goes_down() {
     let v = json(&["bench", "learn", "--runs", "1", "--steps", "40", "--json"]);
-    for (net, batch) in [("infill_lstm", 64), ("object_lstm", 64), ("fk_mlp", 256)] {
+    for (net, batch) in [
+        ("infill_lstm", 64),
+        ("infill_lstm_autodiff", 64),
+        ("object_lstm", 64),
+        ("object_lstm_autodiff", 64),
+        ("fk_mlp", 256),
+    ] {
         let n = &v[net];
         assert!(n["train_samples_per_second"].as_f64().unwrap() > 0.0, "{v}");
         assert_eq!(n["batch"], batch);

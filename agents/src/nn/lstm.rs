@@ -19,9 +19,9 @@ use burn::tensor::activation::sigmoid;
 pub struct FusedLstm {
     /// Input to gates, `[d_input, 4 × d_hidden]` with bias; gate order: input, forget, output,
     /// cell candidate.
-    input: Linear,
+    pub(crate) input: Linear,
     /// Hidden state to gates, `[d_hidden, 4 × d_hidden]`, no bias.
-    recurrent: Linear,
+    pub(crate) recurrent: Linear,
 }
 
 impl FusedLstm {
@@ -89,7 +89,9 @@ mod tests {
         let layer = {
             let _g = crate::nn::INIT.lock().unwrap_or_else(|p| p.into_inner());
             device.seed(3);
-            FusedLstm::new(2, 3, &device)
+            let layer = FusedLstm::new(2, 3, &device);
+            crate::nn::materialize(&layer);
+            layer
         };
         let x: Vec<f32> = vec![0.5, -1.0, 0.25, 0.75, -0.5, 0.1];
         let (seq, last) = layer.forward(Tensor::from_data(TensorData::new(x.clone(), [1, 3, 2]), &device), true);

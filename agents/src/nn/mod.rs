@@ -6,9 +6,11 @@
 //! made with [`device`] records gradients (autodiff on the `flex` CPU backend).
 
 pub mod lstm;
+pub mod native;
 pub mod train;
 
 use burn::nn::{Linear, LinearConfig, Relu};
+use burn::optim::GradientsParams;
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -165,6 +167,20 @@ pub struct SeqRegressor {
     relu: Relu,
 }
 
+/// burn draws a parameter's initial values when it is first read; reads every one (called
+/// under [`INIT`], while the generator is the caller's), so that none is drawn later from
+/// whatever state the generator is in then (a recurrent weight a one-frame window never uses,
+/// say).
+pub(crate) fn materialize<M: Module>(module: &M) {
+    struct Touch;
+    impl burn::module::ModuleVisitor for Touch {
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+            let _ = param.val();
+        }
+    }
+    module.visit(&mut Touch);
+}
+
 /// burn's weight initialisation draws from a generator the seed may set for the whole process,
 /// so initialisations are serialised: each seeds, then draws, alone.
 pub(crate) static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -176,9 +192,7 @@ impl SeqRegressorConfig {
         let _alone = INIT.lock().unwrap_or_else(|p| p.into_inner());
         device.seed(seed);
         let net = self.init(device);
-        // burn draws a parameter's initial values when it is first used: use every one now,
-        // while the generator is ours.
-        let _ = net.forward(Tensor::zeros([1, 2, self.d_input], device)).detach();
+        materialize(&net);
         net
     }
 
@@ -217,6 +231,76 @@ impl SeqRegressor {
         let h = self.relu.forward(self.fc1.forward(h));
         let h = self.relu.forward(self.fc2.forward(h));
         self.out.forward(h)
+    }
+}
+
+fn dense_of(l: &Linear) -> Result<native::Dense> {
+    let [d_in, d_out] = l.weight.shape().dims::<2>();
+    let b = match &l.bias {
+        Some(b) => native::read(b)?,
+        None => vec![0.0; d_out],
+    };
+    Ok(native::Dense { d_in, d_out, w: native::read(&l.weight)?, b })
+}
+
+fn lstm_of(l: &FusedLstm) -> Result<native::Lstm> {
+    Ok(native::Lstm { input: dense_of(&l.input)?, w_h: native::read(&l.recurrent.weight)?, h: l.d_hidden() })
+}
+
+fn stack_of(s: &LstmStack) -> Result<native::Stack> {
+    Ok(native::Stack { first: lstm_of(&s.first)?, second: lstm_of(&s.second)? })
+}
+
+fn put_dense(grads: &mut GradientsParams, l: &Linear, g: native::Dense, device: &Device) {
+    native::register(grads, l.weight.id, g.w, [g.d_in, g.d_out], device);
+    if let Some(b) = &l.bias {
+        native::register(grads, b.id, g.b, [g.d_out], device);
+    }
+}
+
+fn put_stack(grads: &mut GradientsParams, s: &LstmStack, g: native::Stack, device: &Device) {
+    for (layer, g) in [(&s.first, g.first), (&s.second, g.second)] {
+        put_dense(grads, &layer.input, g.input, device);
+        if !g.w_h.is_empty() {
+            native::register(grads, layer.recurrent.weight.id, g.w_h, [g.h, 4 * g.h], device);
+        }
+    }
+}
+
+impl SeqRegressor {
+    /// The weights as flat arrays, for [`native`].
+    pub(crate) fn native(&self) -> Result<native::SeqNet> {
+        Ok(native::SeqNet {
+            past: stack_of(&self.past)?,
+            future: self.future.as_ref().map(stack_of).transpose()?,
+            fc1: dense_of(&self.fc1)?,
+            fc2: dense_of(&self.fc2)?,
+            out: dense_of(&self.out)?,
+        })
+    }
+
+    /// The mean squared error of the predictions for `batch` windows `x` of `window` frames
+    /// (the layout of [`Samples`]) against `y`, and its gradients as burn's optimisers take
+    /// them (tensors on `grad_device`, the training device without autodiff), computed by
+    /// [`native`] instead of the autodiff graph.
+    pub fn native_loss_and_grads(
+        &self,
+        x: &[f32],
+        y: &[f32],
+        batch: usize,
+        window: usize,
+        grad_device: &Device,
+    ) -> Result<(f64, GradientsParams)> {
+        let (loss, g) = self.native()?.loss_and_grads(x, y, batch, window)?;
+        let mut grads = GradientsParams::new();
+        put_stack(&mut grads, &self.past, g.past, grad_device);
+        if let (Some(f), Some(gf)) = (&self.future, g.future) {
+            put_stack(&mut grads, f, gf, grad_device);
+        }
+        put_dense(&mut grads, &self.fc1, g.fc1, grad_device);
+        put_dense(&mut grads, &self.fc2, g.fc2, grad_device);
+        put_dense(&mut grads, &self.out, g.out, grad_device);
+        Ok((loss, grads))
     }
 }
 
@@ -259,24 +343,34 @@ impl Samples {
         self.y.extend_from_slice(y);
     }
 
-    /// The inputs of samples `idx` as a tensor. # Shapes: `[idx.len(), time, d_input]`.
-    pub fn x_tensor(&self, idx: &[usize], device: &Device) -> Tensor<3> {
+    /// The inputs of samples `idx`, `[idx.len(), time, d_input]` row-major.
+    pub fn x_rows(&self, idx: &[usize]) -> Vec<f32> {
         let w = self.time * self.d_input;
         let mut v = Vec::with_capacity(idx.len() * w);
         for &i in idx {
             v.extend_from_slice(&self.x[i * w..(i + 1) * w]);
         }
-        Tensor::from_data(TensorData::new(v, [idx.len(), self.time, self.d_input]), device)
+        v
     }
 
-    /// The targets of samples `idx` as a tensor. # Shapes: `[idx.len(), d_output]`.
-    pub fn y_tensor(&self, idx: &[usize], device: &Device) -> Tensor<2> {
+    /// The targets of samples `idx`, `[idx.len(), d_output]` row-major.
+    pub fn y_rows(&self, idx: &[usize]) -> Vec<f32> {
         let w = self.d_output;
         let mut v = Vec::with_capacity(idx.len() * w);
         for &i in idx {
             v.extend_from_slice(&self.y[i * w..(i + 1) * w]);
         }
-        Tensor::from_data(TensorData::new(v, [idx.len(), self.d_output]), device)
+        v
+    }
+
+    /// The inputs of samples `idx` as a tensor. # Shapes: `[idx.len(), time, d_input]`.
+    pub fn x_tensor(&self, idx: &[usize], device: &Device) -> Tensor<3> {
+        Tensor::from_data(TensorData::new(self.x_rows(idx), [idx.len(), self.time, self.d_input]), device)
+    }
+
+    /// The targets of samples `idx` as a tensor. # Shapes: `[idx.len(), d_output]`.
+    pub fn y_tensor(&self, idx: &[usize], device: &Device) -> Tensor<2> {
+        Tensor::from_data(TensorData::new(self.y_rows(idx), [idx.len(), self.d_output]), device)
     }
 }
 
@@ -309,7 +403,7 @@ impl MlpConfig {
         let _alone = INIT.lock().unwrap_or_else(|p| p.into_inner());
         device.seed(seed);
         let net = self.init(device);
-        let _ = net.forward(Tensor::zeros([1, self.d_input], device)).detach();
+        materialize(&net);
         net
     }
 

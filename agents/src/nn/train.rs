@@ -74,6 +74,12 @@ impl TrainConfig {
 pub trait Regressor: Module + Clone {
     /// The prediction for a batch of samples.
     fn regress(&self, x: Tensor<3>) -> Tensor<2>;
+
+    /// The mean squared error of the samples `idx` and its gradients, computed without the
+    /// autodiff graph where the network has such a kernel (`None`: it has not).
+    fn direct_grads(&self, _data: &Samples, _idx: &[usize], _device: &Device) -> Option<Result<(f64, GradientsParams)>> {
+        None
+    }
 }
 
 /// The settings a [`Regressor`] is built from.
@@ -87,6 +93,12 @@ pub trait RegressorConfig {
 impl Regressor for SeqRegressor {
     fn regress(&self, x: Tensor<3>) -> Tensor<2> {
         self.forward(x)
+    }
+
+    /// [`SeqRegressor::native_loss_and_grads`].
+    fn direct_grads(&self, data: &Samples, idx: &[usize], device: &Device) -> Option<Result<(f64, GradientsParams)>> {
+        let grad_device = device.clone().without_autodiff();
+        Some(self.native_loss_and_grads(&data.x_rows(idx), &data.y_rows(idx), idx.len(), data.time, &grad_device))
     }
 }
 
@@ -228,6 +240,33 @@ fn scalar(t: Tensor<1>) -> f64 {
     t.into_scalar::<f32>() as f64
 }
 
+/// The mean squared error of samples `idx` and its gradients: the network's direct kernel
+/// where it has one ([`Regressor::direct_grads`]), burn's autodiff otherwise.
+pub fn minibatch_grads<N: Regressor>(
+    model: &N,
+    data: &Samples,
+    idx: &[usize],
+    device: &Device,
+) -> Result<(f64, GradientsParams)> {
+    if let Some(direct) = model.direct_grads(data, idx, device) {
+        return direct;
+    }
+    autodiff_grads(model, data, idx, device)
+}
+
+/// [`minibatch_grads`] by burn's autodiff, whatever the network (to compare with a direct
+/// kernel).
+pub fn autodiff_grads<N: Regressor>(
+    model: &N,
+    data: &Samples,
+    idx: &[usize],
+    device: &Device,
+) -> Result<(f64, GradientsParams)> {
+    let loss = mse(model.regress(data.x_tensor(idx, device)), data.y_tensor(idx, device));
+    let grads = GradientsParams::from_grads(loss.backward(), model);
+    Ok((scalar(loss.detach()), grads))
+}
+
 /// Mean loss over samples, in minibatches, without gradients.
 pub fn evaluate<N: Regressor>(model: &N, data: &Samples, batch: usize, device: &Device) -> f64 {
     if data.is_empty() {
@@ -322,9 +361,8 @@ pub fn fit_from<C: RegressorConfig>(
         order.shuffle(&mut StdRng::seed_from_u64(seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)));
         let mut total = 0.0;
         for chunk in order.chunks(cfg.batch_size) {
-            let loss = mse(model.regress(train.x_tensor(chunk, device)), train.y_tensor(chunk, device));
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            total += scalar(loss.detach()) * chunk.len() as f64;
+            let (loss, grads) = minibatch_grads(&model, train, chunk, device)?;
+            total += loss * chunk.len() as f64;
             model = optim.step(cfg.learning_rate, model, grads);
             trained += chunk.len();
         }

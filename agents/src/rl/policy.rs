@@ -54,8 +54,7 @@ impl ActorCriticConfig {
             critic: layers(self.d_obs, &self.hidden, 1, device),
             log_std: Param::from_tensor(Tensor::zeros([self.d_action], device)),
         };
-        let x = Tensor::zeros([1, self.d_obs], device);
-        let _ = (net.mean(x.clone()).detach(), net.value(x).detach());
+        crate::nn::materialize(&net);
         net
     }
 }
