@@ -91,14 +91,14 @@ fn matmul(m: usize, n: usize, k: usize, dst: &mut [f32], accumulate: bool, a: Vi
 fn exp(x: f32) -> f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     const ROUND: f32 = 12_582_912.0; // 1.5 × 2²³: adding it rounds to an integer
-    let x = x.max(-87.0).min(88.0);
+    let x = x.clamp(-87.0, 88.0);
     let t = x * LOG2E + ROUND;
     let n = t - ROUND;
     let r = x - n * 0.693_359_4 - n * -2.121_944_4e-4;
     let p = ((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
         + 1.666_666_5e-1)
         * r
-        + 5.000_000_1e-1;
+        + 0.5;
     let p = p * r * r + r + 1.0;
     // 2ⁿ from n's bits in `t`'s mantissa.
     let scale = f32::from_bits(((t.to_bits() as i32 - 0x4B40_0000 + 127) << 23) as u32);
@@ -257,11 +257,12 @@ impl Dense {
     }
 }
 
-/// A fused-gate LSTM layer ([`super::lstm::FusedLstm`]): input projection `w_in` `[d_in, 4h]`
-/// with bias, recurrent `w_h` `[h, 4h]`; gates input, forget, output, candidate.
+/// A fused-gate LSTM layer ([`super::lstm::FusedLstm`]): the input projection `[d_in, 4h]`
+/// with bias, the recurrent weights `w_h` `[h, 4h]`; gates input, forget, output, candidate.
 #[derive(Clone, Debug)]
 pub(crate) struct Lstm {
     pub input: Dense,
+    /// Recurrent weights; as a gradient, empty where no step used them (a one-frame window).
     pub w_h: Vec<f32>,
     pub h: usize,
 }
