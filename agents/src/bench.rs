@@ -394,7 +394,8 @@ fn window_pool(
     s
 }
 
-type GradsFn<N> = fn(&N, &crate::nn::Samples, &[usize], &burn::prelude::Device) -> Result<(f64, burn::optim::GradientsParams)>;
+type GradsFn<N> =
+    fn(&N, &crate::nn::Samples, &[usize], &burn::prelude::Device) -> Result<(f64, burn::optim::GradientsParams)>;
 
 fn time_training<N: crate::nn::train::Regressor>(
     mut model: N,

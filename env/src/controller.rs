@@ -47,6 +47,14 @@ pub trait ArmController {
     /// by every environment reset. The controller itself stays in use.
     fn reset(&mut self);
 
+    /// Where the motion the targets are heading along ends, in the world frame, with the
+    /// orientation the task asks for there (a sub-task's goal: above the object, the grasp, the
+    /// inspection point, the bin), when the actor knows it; `None` when it does not. Called by
+    /// the environment before every [`ArmController::joint_command`] in arm mode
+    /// ([`crate::TaskEnv::set_goal`]). Controllers that plan whole motions use it; the default
+    /// ignores it.
+    fn set_goal(&mut self, _goal: Option<TcpTarget>) {}
+
     /// A short name for logs.
     fn name(&self) -> &'static str;
 }

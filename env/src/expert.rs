@@ -191,6 +191,12 @@ impl HumanExpert {
         self.phase
     }
 
+    /// Where the current reach ends (world, m): the sub-task's goal (above the object, the grasp,
+    /// the lift, the inspection point, the bin, the tray, the container); `None` between reaches.
+    pub fn goal(&self) -> Option<Vector3<f64>> {
+        self.reach.as_ref().map(|r| r.to)
+    }
+
     fn duration(&self, from: &Vector3<f64>, to: &Vector3<f64>, max_step: f64) -> f64 {
         let d = (to - from).norm();
         let human = self.subject.reach_time_s * (d / 0.5).sqrt().max(0.5);

@@ -121,6 +121,8 @@ pub struct TaskEnv {
     command: Vec<f64>,
     /// The TCP set-point (hand mode: the hand pose; arm mode: the IK target).
     setpoint: Vector3<f64>,
+    /// The actor's goal for the motion under way ([`TaskEnv::set_goal`]).
+    goal: Option<Vector3<f64>>,
     routine: Routine,
     routine_object: Option<usize>,
     inspected: Vec<bool>,
@@ -138,6 +140,42 @@ pub struct TaskEnv {
     /// Arm mode, while pouring: the held bottle's mouth from the TCP and the tool axis when the
     /// tilt began.
     pour_frame: Option<(Vector3<f64>, Vector3<f64>)>,
+}
+
+/// The tool orientation the arm controllers are asked for with the set-point at `at`: pointing
+/// down at the onions; with bottles, level with a held bottle upright (tool −x up), and also along
+/// +x (the side grasp, the axis the pour tilts about) within 25 cm of a bottle on the table to
+/// grasp, during a routine, and near a container. Elsewhere the heading is free, so the arm can
+/// carry a bottle past its own base.
+fn arm_orientation(
+    kind: SceneKind,
+    scene: &Scene,
+    ooi: Option<usize>,
+    routine: Routine,
+    at: &Vector3<f64>,
+) -> Orientation {
+    match kind {
+        SceneKind::Onion => Orientation::Axis { local: Vector3::z(), world: -Vector3::z() },
+        SceneKind::Pour => {
+            let near_container = [Region::BlueContainer, Region::BlackContainer].iter().any(|r| {
+                scene.region_box(*r).is_some_and(|b| {
+                    let (lo, hi) = (b.min.xy().add_scalar(-0.1), b.max.xy().add_scalar(0.1));
+                    let p = at.xy();
+                    p.x >= lo.x && p.x <= hi.x && p.y >= lo.y && p.y <= hi.y
+                })
+            });
+            let near_grasp = scene.held().is_none()
+                && ooi.is_some_and(|i| {
+                    scene.region_of(i) == Region::Table
+                        && (scene.object_pose(i).translation.vector.xy() - at.xy()).norm() < 0.25
+                });
+            if near_grasp || routine != Routine::Free || near_container {
+                Orientation::Full(grasp_rotation(kind))
+            } else {
+                Orientation::Axis { local: -Vector3::x(), world: Vector3::z() }
+            }
+        }
+    }
 }
 
 fn grasp_rotation(kind: SceneKind) -> UnitQuaternion<f64> {
@@ -179,6 +217,7 @@ impl TaskEnv {
             controller: Box::new(DlsIkController::default()),
             command: Vec::new(),
             setpoint: Vector3::zeros(),
+            goal: None,
             routine: Routine::Free,
             routine_object: None,
             inspected: Vec::new(),
@@ -219,6 +258,13 @@ impl TaskEnv {
     /// The arm controller in use.
     pub fn controller(&self) -> &(dyn ArmController + Send) {
         self.controller.as_ref()
+    }
+
+    /// Where the actor's motion under way ends (world, m; `None`: not known), passed on to the
+    /// arm controller every step with the orientation the task asks for there
+    /// ([`ArmController::set_goal`]). Cleared by reset.
+    pub fn set_goal(&mut self, goal: Option<Vector3<f64>>) {
+        self.goal = goal;
     }
 
     /// The inspection point in front of the worker's eyes (onion line), world, m.
@@ -553,6 +599,7 @@ impl Env for TaskEnv {
         self.progress = Progress::new(n);
         self.command = scene.arm_joints().unwrap_or_default();
         self.setpoint = scene.tcp_pose().translation.vector;
+        self.goal = None;
         self.routine = Routine::Free;
         self.routine_object = None;
         self.released = None;
@@ -650,33 +697,15 @@ impl Env for TaskEnv {
                 let robot = arm.robot.clone();
                 let tcp_link = robot.link_index(arm.which.tcp_link())?;
                 let world_from_root = arm.world_from_root;
-                let orientation = match self.kind {
-                    SceneKind::Onion => Orientation::Axis { local: Vector3::z(), world: -Vector3::z() },
-                    SceneKind::Pour => {
-                        // The tool is kept level with a held bottle upright (tool −x up); it
-                        // also points along +x (the side grasp, the axis the pour tilts about)
-                        // within 25 cm of a bottle on the table to grasp, while pouring, and near a container.
-                        // Elsewhere its heading is free, so the arm can carry a bottle past its
-                        // own base.
-                        let near_container = [Region::BlueContainer, Region::BlackContainer].iter().any(|r| {
-                            scene.region_box(*r).is_some_and(|b| {
-                                let (lo, hi) = (b.min.xy().add_scalar(-0.1), b.max.xy().add_scalar(0.1));
-                                let p = self.setpoint.xy();
-                                p.x >= lo.x && p.x <= hi.x && p.y >= lo.y && p.y <= hi.y
-                            })
-                        });
-                        let near_grasp = scene.held().is_none()
-                            && ooi.is_some_and(|i| {
-                                scene.region_of(i) == Region::Table
-                                    && (scene.object_pose(i).translation.vector.xy() - self.setpoint.xy()).norm() < 0.25
-                            });
-                        if near_grasp || self.routine != Routine::Free || near_container {
-                            Orientation::Full(grasp_rotation(self.kind))
-                        } else {
-                            Orientation::Axis { local: -Vector3::x(), world: Vector3::z() }
-                        }
-                    }
-                };
+                let orientation = arm_orientation(self.kind, scene, ooi, self.routine, &self.setpoint);
+                // The actor's goal for the motion under way, with the orientation the task asks
+                // for there, for controllers that plan whole motions.
+                let goal = self.goal.map(|g| TcpTarget {
+                    position: g,
+                    orientation: arm_orientation(self.kind, scene, ooi, Routine::Free, &g),
+                    last_joint_offset: 0.0,
+                });
+                self.controller.set_goal(goal);
                 // A tool whose axis is not along +x tilts the bottle about that axis: the TCP
                 // then moves so that the bottle's mouth goes where the hand's tilt about world x
                 // takes it (it pours where the hand's would).

@@ -201,6 +201,13 @@ pub fn rollout_with(
                     p.act(&x)
                 }
             };
+            // What the actor knows of where its motion ends (the expert: its reach's end), for
+            // controllers that plan whole motions.
+            let goal = match actor {
+                Actor::Expert => expert.goal(),
+                Actor::Policy(_) => None,
+            };
+            env.set_goal(goal);
             let step = env.step(&a)?;
             previous = a;
             obs = step.obs.clone();

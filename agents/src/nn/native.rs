@@ -95,8 +95,7 @@ fn exp(x: f32) -> f32 {
     let t = x * LOG2E + ROUND;
     let n = t - ROUND;
     let r = x - n * 0.693_359_4 - n * -2.121_944_4e-4;
-    let p = ((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
-        + 1.666_666_5e-1)
+    let p = ((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r + 1.666_666_5e-1)
         * r
         + 0.5;
     let p = p * r * r + r + 1.0;
@@ -125,7 +124,8 @@ fn gate_grads_body(a: &[f32], tc: &[f32], c_prev: &[f32], dh: &[f32], dh_rec: &[
     let (dzi, rest) = dz.split_at_mut(h);
     let (dzf, rest) = rest.split_at_mut(h);
     let (dzo, dzg) = rest.split_at_mut(h);
-    let (ag, c_prev, dh, dh_rec, dc, dzg) = (&ag[..h], &c_prev[..h], &dh[..h], &dh_rec[..h], &mut dc[..h], &mut dzg[..h]);
+    let (ag, c_prev, dh, dh_rec, dc, dzg) =
+        (&ag[..h], &c_prev[..h], &dh[..h], &dh_rec[..h], &mut dc[..h], &mut dzg[..h]);
     for u in 0..h {
         let (i, f, o, g, t) = (ai[u], af[u], ao[u], ag[u], tc[u]);
         let dhu = dh[u] + dh_rec[u];
@@ -142,7 +142,15 @@ fn gate_grads(a: &[f32], tc: &[f32], c_prev: &[f32], dh: &[f32], dh_rec: &[f32],
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         #[target_feature(enable = "avx2")]
-        unsafe fn wide(a: &[f32], tc: &[f32], c_prev: &[f32], dh: &[f32], dh_rec: &[f32], dc: &mut [f32], dz: &mut [f32]) {
+        unsafe fn wide(
+            a: &[f32],
+            tc: &[f32],
+            c_prev: &[f32],
+            dh: &[f32],
+            dh_rec: &[f32],
+            dc: &mut [f32],
+            dz: &mut [f32],
+        ) {
             gate_grads_body(a, tc, c_prev, dh, dh_rec, dc, dz)
         }
         // SAFETY: the processor has AVX2 (checked above).
@@ -193,7 +201,14 @@ fn cell_step(z: &mut [f32], c_prev: Option<&[f32]>, c: &mut [f32], tc: &mut [f32
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         #[target_feature(enable = "avx2")]
-        unsafe fn wide(z: &mut [f32], c_prev: Option<&[f32]>, c: &mut [f32], tc: &mut [f32], hidden: &mut [f32], h: usize) {
+        unsafe fn wide(
+            z: &mut [f32],
+            c_prev: Option<&[f32]>,
+            c: &mut [f32],
+            tc: &mut [f32],
+            hidden: &mut [f32],
+            h: usize,
+        ) {
             cell_step_body(z, c_prev, c, tc, hidden, h)
         }
         // SAFETY: the processor has AVX2 (checked above).
@@ -225,15 +240,7 @@ impl Dense {
     /// Gradients of `W` and `b` for the output gradient `dy`, and the input's when asked.
     fn backward(&self, x: &[f32], dy: &[f32], rows: usize, input_grad: bool) -> (Dense, Option<Vec<f32>>) {
         let mut dw = vec![0.0; self.d_in * self.d_out];
-        matmul(
-            self.d_in,
-            self.d_out,
-            rows,
-            &mut dw,
-            false,
-            View::transposed(x, self.d_in),
-            View::rows(dy, self.d_out),
-        );
+        matmul(self.d_in, self.d_out, rows, &mut dw, false, View::transposed(x, self.d_in), View::rows(dy, self.d_out));
         let mut db = vec![0.0f32; self.d_out];
         for row in dy.chunks(self.d_out) {
             for (s, v) in db.iter_mut().zip(row) {
@@ -466,10 +473,18 @@ impl SeqNet {
             .collect();
         let (g_out, d_a2) = self.out.backward(&a2, &d_pred, batch, true);
         let mut d_a2 = d_a2.expect("asked");
-        d_a2.iter_mut().zip(&a2).for_each(|(g, a)| if *a <= 0.0 { *g = 0.0 });
+        d_a2.iter_mut().zip(&a2).for_each(|(g, a)| {
+            if *a <= 0.0 {
+                *g = 0.0
+            }
+        });
         let (g_fc2, d_a1) = self.fc2.backward(&a1, &d_a2, batch, true);
         let mut d_a1 = d_a1.expect("asked");
-        d_a1.iter_mut().zip(&a1).for_each(|(g, a)| if *a <= 0.0 { *g = 0.0 });
+        d_a1.iter_mut().zip(&a1).for_each(|(g, a)| {
+            if *a <= 0.0 {
+                *g = 0.0
+            }
+        });
         let (g_fc1, d_features) = self.fc1.backward(&features, &d_a1, batch, true);
         let d_features = d_features.expect("asked");
         let mut d_past = vec![0.0f32; batch * h_past];
@@ -551,7 +566,11 @@ mod tests {
     }
 
     fn values(grads: &GradientsParams, id: ParamId, rank: usize) -> Vec<f32> {
-        let t = if rank == 2 { grads.get::<2>(id).map(|t| t.into_data()) } else { grads.get::<1>(id).map(|t| t.into_data()) };
+        let t = if rank == 2 {
+            grads.get::<2>(id).map(|t| t.into_data())
+        } else {
+            grads.get::<1>(id).map(|t| t.into_data())
+        };
         t.expect("a gradient for every parameter").try_to_vec::<f32>().expect("f32")
     }
 

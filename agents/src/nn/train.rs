@@ -77,7 +77,12 @@ pub trait Regressor: Module + Clone {
 
     /// The mean squared error of the samples `idx` and its gradients, computed without the
     /// autodiff graph where the network has such a kernel (`None`: it has not).
-    fn direct_grads(&self, _data: &Samples, _idx: &[usize], _device: &Device) -> Option<Result<(f64, GradientsParams)>> {
+    fn direct_grads(
+        &self,
+        _data: &Samples,
+        _idx: &[usize],
+        _device: &Device,
+    ) -> Option<Result<(f64, GradientsParams)>> {
         None
     }
 }

@@ -27,9 +27,18 @@
 //! - planning is bounded by iterations, not wall time, so a seed gives the same path on any
 //!   machine; the planners' seed is the controller's seed plus the step count.
 //!
-//! This differs from the paper's set-up, where MoveIt plans once per sub-task (to the grasp,
-//! the inspection, the release) and executes the whole trajectory; here the policy gives a
-//! target every 100 ms and the planner's path is followed towards it.
+//! Two ways of following the actor ([`Execution`]):
+//! - [`Execution::SubTask`], the paper's set-up (MoveIt plans once per sub-task and executes
+//!   the whole trajectory): when the actor says where its motion ends
+//!   ([`ArmController::set_goal`]: the simulated expert gives each reach's end — above the
+//!   onion, the grasp, the lift, the inspection point, the bin, the tray, the container), the
+//!   controller plans from its command to that goal's IK solution once, always with the planner
+//!   (no straight-line shortcut: what the planner finds, simplified), and follows that path at
+//!   the joints' velocity limits until the goal changes by more than 1 cm; the per-step targets
+//!   are then ignored. While the task's routines turn the last joint (inspecting, pouring), and
+//!   when the actor gives no goal (a learned policy) or the goal cannot be planned to, it
+//!   works per step.
+//! - [`Execution::PerStep`]: every step towards that step's target, as described above.
 
 use std::time::Duration;
 
@@ -64,6 +73,28 @@ impl PlannerKind {
     }
 }
 
+/// How a planning baseline follows the actor (see the module's description).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Execution {
+    /// One plan per sub-task goal, executed whole; per step without a goal.
+    SubTask,
+    /// Towards every step's target.
+    PerStep,
+}
+
+impl Execution {
+    /// The name in settings and reports (`subtask`, `step`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Execution::SubTask => "subtask",
+            Execution::PerStep => "step",
+        }
+    }
+}
+
+/// A goal that moved less than this is the same sub-task, m.
+pub const SAME_GOAL_M: f64 = 0.01;
+
 /// Counters of a planning controller since its last reset.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PlannerCounters {
@@ -75,6 +106,17 @@ pub struct PlannerCounters {
     pub held: usize,
     /// Steps that started in collision and moved straight.
     pub stuck: usize,
+    /// Sub-task goals planned to (a path found).
+    pub subtask_plans: usize,
+    /// Sub-task goals not planned to (unreachable, colliding, or no path): per step instead.
+    pub subtask_failed: usize,
+}
+
+/// A sub-task's motion: its goal and the planned path (`None`: it could not be planned).
+struct Motion {
+    goal: Vector3<f64>,
+    path: Option<Vec<Vec<f64>>>,
+    elapsed: f64,
 }
 
 /// A planning baseline as an [`ArmController`].
@@ -90,6 +132,9 @@ pub struct PlannerController {
     home: Option<Vec<f64>>,
     steps: u64,
     seed: u64,
+    execution: Execution,
+    goal: Option<TcpTarget>,
+    motion: Option<Motion>,
     /// What the controller did, since the last reset.
     pub counters: PlannerCounters,
 }
@@ -120,8 +165,135 @@ impl PlannerController {
             home: None,
             steps: 0,
             seed,
+            execution: Execution::PerStep,
+            goal: None,
+            motion: None,
             counters: PlannerCounters::default(),
         })
+    }
+
+    /// The same controller following the actor as `execution` says.
+    pub fn with_execution(mut self, execution: Execution) -> PlannerController {
+        self.execution = execution;
+        self
+    }
+
+    /// How it follows the actor.
+    pub fn execution(&self) -> Execution {
+        self.execution
+    }
+
+    /// The goal configuration of `target` (full-chain IK from the last goal's solution, then
+    /// from the episode's first configuration), or `None` when the IK misses it or it collides.
+    fn goal_configuration(
+        &mut self,
+        robot: &Robot,
+        tcp_link: usize,
+        world_from_root: &Isometry3<f64>,
+        q: &[f64],
+        target: &TcpTarget,
+    ) -> Result<Option<Vec<f64>>, EnvError> {
+        let start = self.base.clone().filter(|b| b.len() == q.len()).unwrap_or_else(|| q.to_vec());
+        let home = self.home.get_or_insert_with(|| q.to_vec()).clone();
+        let mut solution = tcp_ik(robot, tcp_link, world_from_root, target, &start, &self.ik)?;
+        if !solution.converged {
+            // The goal may be any IK solution: the planner finds the way to it.
+            let again = tcp_ik(robot, tcp_link, world_from_root, target, &home, &self.ik)?;
+            if again.converged {
+                solution = again;
+            }
+        }
+        let mut goal = solution.q.clone();
+        target.turn_last_joint(robot, &mut goal);
+        if !solution.converged || !self.checker.is_free(&goal) {
+            return Ok(None);
+        }
+        self.base = Some(solution.q);
+        Ok(Some(goal))
+    }
+
+    /// A planned, simplified joint path from `q` to `goal`, or `None`.
+    #[allow(clippy::too_many_arguments)]
+    fn plan(
+        &self,
+        robot: &Robot,
+        tcp_link: usize,
+        world_from_root: &Isometry3<f64>,
+        q: &[f64],
+        goal: &[f64],
+        target: &TcpTarget,
+        cfg: &PlannerConfig,
+    ) -> Option<Vec<Vec<f64>>> {
+        let step = self.resolution();
+        let raw = match self.kind {
+            PlannerKind::RrtConnect => self.joint_path(q, goal, cfg),
+            PlannerKind::Rrt => {
+                // The workspace path ends at the target's IK from the last node: join the goal.
+                self.workspace_path(robot, tcp_link, world_from_root, q, target, cfg).and_then(|mut p| {
+                    let last = p.last().expect("starts with q").clone();
+                    if motion_valid(&self.checker, &last, goal, step) {
+                        p.push(goal.to_vec());
+                        Some(p)
+                    } else {
+                        None
+                    }
+                })
+            }
+        }?;
+        Some(simplify(&self.checker, &raw, step, cfg.seed, Duration::from_secs(3600)))
+    }
+
+    /// The sub-task motion's command for this step, or `None` to work per step.
+    fn subtask_command(
+        &mut self,
+        robot: &Robot,
+        tcp_link: usize,
+        world_from_root: &Isometry3<f64>,
+        q: &[f64],
+        target: &TcpTarget,
+    ) -> Result<Option<Vec<f64>>, EnvError> {
+        let Some(goal_target) = self.goal.filter(|_| target.last_joint_offset == 0.0) else {
+            self.motion = None;
+            return Ok(None);
+        };
+        let goal = goal_target.position;
+        if self.motion.as_ref().is_none_or(|m| (m.goal - goal).norm() > SAME_GOAL_M) {
+            // A goal the arm cannot take (it collides, or the IK misses it: the bottom of the
+            // tray with the gripper's clearance) is replaced by the nearest point short of it on
+            // the way from the tool that it can, in tenths of the way.
+            let tcp = (world_from_root * robot.link_poses_unchecked(q)[tcp_link]).translation.vector;
+            let mut reachable = None;
+            for tenth in (1..=10).rev() {
+                let p = tcp + (goal - tcp) * (tenth as f64 / 10.0);
+                let to = TcpTarget { position: p, ..goal_target };
+                if let Some(g) = self.goal_configuration(robot, tcp_link, world_from_root, q, &to)? {
+                    reachable = Some((g, to));
+                    break;
+                }
+            }
+            let path = match reachable {
+                Some((g, _)) if !self.checker.is_free(q) => {
+                    self.counters.stuck += 1;
+                    Some(vec![q.to_vec(), g])
+                }
+                Some((g, to)) => {
+                    let cfg = PlannerConfig { seed: self.seed.wrapping_add(self.steps), ..self.config.clone() };
+                    self.plan(robot, tcp_link, world_from_root, q, &g, &to, &cfg)
+                }
+                None => None,
+            };
+            if path.is_some() {
+                self.counters.subtask_plans += 1;
+            } else {
+                self.counters.subtask_failed += 1;
+            }
+            self.motion = Some(Motion { goal, path, elapsed: 0.0 });
+        }
+        let velocity: Vec<f64> = robot.limits().iter().map(|l| l.velocity).collect();
+        let m = self.motion.as_mut().expect("set above");
+        let Some(path) = &m.path else { return Ok(None) };
+        m.elapsed += CONTROL_PERIOD;
+        Ok(Some(point_at(path, &velocity, m.elapsed)))
     }
 
     fn resolution(&self) -> f64 {
@@ -231,23 +403,15 @@ impl ArmController for PlannerController {
             )));
         }
         self.steps += 1;
-        let start = self.base.clone().filter(|b| b.len() == q.len()).unwrap_or_else(|| q.to_vec());
-        let home = self.home.get_or_insert_with(|| q.to_vec()).clone();
-        let mut solution = tcp_ik(robot, tcp_link, world_from_root, target, &start, &self.ik)?;
-        if !solution.converged {
-            // The goal may be any IK solution: the planner finds the way to it.
-            let again = tcp_ik(robot, tcp_link, world_from_root, target, &home, &self.ik)?;
-            if again.converged {
-                solution = again;
-            }
+        if self.execution == Execution::SubTask
+            && let Some(cmd) = self.subtask_command(robot, tcp_link, world_from_root, q, target)?
+        {
+            return Ok(cmd);
         }
-        let mut goal = solution.q.clone();
-        target.turn_last_joint(robot, &mut goal);
-        if !solution.converged || !self.checker.is_free(&goal) {
+        let Some(goal) = self.goal_configuration(robot, tcp_link, world_from_root, q, target)? else {
             self.counters.held += 1;
             return Ok(q.to_vec());
-        }
-        self.base = Some(solution.q);
+        };
         if !self.checker.is_free(q) {
             self.counters.stuck += 1;
             return Ok(goal);
@@ -258,27 +422,12 @@ impl ArmController for PlannerController {
             vec![q.to_vec(), goal.clone()]
         } else {
             let cfg = PlannerConfig { seed: self.seed.wrapping_add(self.steps), ..self.config.clone() };
-            let raw = match self.kind {
-                PlannerKind::RrtConnect => self.joint_path(q, &goal, &cfg),
-                PlannerKind::Rrt => {
-                    // The workspace path ends at the target's IK from the last node: join the goal.
-                    self.workspace_path(robot, tcp_link, world_from_root, q, target, &cfg).and_then(|mut p| {
-                        let last = p.last().expect("starts with q").clone();
-                        if motion_valid(&self.checker, &last, &goal, step) {
-                            p.push(goal.clone());
-                            Some(p)
-                        } else {
-                            None
-                        }
-                    })
-                }
-            };
-            let Some(raw) = raw else {
+            let Some(path) = self.plan(robot, tcp_link, world_from_root, q, &goal, target, &cfg) else {
                 self.counters.held += 1;
                 return Ok(q.to_vec());
             };
             self.counters.planned += 1;
-            simplify(&self.checker, &raw, step, cfg.seed, Duration::from_secs(3600))
+            path
         };
         let velocity: Vec<f64> = robot.limits().iter().map(|l| l.velocity).collect();
         Ok(point_at(&path, &velocity, CONTROL_PERIOD))
@@ -288,7 +437,13 @@ impl ArmController for PlannerController {
         self.base = None;
         self.home = None;
         self.steps = 0;
+        self.goal = None;
+        self.motion = None;
         self.counters = PlannerCounters::default();
+    }
+
+    fn set_goal(&mut self, goal: Option<TcpTarget>) {
+        self.goal = goal;
     }
 
     fn name(&self) -> &'static str {

@@ -313,6 +313,16 @@ pub enum ControllerName {
     Dls,
 }
 
+/// How the planning baselines follow the actor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PlanningName {
+    /// A plan towards every step's target (the straight joint motion when it is free).
+    Step,
+    /// One plan per sub-task goal (each of the expert's reaches), executed whole: the paper's
+    /// set-up. A learned policy gives no goals: per step.
+    Subtask,
+}
+
 /// `virl rollout`.
 #[derive(Args, Debug)]
 pub struct RolloutArgs {
@@ -322,6 +332,9 @@ pub struct RolloutArgs {
     /// The arm controller(s), comma separated.
     #[arg(long, value_delimiter = ',', default_value = "mapper,dls")]
     controller: Vec<ControllerName>,
+    /// How RRT and RRT-Connect follow the actor.
+    #[arg(long, value_enum, default_value = "step")]
+    planning: PlanningName,
     /// Episodes per controller.
     #[arg(long, default_value_t = 5, allow_hyphen_values = true)]
     episodes: usize,
@@ -402,9 +415,13 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         let (name, controller): (&str, Box<dyn virl_env::ArmController + Send>) = match c {
             ControllerName::Dls => ("dls", Box::new(virl_env::DlsIkController::default())),
             ControllerName::Rrt | ControllerName::RrtConnect => {
-                use virl_agents::planning::controller::{PlannerController, PlannerKind};
+                use virl_agents::planning::controller::{Execution, PlannerController, PlannerKind};
                 let k = if *c == ControllerName::Rrt { PlannerKind::Rrt } else { PlannerKind::RrtConnect };
-                (k.name(), Box::new(PlannerController::new(k, &spec, args.seed)?))
+                let execution = match args.planning {
+                    PlanningName::Subtask => Execution::SubTask,
+                    PlanningName::Step => Execution::PerStep,
+                };
+                (k.name(), Box::new(PlannerController::new(k, &spec, args.seed)?.with_execution(execution)))
             }
             ControllerName::Mapper => {
                 let Some(fk_dir) = &args.fk else {
