@@ -250,3 +250,21 @@ fn the_sweep_scores_every_method_and_plots(
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
+
+#[test]
+fn the_offline_window_defaults_to_20_and_older_settings_keep_their_window() {
+    use virl_agents::infill::InfillConfig;
+    assert_eq!(InfillConfig::default().offline_window(), 20);
+    // A model folder's settings from before `offline_window` existed: the offline network was
+    // trained on `window` frames a side and must be fed that many.
+    let old: InfillConfig = serde_json::from_str(
+        r#"{"window": 10, "synthetic_gap_rate": 0.05, "max_gap": 10, "mask_draws": 2, "feedback_rounds": 2}"#,
+    )
+    .unwrap();
+    assert_eq!(old.offline_window(), 10);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cfg.json");
+    std::fs::write(&path, r#"{"infill": {"offline_window": 1}}"#).unwrap();
+    let e = RunConfig::from_file(&path).unwrap_err().to_string();
+    assert!(e.contains("cfg.json") && e.contains("infill.offline_window") && e.contains("2..=200"), "{e}");
+}

@@ -144,11 +144,12 @@ fn fill_counted(
         (0..n).map(|f| std::array::from_fn(|k| series[k][f].unwrap_or([0.0; 3]))).collect();
     let mask: Vec<[bool; 4]> = (0..n).map(|f| std::array::from_fn(|k| series[k][f].is_none())).collect();
     let known = interpolated(&values, &mask);
-    let mut batch = Samples::new(2 * w, OFFLINE_FEATURES, KP_VALUES);
+    let ow = model.config.infill.offline_window();
+    let mut batch = Samples::new(2 * ow, OFFLINE_FEATURES, KP_VALUES);
     let mut at = Vec::new();
     for f in 0..n {
         if mask[f].iter().any(|m| *m) {
-            let (x, anchor, usable) = offline_features(&known, f, w);
+            let (x, anchor, usable) = offline_features(&known, f, ow);
             if usable.iter().zip(&mask[f]).any(|(u, m)| *u && *m) {
                 batch.push(&x, &[0.0; KP_VALUES]);
                 at.push((f, anchor, usable));

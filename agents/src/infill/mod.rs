@@ -41,8 +41,14 @@ use crate::nn::{Normalizer, Samples, SeqRegressor, SeqRegressorConfig};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct InfillConfig {
-    /// Frames of history (and, offline, of future) the models see (the paper's 10).
+    /// Frames of history the causal and object models see (the paper's 10); also where scoring
+    /// starts and ends in an episode.
     pub window: usize,
+    /// Frames the offline keypoint model sees on each side of a gap (`null`: `window`; files
+    /// written before this setting existed have none and keep `window`). Default 20: the pelvis's
+    /// vertical sway has a period of 17 frames, and the offline model fits it from both sides.
+    #[serde(default)]
+    pub offline_window: Option<usize>,
     /// Probability per frame and keypoint of starting a synthetic gap in training (0.05).
     pub synthetic_gap_rate: f64,
     /// Longest synthetic gap, frames (10).
@@ -57,7 +63,21 @@ pub struct InfillConfig {
 
 impl Default for InfillConfig {
     fn default() -> Self {
-        InfillConfig { window: 10, synthetic_gap_rate: 0.05, max_gap: 10, mask_draws: 2, feedback_rounds: 2 }
+        InfillConfig {
+            window: 10,
+            offline_window: Some(20),
+            synthetic_gap_rate: 0.05,
+            max_gap: 10,
+            mask_draws: 2,
+            feedback_rounds: 2,
+        }
+    }
+}
+
+impl InfillConfig {
+    /// The offline model's window on each side of a gap.
+    pub fn offline_window(&self) -> usize {
+        self.offline_window.unwrap_or(self.window)
     }
 }
 
@@ -284,7 +304,7 @@ fn offline_features(known: &[Known], f: usize, window: usize) -> (Vec<f32>, [[f6
 /// Offline keypoint training samples: every frame with a masked keypoint that has detections
 /// on both sides, from the detections (gaps interpolated), against the true keypoints.
 pub fn offline_samples(tracks: &[Track], cfg: &InfillConfig, seed: u64) -> Samples {
-    let w = cfg.window;
+    let w = cfg.offline_window();
     let mut s = Samples::new(2 * w, OFFLINE_FEATURES, KP_VALUES);
     let mut rng = StdRng::seed_from_u64(seed ^ 0x0ff1_11e5);
     for t in tracks {
@@ -433,11 +453,12 @@ pub fn score_keypoints(
         }
         if let Some(model) = offline {
             let known = interpolated(&values, &mask);
-            let mut batch = Samples::new(2 * w, OFFLINE_FEATURES, KP_VALUES);
+            let ow = cfg.offline_window();
+            let mut batch = Samples::new(2 * ow, OFFLINE_FEATURES, KP_VALUES);
             let mut at = Vec::new();
             for f in 0..t.len() {
                 if (0..4).any(|k| is_scored(k, f)) {
-                    let (x, a, _) = offline_features(&known, f, w);
+                    let (x, a, _) = offline_features(&known, f, ow);
                     batch.push(&x, &[0.0; KP_VALUES]);
                     at.push((f, a));
                 }

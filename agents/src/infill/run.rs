@@ -81,6 +81,11 @@ impl RunConfig {
         if !(2..=200).contains(&w) {
             return Err(Error::invalid("infill.window", format!("{w}: must be in 2..=200")));
         }
+        if let Some(ow) = self.infill.offline_window
+            && !(2..=200).contains(&ow)
+        {
+            return Err(Error::invalid("infill.offline_window", format!("{ow}: must be in 2..=200")));
+        }
         if !(0.0..=0.5).contains(&self.infill.synthetic_gap_rate) {
             return Err(Error::invalid("infill.synthetic_gap_rate", "must be in [0, 0.5]"));
         }
