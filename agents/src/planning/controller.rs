@@ -37,8 +37,10 @@
 //!   the joints' velocity limits until the goal changes by more than 1 cm; the per-step targets
 //!   are then ignored. While the task's routines turn the last joint (inspecting, pouring), and
 //!   when the actor gives no goal (a learned policy) or the goal cannot be planned to, it
-//!   works per step.
-//! - [`Execution::PerStep`]: every step towards that step's target, as described above.
+//!   works per step. A goal that collides or that the IK misses is replaced by the nearest
+//!   point short of it, in tenths of the way from the tool.
+//! - [`Execution::PerStep`] (the default): every step towards that step's target, as described
+//!   above.
 
 use std::time::Duration;
 
