@@ -22,7 +22,7 @@ use anyhow::{Context, Result, bail};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
-use virl_agents::rl::bc::{Extras, Pairs, grasp_offset_of, merge, pairs_of, read_folder};
+use virl_agents::rl::bc::{Extras, Pairs, Smoothing, grasp_offset_of, merge, pairs_of, read_folder};
 use virl_agents::rl::lba::{DEADBAND, agreement};
 
 const EXTRAS: Extras = Extras { previous_action: true, held: true };
@@ -33,7 +33,7 @@ fn load(dir: &Path, offset: Option<[f64; 3]>) -> Result<(Pairs, [f64; 3])> {
         Some(o) => o,
         None => grasp_offset_of(&demos).context("too few held steps to calibrate the hand")?,
     };
-    Ok((merge(&pairs_of(&demos, offset, false)), offset))
+    Ok((merge(&pairs_of(&demos, offset, Smoothing::NONE)), offset))
 }
 
 /// Indices of steps with the expert's action.

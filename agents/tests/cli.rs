@@ -426,6 +426,21 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     assert_eq!(saved["input"]["mean"].as_array().unwrap().len(), 13);
     let ep = json(&["eval", "--model", &s(&prev), "--demos", &s(&test), "--json"]);
     assert!((0.0..=1.0).contains(&ep["lba"].as_f64().unwrap()) && ep["steps"] == e["steps"], "{ep}");
+    // Denoised perceived hand: the setting is saved beside the policy and the evaluation applies
+    // it to the held-out folder too (same steps, other perceived actions than undenoised).
+    let tv = dir.path().join("bc_tv");
+    std::fs::write(&cfg, r#"{"max_epochs": 5, "previous_action": true, "denoise": 0.003}"#).unwrap();
+    json(&["train", "bc", "--task", "onion", "--demos", &s(&train), "--out", &s(&tv), "--config", &s(&cfg), "--json"]);
+    let saved: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(tv.join("bc.json")).unwrap()).unwrap();
+    assert_eq!(saved["config"]["denoise"], 0.003, "{}", saved["config"]);
+    let et = json(&["eval", "--model", &s(&tv), "--demos", &s(&test), "--json"]);
+    assert_eq!(et["steps"], ep["steps"], "{et}");
+    assert_ne!(et["lba_perceived_action"], ep["lba_perceived_action"], "{et}");
+    std::fs::write(&cfg, r#"{"denoise": -0.001}"#).unwrap();
+    fails(
+        &["train", "bc", "--task", "onion", "--demos", &s(&train), "--out", &s(&tv), "--config", &s(&cfg), "--force"],
+        &["bc.json", "denoise"],
+    );
     // Both policies drive the arm in a rollout, the same twice; a policy of the other task is refused.
     for policy in [&model, &prev] {
         let args =

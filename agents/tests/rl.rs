@@ -74,12 +74,12 @@ fn onion_folders(dir: &std::path::Path) -> (virl_scenes::SceneSpec, std::path::P
 
 #[test]
 fn airl_on_onion_demonstrations_learns_the_humans_actions() {
-    use virl_agents::rl::bc::{Baselines, Extras, evaluate as lba, grasp_offset, load_pairs};
+    use virl_agents::rl::bc::{Baselines, Extras, Smoothing, evaluate as lba, grasp_offset, load_pairs};
     use virl_agents::rl::task_airl::{TaskAirlConfig, train_task_airl};
     let dir = tempfile::tempdir().unwrap();
     let (spec, train, test) = onion_folders(dir.path());
     let offset = grasp_offset(&train).unwrap().expect("closed grips in view");
-    let episodes = load_pairs(&train, offset, false).unwrap();
+    let episodes = load_pairs(&train, offset, Smoothing::NONE).unwrap();
     let mut cfg = TaskAirlConfig::default();
     cfg.airl.ppo.n_steps = 512;
     cfg.airl.ppo.batch_size = 128;
@@ -91,7 +91,7 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     assert_eq!(report.airl.timesteps, 4096);
     assert_eq!(report.validation_lba.len(), 1 + 8);
     assert!(report.airl.disc_loss.iter().all(|l| l.is_finite()), "{:?}", report.airl.disc_loss);
-    let e = lba(&policy, &load_pairs(&test, offset, false).unwrap(), &Baselines::of(&episodes), 0).unwrap();
+    let e = lba(&policy, &load_pairs(&test, offset, Smoothing::NONE).unwrap(), &Baselines::of(&episodes), 0).unwrap();
     // The floor: well above the majority class on new seeds (measured: about 50 % against 28.5 %).
     assert!(e.lba > e.majority_lba + 0.15, "{e:?}");
     // Same seed, same policy (a device seeded otherwise changes nothing).
@@ -150,13 +150,13 @@ fn the_hand_is_calibrated_to_the_grasp_point_from_perception_alone() {
 
 #[test]
 fn map_birl_on_onion_demonstrations_learns_the_humans_actions() {
-    use virl_agents::rl::bc::{evaluate as lba, grasp_offset, pairs_of, read_folder};
+    use virl_agents::rl::bc::{Smoothing, evaluate as lba, grasp_offset, pairs_of, read_folder};
     use virl_agents::rl::birl::{BirlConfig, load, save, train_birl};
     let dir = tempfile::tempdir().unwrap();
     let (_, train, test) = onion_folders(dir.path());
     let offset = grasp_offset(&train).unwrap().expect("closed grips in view");
     let demos = read_folder(&train).unwrap().1;
-    let episodes = pairs_of(&demos, offset, false);
+    let episodes = pairs_of(&demos, offset, Smoothing::NONE);
     let cfg = BirlConfig { passes: 2, iterations: 30, ..BirlConfig::default() };
     let mut stages = Vec::new();
     let (policy, file) = train_birl(&demos, &episodes, offset, &cfg, 0, |s, _, _| stages.push(s.to_string())).unwrap();
@@ -167,7 +167,7 @@ fn map_birl_on_onion_demonstrations_learns_the_humans_actions() {
     // Gradient ascent raises the log posterior.
     let lp = &r.log_posterior;
     assert!(lp.iter().all(|l| l.is_finite()) && lp[lp.len() - 1] > lp[0] + 0.1, "{lp:?}");
-    let held_out = pairs_of(&read_folder(&test).unwrap().1, offset, false);
+    let held_out = pairs_of(&read_folder(&test).unwrap().1, offset, Smoothing::NONE);
     let e = lba(&policy, &held_out, &file.baselines, 0).unwrap();
     // The floor: well above the majority class on new seeds (measured: 60.5 % against 28.5 %).
     assert!(e.lba > e.majority_lba + 0.2, "{e:?}");
@@ -226,7 +226,7 @@ fn airl_with_a_trpo_generator_keeps_each_step_within_the_kl_bound() {
 
 #[test]
 fn behaviour_cloning_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
-    use virl_agents::rl::bc::{BcCheckpoint, BcConfig, grasp_offset, load_pairs, train_bc, train_bc_with};
+    use virl_agents::rl::bc::{BcCheckpoint, BcConfig, Smoothing, grasp_offset, load_pairs, train_bc, train_bc_with};
     use virl_env::demos::write_demos;
     use virl_env::fsio::Existing;
     let dir = tempfile::tempdir().unwrap();
@@ -235,7 +235,7 @@ fn behaviour_cloning_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
     let noise = virl_env::perception::NoiseModel::default();
     write_demos(&spec, &virl_env::expert::subjects()[0], 3, 4, &demos, &noise, Existing::Refuse, |_| {}, |_, _| Ok(()))
         .unwrap();
-    let episodes = load_pairs(&demos, grasp_offset(&demos).unwrap().unwrap(), false).unwrap();
+    let episodes = load_pairs(&demos, grasp_offset(&demos).unwrap().unwrap(), Smoothing::NONE).unwrap();
     let cfg = BcConfig { max_epochs: 6, patience: 100, held: true, previous_action: true, ..BcConfig::default() };
     let dev = device(0);
     let probe = [0.2; 14];

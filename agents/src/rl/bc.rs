@@ -109,13 +109,16 @@ impl Extras {
 }
 
 impl Pairs {
-    fn extend(&mut self, d: &Demonstration, ee_offset: [f64; 3], smooth: bool) {
+    fn extend(&mut self, d: &Demonstration, ee_offset: [f64; 3], smoothing: Smoothing) {
         let (mut prev, mut prev_true) = ([0.0; 3], [0.0; 3]);
         let mut ees: Vec<Option<[f64; 3]>> = d.steps.iter().map(|s| s.s.ee).collect();
         let mut objects: Vec<Option<[f64; 3]>> = d.steps.iter().map(|s| s.s.object).collect();
-        if smooth {
+        if smoothing.savitzky_golay {
             ees = savitzky_golay(&ees, f64::INFINITY);
             objects = savitzky_golay(&objects, SMOOTH_SAME_OBJECT);
+        }
+        if let Some(lambda) = smoothing.total_variation {
+            ees = super::denoise::total_variation_3d(&ees, lambda);
         }
         for (f, s) in d.steps.iter().enumerate() {
             let a = match (ees[f], ees.get(f + 1).copied().flatten()) {
@@ -161,6 +164,23 @@ impl Pairs {
     }
 }
 
+/// How perceived positions are smoothed before a learner sees them (after recording: frames
+/// after a step are fair to use, as the offline in-fill uses them).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Smoothing {
+    /// A five-frame Savitzky–Golay smoothing of the end effector and the object
+    /// ([`savitzky_golay`]).
+    pub savitzky_golay: bool,
+    /// Total-variation denoising of the end effector with this weight, m
+    /// ([`super::denoise::total_variation`]), after the Savitzky–Golay smoothing if both are on.
+    pub total_variation: Option<f64>,
+}
+
+impl Smoothing {
+    /// No smoothing: the positions as perceived.
+    pub const NONE: Smoothing = Smoothing { savitzky_golay: false, total_variation: None };
+}
+
 /// Positions within this of each other over a smoothing window are taken for one object, m
 /// (the object of interest may switch between objects; no window straddles a switch).
 const SMOOTH_SAME_OBJECT: f64 = 0.05;
@@ -190,10 +210,10 @@ pub fn savitzky_golay(x: &[Option<[f64; 3]>], spread: f64) -> Vec<Option<[f64; 3
 
 /// The pairs of every episode of a folder, one `Pairs` per episode, the perceived end effector
 /// moved by `ee_offset` (the hand-to-grasp-point calibration, [`grasp_offset`]), and with
-/// `smooth` the perceived positions smoothed ([`savitzky_golay`]) and the actions taken from the
-/// smoothed end effector.
-pub fn load_pairs(dir: &Path, ee_offset: [f64; 3], smooth: bool) -> Result<Vec<Pairs>> {
-    Ok(pairs_of(&read_folder(dir)?.1, ee_offset, smooth))
+/// the perceived positions smoothed as `smoothing` says and the actions taken from the smoothed
+/// end effector.
+pub fn load_pairs(dir: &Path, ee_offset: [f64; 3], smoothing: Smoothing) -> Result<Vec<Pairs>> {
+    Ok(pairs_of(&read_folder(dir)?.1, ee_offset, smoothing))
 }
 
 /// Every episode of a validated folder and its file, in the index's order.
@@ -204,12 +224,12 @@ pub fn read_folder(dir: &Path) -> Result<(Vec<std::path::PathBuf>, Vec<Demonstra
 }
 
 /// [`load_pairs`] of episodes already read.
-pub fn pairs_of(demos: &[Demonstration], ee_offset: [f64; 3], smooth: bool) -> Vec<Pairs> {
+pub fn pairs_of(demos: &[Demonstration], ee_offset: [f64; 3], smoothing: Smoothing) -> Vec<Pairs> {
     demos
         .iter()
         .map(|d| {
             let mut p = Pairs::default();
-            p.extend(d, ee_offset, smooth);
+            p.extend(d, ee_offset, smoothing);
             p
         })
         .collect()
@@ -269,12 +289,31 @@ pub struct BcConfig {
     /// Smooth the perceived positions before learning and evaluating ([`savitzky_golay`]); the
     /// actions are then the smoothed end effector's steps. Off by default.
     pub smooth: bool,
+    /// Total-variation denoising of the perceived end effector before learning and evaluating,
+    /// its weight λ in m ([`super::denoise`]; null: off, the default); the actions are then the
+    /// denoised end effector's steps.
+    pub denoise: Option<f64>,
 }
 
 impl BcConfig {
     /// The policy's extras.
     pub fn extras(&self) -> Extras {
         Extras { previous_action: self.previous_action, held: self.held }
+    }
+
+    /// Checks the settings the learner itself does not: the denoising weight.
+    pub fn validate(&self) -> Result<()> {
+        if let Some(l) = self.denoise
+            && !(l > 0.0 && l <= 0.1)
+        {
+            return Err(Error::invalid("config", format!("denoise = {l}: the weight must be in (0, 0.1] m, or null")));
+        }
+        Ok(())
+    }
+
+    /// How the perceived positions are smoothed.
+    pub fn smoothing(&self) -> Smoothing {
+        Smoothing { savitzky_golay: self.smooth, total_variation: self.denoise }
     }
 }
 
@@ -291,6 +330,7 @@ impl Default for BcConfig {
             held: false,
             calibrate: true,
             smooth: false,
+            denoise: None,
         }
     }
 }

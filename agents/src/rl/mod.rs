@@ -5,6 +5,7 @@ pub mod actor;
 pub mod airl;
 pub mod bc;
 pub mod birl;
+pub mod denoise;
 pub mod gae;
 pub mod lba;
 pub mod policy;
@@ -25,8 +26,8 @@ pub struct LoadedPolicy {
     pub baselines: bc::Baselines,
     /// The hand-to-grasp-point calibration of the perceived end effector, m.
     pub ee_offset: [f64; 3],
-    /// Whether perceived positions are smoothed before it sees them.
-    pub smooth: bool,
+    /// How perceived positions are smoothed before it sees them.
+    pub smoothing: bc::Smoothing,
 }
 
 /// Loads the policy in `dir`: MAP-BIRL's (`birl.json`) or a cloned or AIRL network
@@ -40,7 +41,7 @@ pub fn load_policy(dir: &std::path::Path, device: &burn::prelude::Device) -> cra
             algo: "birl".into(),
             baselines: f.baselines,
             ee_offset: f.ee_offset,
-            smooth: false,
+            smoothing: bc::Smoothing::NONE,
         });
     }
     let (p, f) = bc::load(dir, device)?;
@@ -50,6 +51,6 @@ pub fn load_policy(dir: &std::path::Path, device: &burn::prelude::Device) -> cra
         algo: f.algo,
         baselines: f.baselines,
         ee_offset: f.ee_offset,
-        smooth: f.config.smooth,
+        smoothing: f.config.smoothing(),
     })
 }

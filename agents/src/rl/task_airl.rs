@@ -117,6 +117,7 @@ impl TaskAirlConfig {
     /// Checks the settings.
     pub fn validate(&self) -> Result<()> {
         self.airl.validate()?;
+        self.bc.validate()?;
         if !(0.0..1.0).contains(&self.validation)
             || self.validate_every == 0
             || !self.init_log_std.is_finite()

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use serde_json::{Value, json};
 use virl_agents::rl::ppo::{PpoConfig, evaluate, train_ppo};
@@ -296,6 +296,8 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
         Some(p) => read_config(p)?,
         None => BcConfig::default(),
     };
+    cfg.validate()
+        .with_context(|| args.config.as_ref().map_or("the default settings".into(), |p| p.display().to_string()))?;
     if args.out.join("bc.json").exists() && !args.force && !args.resume {
         bail!("{}: holds a trained model; pass --force to replace it", args.out.display());
     }
@@ -305,7 +307,7 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
     };
     let (_, read) = read_folder(demos)?;
     let ee_offset = calibration(cfg.calibrate, demos, &read)?;
-    let episodes = pairs_of(&read, ee_offset, cfg.smooth);
+    let episodes = pairs_of(&read, ee_offset, cfg.smoothing());
     let device = virl_agents::nn::device(args.seed);
     let checkpoints = args.out.join("checkpoints");
     let checkpoint = BcCheckpoint { dir: &checkpoints, resume: args.resume };
@@ -338,7 +340,7 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
 }
 
 fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
-    use virl_agents::rl::bc::{pairs_of, read_folder};
+    use virl_agents::rl::bc::{Smoothing, pairs_of, read_folder};
     use virl_agents::rl::birl::{BirlConfig, save, train_birl};
     let demos = args.demos.as_ref().ok_or_else(|| anyhow::anyhow!("--demos: birl needs a demonstration folder"))?;
     if args.out.join("birl.json").exists() && !args.force {
@@ -357,7 +359,7 @@ fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
         }
     }
     let ee_offset = calibration(cfg.calibrate, demos, &read)?;
-    let episodes = pairs_of(&read, ee_offset, false);
+    let episodes = pairs_of(&read, ee_offset, Smoothing::NONE);
     let pb = progress_bar(1, "birl: sampling");
     let (policy, file) = train_birl(&read, &episodes, ee_offset, &cfg, args.seed, |stage, done, total| {
         if pb.length() != Some(total as u64) {
@@ -447,7 +449,7 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     };
     let (files, read) = read_folder(demos)?;
     let ee_offset = calibration(cfg.bc.calibrate, demos, &read)?;
-    let episodes = pairs_of(&read, ee_offset, cfg.bc.smooth);
+    let episodes = pairs_of(&read, ee_offset, cfg.bc.smoothing());
     let spec = scene_of(demos, &files, &read, task)?;
     let device = virl_agents::nn::device(args.seed);
     let pb = progress_bar(args.timesteps as u64, "airl");
@@ -604,7 +606,7 @@ pub fn eval(args: EvalArgs) -> Result<Report> {
         })?,
         _ => m.ee_offset,
     };
-    let episodes = load_pairs(&args.demos, ee_offset, m.smooth)?;
+    let episodes = load_pairs(&args.demos, ee_offset, m.smoothing)?;
     let e = evaluate(m.policy.as_ref(), &episodes, &m.baselines, 0)?;
     let mut value = serde_json::to_value(&e)?;
     value["calibration"] =

@@ -1,0 +1,187 @@
+//! How well can the grasp point's motion be read off the perceived keypoints?
+//!
+//! Every row estimates the expert's action (the grasp point's change to the next step) from
+//! one episode's perceived keypoints, after recording (frames after the step are fair to use),
+//! and scores its class against the expert's true action as LBA does. No learning: what the
+//! labels a learner is fitted to are worth, step by step (a learner pools many steps, and may
+//! do better than its labels one by one).
+//!
+//! ```text
+//! cargo run --release -p virl-agents --example grasp_motion -- DEMO_DIR [DEMO_DIR …]
+//! ```
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use nalgebra::{DMatrix, DVector, Vector3};
+use virl_agents::rl::bc::read_folder;
+use virl_agents::rl::denoise::total_variation_3d;
+use virl_agents::rl::lba::{DEADBAND, action_class};
+use virl_env::demos::Demonstration;
+
+type P = Option<[f64; 3]>;
+
+/// Local polynomial (degree `d`) fit of `x` over frames `f − h ..= f + 1 + h`, the fit's change
+/// from `f` to `f + 1`; `None` with fewer than `d + 2` known frames.
+fn local_step(x: &[P], f: usize, h: usize, d: usize) -> P {
+    let lo = f.saturating_sub(h);
+    let hi = (f + 1 + h).min(x.len() - 1);
+    let pts: Vec<(f64, [f64; 3])> = (lo..=hi).filter_map(|k| x[k].map(|p| (k as f64 - f as f64 - 0.5, p))).collect();
+    if pts.len() < d + 2 {
+        return None;
+    }
+    // Both ends of the step must be bracketed by known frames.
+    if !pts.iter().any(|p| p.0 <= 0.0) || !pts.iter().any(|p| p.0 >= 0.0) {
+        return None;
+    }
+    let a = DMatrix::from_fn(pts.len(), d + 1, |r, c| pts[r].0.powi(c as i32));
+    let ata = a.transpose() * &a;
+    let inv = ata.try_inverse()?;
+    let mut out = [0.0; 3];
+    for (j, o) in out.iter_mut().enumerate() {
+        let y = DVector::from_iterator(pts.len(), pts.iter().map(|p| p.1[j]));
+        let coef = &inv * a.transpose() * y;
+        let at = |t: f64| (0..=d).map(|c| coef[c] * t.powi(c as i32)).sum::<f64>();
+        *o = at(0.5) - at(-0.5);
+    }
+    Some(out)
+}
+
+fn diff(x: &[P], f: usize) -> P {
+    let (a, b) = (x[f]?, (*x.get(f + 1)?)?);
+    Some([0, 1, 2].map(|j| b[j] - a[j]))
+}
+
+fn mean(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [0, 1, 2].map(|j| 0.5 * (a[j] + b[j]))
+}
+
+/// The grasp point from wrist, index and thumb in the hand's own frame: g = m + a (m − w) +
+/// b n + c (i − t), m the tips' mean, n the unit normal of the hand's plane.
+fn hand_basis(w: [f64; 3], i: [f64; 3], t: [f64; 3]) -> Option<(Vector3<f64>, [Vector3<f64>; 3])> {
+    let (w, i, t) = (Vector3::from(w), Vector3::from(i), Vector3::from(t));
+    let m = 0.5 * (i + t);
+    let n = (m - w).cross(&(i - t));
+    let n = n.try_normalize(1e-9)?;
+    Some((m, [m - w, n, i - t]))
+}
+
+fn main() -> Result<()> {
+    let dirs: Vec<PathBuf> = std::env::args().skip(1).map(PathBuf::from).collect();
+    if dirs.is_empty() {
+        bail!("usage: grasp_motion DEMO_DIR [DEMO_DIR …]");
+    }
+    let mut demos: Vec<Demonstration> = Vec::new();
+    for d in &dirs {
+        demos.extend(read_folder(d).with_context(|| d.display().to_string())?.1);
+    }
+    // The hand-frame coefficients, fitted on the true keypoints against the true grasp point.
+    let (mut ata, mut atb) = (nalgebra::Matrix3::<f64>::zeros(), Vector3::<f64>::zeros());
+    for d in &demos {
+        for s in &d.steps {
+            let (Some(k), Some(star)) = (s.keypoints_true, s.s_star.as_ref()) else { continue };
+            let Some((m, b)) = hand_basis(k[3], k[4], k[5]) else { continue };
+            let g = Vector3::new(star[0], star[1], star[2]);
+            let r = g - m;
+            // r = Σ c_k b_k: rows are the three axes.
+            let bm = nalgebra::Matrix3::from_columns(&b);
+            ata += bm.transpose() * bm;
+            atb += bm.transpose() * r;
+        }
+    }
+    let coef = ata.try_inverse().context("no true keypoints")? * atb;
+    println!("hand frame: g = m + {:.3} (m − w) + {:.4} n + {:.3} (i − t)", coef[0], coef[1], coef[2]);
+    let grasp = move |w: P, i: P, t: P| -> P {
+        let (m, b) = hand_basis(w?, i?, t?)?;
+        let g = m + coef[0] * b[0] + coef[1] * b[1] + coef[2] * b[2];
+        Some([g.x, g.y, g.z])
+    };
+
+    type Est = Box<dyn Fn(&Demonstration) -> Vec<P>>;
+    let series = |d: &Demonstration, k: usize, truth: bool| -> Vec<P> {
+        d.steps.iter().map(|s| if truth { s.keypoints_true.map(|v| v[k]) } else { s.keypoints_3d[k] }).collect()
+    };
+    let tips = move |d: &Demonstration, truth: bool| -> Vec<P> {
+        let (i, t) = (series(d, 4, truth), series(d, 5, truth));
+        i.iter().zip(&t).map(|(i, t)| Some(mean((*i)?, (*t)?))).collect()
+    };
+    let palm = move |d: &Demonstration, truth: bool| -> Vec<P> {
+        let (w, i, t) = (series(d, 3, truth), series(d, 4, truth), series(d, 5, truth));
+        (0..w.len()).map(|f| grasp(w[f], i[f], t[f])).collect()
+    };
+    let mut rows: Vec<(String, Est)> = vec![
+        (
+            "true grasp point (s_star), difference".into(),
+            Box::new(|d: &Demonstration| {
+                let x: Vec<P> = d.steps.iter().map(|s| s.s_star.as_ref().map(|v| [v[0], v[1], v[2]])).collect();
+                (0..x.len()).map(|f| diff(&x, f)).collect()
+            }),
+        ),
+        (
+            "true tips' mean, difference".into(),
+            Box::new(move |d: &Demonstration| {
+                let x = tips(d, true);
+                (0..x.len()).map(|f| diff(&x, f)).collect()
+            }),
+        ),
+        (
+            "true hand frame, difference".into(),
+            Box::new(move |d: &Demonstration| {
+                let x = palm(d, true);
+                (0..x.len()).map(|f| diff(&x, f)).collect()
+            }),
+        ),
+        (
+            "perceived s.ee, difference (the files' actions)".into(),
+            Box::new(|d: &Demonstration| {
+                let x: Vec<P> = d.steps.iter().map(|s| s.s.ee).collect();
+                (0..x.len()).map(|f| diff(&x, f)).collect()
+            }),
+        ),
+    ];
+    for (h, deg) in [(2, 2), (3, 2), (4, 2), (5, 2), (4, 3), (6, 3), (8, 3), (10, 3), (6, 4), (8, 4)] {
+        rows.push((
+            format!("perceived s.ee, local fit ±{h} deg {deg}"),
+            Box::new(move |d: &Demonstration| {
+                let x: Vec<P> = d.steps.iter().map(|s| s.s.ee).collect();
+                (0..x.len()).map(|f| local_step(&x, f, h, deg)).collect()
+            }),
+        ));
+    }
+    for lambda in [0.001, 0.002, 0.003, 0.005, 0.01] {
+        rows.push((
+            format!("perceived s.ee, total variation λ {:.0} mm", lambda * 1e3),
+            Box::new(move |d: &Demonstration| {
+                let x: Vec<P> = d.steps.iter().map(|s| s.s.ee).collect();
+                let x = total_variation_3d(&x, lambda);
+                (0..x.len()).map(|f| diff(&x, f)).collect()
+            }),
+        ));
+    }
+    for (h, deg) in [(4, 2), (6, 3), (8, 3)] {
+        rows.push((
+            format!("perceived hand frame, local fit ±{h} deg {deg}"),
+            Box::new(move |d: &Demonstration| {
+                let x = palm(d, false);
+                (0..x.len()).map(|f| local_step(&x, f, h, deg)).collect()
+            }),
+        ));
+    }
+    println!("| estimate | agrees with a_star | steps estimated / with a_star |\n| --- | --- | --- |");
+    for (name, est) in &rows {
+        let (mut same, mut n, mut total) = (0usize, 0usize, 0usize);
+        for d in &demos {
+            let e = est(d);
+            for (f, s) in d.steps.iter().enumerate() {
+                let Some(star) = s.a_star else { continue };
+                total += 1;
+                if let Some(a) = e[f] {
+                    n += 1;
+                    same += usize::from(action_class(&a, DEADBAND) == action_class(&star, DEADBAND));
+                }
+            }
+        }
+        println!("| {name} | {:.1} % | {n} / {total} |", 100.0 * same as f64 / n.max(1) as f64);
+    }
+    Ok(())
+}
