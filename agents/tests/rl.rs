@@ -157,6 +157,19 @@ fn map_birl_on_onion_demonstrations_learns_the_humans_actions() {
     let offset = grasp_offset(&train).unwrap().expect("closed grips in view");
     let demos = read_folder(&train).unwrap().1;
     let episodes = pairs_of(&demos, offset, Smoothing::NONE);
+    // Denoising the perceived hand: more actions in the dead band's still class; with
+    // `targets_only` the inputs stay as perceived and only the actions change.
+    let tv = Smoothing { total_variation: Some(0.003), ..Smoothing::NONE };
+    let (all, targets) =
+        (pairs_of(&demos, offset, tv), pairs_of(&demos, offset, Smoothing { targets_only: true, ..tv }));
+    let still = |p: &[virl_agents::rl::bc::Pairs]| -> usize {
+        p.iter().flat_map(|e| &e.actions).flat_map(|a| a.iter()).filter(|v| v.abs() <= 0.005).count()
+    };
+    assert!(still(&all) > still(&episodes) + still(&episodes) / 10, "{} against {}", still(&all), still(&episodes));
+    for ((t, a), raw) in targets.iter().zip(&all).zip(&episodes) {
+        assert_eq!((&t.states, &t.prev_actions), (&raw.states, &raw.prev_actions));
+        assert_eq!(t.actions, a.actions);
+    }
     let cfg = BirlConfig { passes: 2, iterations: 30, ..BirlConfig::default() };
     let mut stages = Vec::new();
     let (policy, file) = train_birl(&demos, &episodes, offset, &cfg, 0, |s, _, _| stages.push(s.to_string())).unwrap();

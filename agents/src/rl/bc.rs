@@ -117,14 +117,24 @@ impl Pairs {
             ees = savitzky_golay(&ees, f64::INFINITY);
             objects = savitzky_golay(&objects, SMOOTH_SAME_OBJECT);
         }
-        if let Some(lambda) = smoothing.total_variation {
-            ees = super::denoise::total_variation_3d(&ees, lambda);
-        }
+        // The actions (the targets) from the denoised hand; the inputs from it too unless
+        // `denoise_targets_only`.
+        let targets = match smoothing.total_variation {
+            Some(lambda) => {
+                let denoised = super::denoise::total_variation_3d(&ees, lambda);
+                if !smoothing.targets_only {
+                    ees = denoised.clone();
+                }
+                denoised
+            }
+            None => ees.clone(),
+        };
+        let step = |x: &[Option<[f64; 3]>], f: usize| match (x[f], x.get(f + 1).copied().flatten()) {
+            (Some(a), Some(b)) => Some([0, 1, 2].map(|j| b[j] - a[j])),
+            _ => None,
+        };
         for (f, s) in d.steps.iter().enumerate() {
-            let a = match (ees[f], ees.get(f + 1).copied().flatten()) {
-                (Some(a), Some(b)) => Some([0, 1, 2].map(|j| b[j] - a[j])),
-                _ => None,
-            };
+            let (a, input_step) = (step(&targets, f), step(&ees, f));
             if let (Some(ee), Some(a)) = (ees[f], a) {
                 let ee = [0, 1, 2].map(|j| ee[j] + ee_offset[j]);
                 self.states.push(perceived_features(ee, objects[f], label_code(s)));
@@ -136,7 +146,7 @@ impl Pairs {
                 self.prev_actions.push(prev);
                 self.prev_true_actions.push(prev_true);
             }
-            if let Some(a) = a {
+            if let Some(a) = input_step {
                 prev = a;
             }
             prev_true = s.a_star.unwrap_or([0.0; 3]);
@@ -174,11 +184,14 @@ pub struct Smoothing {
     /// Total-variation denoising of the end effector with this weight, m
     /// ([`super::denoise::total_variation`]), after the Savitzky–Golay smoothing if both are on.
     pub total_variation: Option<f64>,
+    /// With `total_variation`: denoise only the actions learnt (the targets); the inputs (the
+    /// state's end effector and the previous action) stay as perceived.
+    pub targets_only: bool,
 }
 
 impl Smoothing {
     /// No smoothing: the positions as perceived.
-    pub const NONE: Smoothing = Smoothing { savitzky_golay: false, total_variation: None };
+    pub const NONE: Smoothing = Smoothing { savitzky_golay: false, total_variation: None, targets_only: false };
 }
 
 /// Positions within this of each other over a smoothing window are taken for one object, m
@@ -293,6 +306,9 @@ pub struct BcConfig {
     /// its weight λ in m ([`super::denoise`]; null: off, the default); the actions are then the
     /// denoised end effector's steps.
     pub denoise: Option<f64>,
+    /// With `denoise`: denoise only the actions learnt; the state's end effector and the
+    /// previous action stay as perceived (off by default: both denoised).
+    pub denoise_targets_only: bool,
 }
 
 impl BcConfig {
@@ -313,7 +329,11 @@ impl BcConfig {
 
     /// How the perceived positions are smoothed.
     pub fn smoothing(&self) -> Smoothing {
-        Smoothing { savitzky_golay: self.smooth, total_variation: self.denoise }
+        Smoothing {
+            savitzky_golay: self.smooth,
+            total_variation: self.denoise,
+            targets_only: self.denoise_targets_only,
+        }
     }
 }
 
@@ -331,6 +351,7 @@ impl Default for BcConfig {
             calibrate: true,
             smooth: false,
             denoise: None,
+            denoise_targets_only: false,
         }
     }
 }
