@@ -22,6 +22,9 @@ use virl_env::fsio::{Existing, write_atomic};
 
 use crate::Report;
 
+/// The total-variation weight of the onion pipeline's cloned actions, m (README, `denoise`).
+const ONION_DENOISE_M: f64 = 0.001;
+
 /// `virl pipeline`.
 #[derive(Args, Debug)]
 pub struct PipelineArgs {
@@ -262,14 +265,16 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     )?;
 
     // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
-    // hand calibrated to the grasp point), LBA held out.
+    // hand calibrated to the grasp point; on onions the actions learnt denoised by 1 mm of total
+    // variation, measured ahead on LBA and completion, pouring not measured), LBA held out.
     let bc_config = d("models/bc_config.json");
     std::fs::create_dir_all(d("models")).with_context(|| format!("{}: cannot create", d("models").display()))?;
-    write_atomic(
-        &bc_config,
-        json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true}).to_string().as_bytes(),
-        Existing::Replace,
-    )?;
+    let mut bc_settings = json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true});
+    if task == "onion" {
+        bc_settings["denoise"] = json!(ONION_DENOISE_M);
+        bc_settings["denoise_targets_only"] = json!(true);
+    }
+    write_atomic(&bc_config, bc_settings.to_string().as_bytes(), Existing::Replace)?;
     let birl_config = d("models/birl_config.json");
     write_atomic(&birl_config, json!({"passes": b.birl_passes}).to_string().as_bytes(), Existing::Replace)?;
     let imitation = stage(
@@ -493,7 +498,14 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     r += "\n## In-fill (the paper's Tables 2 and 4)\n\n";
     r += infill_tables.trim();
     r += "\n\n## Imitation: LBA (the paper: Visual IRL 90.4 %, MAP-BIRL 83.3 %)\n\n";
-    r += "The imitation stage is behaviour cloning with the previous action and the perceived grip as Markov extras, the perceived hand calibrated to the grasp point (AIRL on the tasks does not yet improve on it: see the README); beside it the paper's baseline learner, MAP-BIRL on a grid MDP sampled from the hand-mode environment.\n\n";
+    r += "The imitation stage is behaviour cloning with the previous action and the perceived grip as Markov extras, the perceived hand calibrated to the grasp point";
+    if task == "onion" {
+        r += &format!(
+            ", the actions learnt denoised by a total variation of λ {} mm, the inputs as perceived",
+            ONION_DENOISE_M * 1e3
+        );
+    }
+    r += ". AIRL on the tasks does not yet improve on it (see the README). Beside it the paper's baseline learner, MAP-BIRL on a grid MDP sampled from the hand-mode environment.\n\n";
     r += "| learner | held out | LBA | LBA at the true state | majority class | random | cosine | steps | the policy alone completes (hand mode) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
     for (learner, e, name) in [
         ("cloning", &m["lba"]["new_seeds"], "subject 1, new seeds"),
