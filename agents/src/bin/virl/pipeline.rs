@@ -266,7 +266,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
 
     // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
     // hand calibrated to the grasp point; on onions the actions learnt denoised by 1 mm of total
-    // variation, measured ahead on LBA and completion, pouring not measured), LBA held out.
+    // variation, measured ahead on LBA and completion; on pouring it loses bottles), LBA held out.
     let bc_config = d("models/bc_config.json");
     std::fs::create_dir_all(d("models")).with_context(|| format!("{}: cannot create", d("models").display()))?;
     let mut bc_settings = json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true});
