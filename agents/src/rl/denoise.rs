@@ -9,6 +9,12 @@
 //! jitter (3.3 / 1.8 / 2.1 mm per axis on detected frames) makes the raw step differences cross
 //! it on an axis at rest in about a quarter of the steps.
 
+/// Writes `v` over `x[from..=to]`; returns `to + 1`, where the next segment starts.
+fn set(x: &mut [f64], from: usize, to: usize, v: f64) -> usize {
+    x[from..=to].fill(v);
+    to + 1
+}
+
 /// The exact solution for one axis (a copy of `y` for fewer than two values or λ ≤ 0).
 pub fn total_variation(y: &[f64], lambda: f64) -> Vec<f64> {
     let n = y.len();
@@ -23,20 +29,14 @@ pub fn total_variation(y: &[f64], lambda: f64) -> Vec<f64> {
         // The last value: close the segments still open.
         while k == n - 1 {
             if umin < 0.0 {
-                while k0 <= kminus {
-                    x[k0] = vmin;
-                    k0 += 1;
-                }
+                k0 = set(&mut x, k0, kminus, vmin);
                 k = k0;
                 kminus = k0;
                 vmin = y[k0];
                 umin = lambda;
                 umax = vmin + umin - vmax;
             } else if umax > 0.0 {
-                while k0 <= kplus {
-                    x[k0] = vmax;
-                    k0 += 1;
-                }
+                k0 = set(&mut x, k0, kplus, vmax);
                 k = k0;
                 kplus = k0;
                 vmax = y[k0];
@@ -44,20 +44,14 @@ pub fn total_variation(y: &[f64], lambda: f64) -> Vec<f64> {
                 umin = vmax + umax - vmin;
             } else {
                 vmin += umin / (k - k0 + 1) as f64;
-                while k0 <= k {
-                    x[k0] = vmin;
-                    k0 += 1;
-                }
+                set(&mut x, k0, k, vmin);
                 return x;
             }
         }
         umin += y[k + 1] - vmin;
         if umin < -lambda {
             // A jump down after the segment [k0, kminus].
-            while k0 <= kminus {
-                x[k0] = vmin;
-                k0 += 1;
-            }
+            k0 = set(&mut x, k0, kminus, vmin);
             k = k0;
             kminus = k0;
             kplus = k0;
@@ -70,10 +64,7 @@ pub fn total_variation(y: &[f64], lambda: f64) -> Vec<f64> {
         umax += y[k + 1] - vmax;
         if umax > lambda {
             // A jump up after the segment [k0, kplus].
-            while k0 <= kplus {
-                x[k0] = vmax;
-                k0 += 1;
-            }
+            k0 = set(&mut x, k0, kplus, vmax);
             k = k0;
             kminus = k0;
             kplus = k0;
