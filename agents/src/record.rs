@@ -576,7 +576,12 @@ pub fn record_learned(
                     let t = [i, k, m];
                     let ee: [f64; 3] =
                         std::array::from_fn(|j| lo[j] + (hi[j] - lo[j]) * (t[j] as f64 + 0.5) / n[j] as f64);
-                    let x = extras.input(&crate::rl::bc::perceived_features(ee, object, code as u8), 0.0, &[0.0; 3]);
+                    let x = extras.input(
+                        &crate::rl::bc::perceived_features(ee, object, code as u8),
+                        0.0,
+                        &[0.0; crate::rl::bc::TRAY_DIM],
+                        &[0.0; 3],
+                    );
                     if let Some(r) = (learned.reward)(&x).filter(|r| r.is_finite()) {
                         points.push((ee.map(|v| v as f32), r));
                     }
@@ -625,7 +630,7 @@ pub fn record_learned(
         }
         let x = learned
             .policy
-            .input_from_obs(kind, &obs, &previous)
+            .input_from_obs(&env, &obs, &previous)
             .ok_or_else(|| Error::invalid("record", "the observation is not the task's"))?;
         let a = learned.policy.act(&x);
         let step = env.step(&a)?;

@@ -441,6 +441,33 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
         &["train", "bc", "--task", "onion", "--demos", &s(&train), "--out", &s(&tv), "--config", &s(&cfg), "--force"],
         &["bc.json", "denoise"],
     );
+    // The tray extra: 4 more inputs, the scene's tray when the policy acts; not for pouring.
+    let tray = dir.path().join("bc_tray");
+    std::fs::write(&cfg, r#"{"max_epochs": 3, "held": true, "tray": true}"#).unwrap();
+    json(&[
+        "train",
+        "bc",
+        "--task",
+        "onion",
+        "--demos",
+        &s(&train),
+        "--out",
+        &s(&tray),
+        "--config",
+        &s(&cfg),
+        "--json",
+    ]);
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tray.join("bc.json")).unwrap()).unwrap();
+    assert_eq!(saved["input"]["mean"].as_array().unwrap().len(), 15);
+    let er = json(&["eval", "--model", &s(&tray), "--demos", &s(&test), "--json"]);
+    assert_eq!(er["steps"], ep["steps"], "{er}");
+    assert!((0.0..=1.0).contains(&er["task_success"].as_f64().unwrap()), "{er}");
+    let pour_out = dir.path().join("bc_pour");
+    fails(
+        &["train", "bc", "--task", "pour", "--demos", &s(&train), "--out", &s(&pour_out), "--config", &s(&cfg)],
+        &["bc.json", "tray", "pour"],
+    );
     // Both policies drive the arm in a rollout, the same twice; a policy of the other task is refused.
     for policy in [&model, &prev] {
         let args =

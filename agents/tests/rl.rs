@@ -102,7 +102,62 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     let (r0, r1) = (reward.at(&[0.1; 14]), reward.at(&[0.5; 14]));
     assert!(r0.is_finite() && r1.is_finite() && r0 != r1, "{r0} {r1}");
     assert_eq!(r0, reward_again.at(&[0.1; 14]));
-    assert_eq!(policy.extras, Extras { previous_action: true, held: true });
+    assert_eq!(policy.extras, Extras { previous_action: true, held: true, tray: false });
+}
+
+#[test]
+fn the_tray_extra_counts_the_onions_lying_in_each_quadrant_as_perceived() {
+    use virl_agents::rl::bc::{Smoothing, load_pairs, tray_quadrants};
+    let tray = virl_scenes::RegionBox {
+        region: virl_scenes::Region::GoodZone,
+        min: nalgebra::Vector3::new(0.0, 0.0, 1.0),
+        max: nalgebra::Vector3::new(0.2, 0.2, 1.1),
+    };
+    // −x −y, +x −y, −x +y, +x +y about the centre; outside the box (beside it, above it) not counted.
+    let q = tray_quadrants(
+        &tray,
+        [
+            [0.05, 0.05, 1.02],
+            [0.15, 0.05, 1.02],
+            [0.15, 0.15, 1.02],
+            [0.16, 0.18, 1.03],
+            [0.3, 0.1, 1.02],
+            [0.05, 0.05, 1.2],
+        ],
+    );
+    assert_eq!(q, [1.0, 1.0, 0.0, 2.0]);
+    // On recorded onion episodes the perceived tray (last detections, the held onion left out)
+    // agrees with the true one on most steps (measured: 95 % on 30 episodes; it lags the truth
+    // for the few steps after a release, while the hand hides the onion), and onions do land.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d");
+    let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
+    let noise = virl_env::perception::NoiseModel::default();
+    let subject = &virl_env::expert::subjects()[0];
+    virl_env::demos::write_demos(
+        &spec,
+        subject,
+        40,
+        3,
+        &out,
+        &noise,
+        virl_env::fsio::Existing::Refuse,
+        |_| {},
+        |_, _| Ok(()),
+    )
+    .unwrap();
+    let episodes = load_pairs(&out, [0.0; 3], Smoothing::NONE).unwrap();
+    let (mut same, mut n, mut landed) = (0usize, 0usize, 0.0f64);
+    for p in &episodes {
+        assert_eq!(p.tray.len(), p.len());
+        for (a, b) in p.tray.iter().zip(&p.true_tray) {
+            (same, n) = (same + usize::from(a == b), n + 1);
+            assert!(b.iter().sum::<f64>() <= 4.0, "{b:?}");
+        }
+        landed += p.true_tray.last().unwrap().iter().sum::<f64>();
+    }
+    assert!(same as f64 >= 0.85 * n as f64, "{same} of {n}");
+    assert!(landed >= 1.0, "no onion in the tray at any episode's end");
 }
 
 #[test]

@@ -240,6 +240,11 @@ impl TaskEnv {
         self
     }
 
+    /// The task.
+    pub fn kind(&self) -> SceneKind {
+        self.kind
+    }
+
     /// The scene of the current episode.
     pub fn scene(&self) -> Option<&Scene> {
         self.scene.as_ref()

@@ -196,7 +196,7 @@ pub fn rollout_with(
                 Actor::Expert => expert.act(&env).0,
                 Actor::Policy(p) => {
                     let x = p
-                        .input_from_obs(spec.kind, &obs, &previous)
+                        .input_from_obs(&env, &obs, &previous)
                         .ok_or_else(|| Error::invalid("policy", "the observation is not the task's"))?;
                     p.act(&x)
                 }

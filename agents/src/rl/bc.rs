@@ -77,6 +77,11 @@ pub struct Pairs {
     pub held: Vec<f64>,
     /// Whether the expert held an object (0/1; 0 when the file has no true state).
     pub true_held: Vec<f64>,
+    /// The onions perceived lying in each quadrant of the good tray ([`tray_quadrants`]; zeros
+    /// for pouring).
+    pub tray: Vec<[f64; TRAY_DIM]>,
+    /// The same from the objects' true positions (zeros when the file has none).
+    pub true_tray: Vec<[f64; TRAY_DIM]>,
 }
 
 /// What the policy's input holds beyond the paper's state (the Markov extras).
@@ -87,19 +92,30 @@ pub struct Extras {
     /// Whether the hand holds an object (1 number: perceived from the grip, the environment's
     /// `held` when acting).
     pub held: bool,
+    /// The onions lying in each quadrant of the good tray (4 numbers, [`tray_quadrants`]:
+    /// perceived in the demonstrations, the scene's when acting), given while the hand holds an
+    /// object (`held`), zeros otherwise. Onions only.
+    pub tray: bool,
 }
 
 impl Extras {
     /// The input's length.
     pub fn dim(self) -> usize {
-        STATE_DIM + usize::from(self.held) + if self.previous_action { 3 } else { 0 }
+        STATE_DIM
+            + usize::from(self.held)
+            + if self.tray { TRAY_DIM } else { 0 }
+            + if self.previous_action { 3 } else { 0 }
     }
 
-    /// The input: the state, then `held`, then the previous action, as the extras say.
-    pub fn input(self, state: &[f64; STATE_DIM], held: f64, previous: &[f64; 3]) -> Vec<f64> {
+    /// The input: the state, then `held`, the tray's quadrants and the previous action, as the
+    /// extras say.
+    pub fn input(self, state: &[f64; STATE_DIM], held: f64, tray: &[f64; TRAY_DIM], previous: &[f64; 3]) -> Vec<f64> {
         let mut x = state.to_vec();
         if self.held {
             x.push(held);
+        }
+        if self.tray {
+            x.extend(tray.map(|v| v * held));
         }
         if self.previous_action {
             x.extend(previous);
@@ -108,8 +124,94 @@ impl Extras {
     }
 }
 
+/// A perceived object within this of the held object of interest is taken for it, m.
+const HELD_RADIUS: f64 = 0.05;
+
+/// Numbers of the tray extra.
+pub const TRAY_DIM: usize = 4;
+
+/// How many of `positions` lie in each quadrant of the tray's box (−x −y, +x −y, −x +y, +x +y
+/// about its centre), the extra that tells a policy where the tray is free: the demonstrator
+/// puts an onion where the tray is emptiest, which the paper's state does not show.
+pub fn tray_quadrants(tray: &virl_scenes::RegionBox, positions: impl IntoIterator<Item = [f64; 3]>) -> [f64; TRAY_DIM] {
+    let c = tray.center();
+    let mut q = [0.0; TRAY_DIM];
+    for p in positions {
+        if tray.contains(&nalgebra::Vector3::from(p)) {
+            q[usize::from(p[0] >= c.x) + 2 * usize::from(p[1] >= c.y)] += 1.0;
+        }
+    }
+    q
+}
+
+/// The tray extra of a scene: its objects in the good tray, but the one held.
+pub fn scene_tray(scene: &virl_scenes::Scene) -> [f64; TRAY_DIM] {
+    let Some(tray) = scene.region_box(virl_scenes::Region::GoodZone) else { return [0.0; TRAY_DIM] };
+    let held = scene.held();
+    tray_quadrants(
+        tray,
+        (0..scene.objects().len()).filter(|k| Some(*k) != held).map(|k| {
+            let p = scene.object_pose(k).translation.vector;
+            [p.x, p.y, p.z]
+        }),
+    )
+}
+
+/// The good tray of an episode's scene (its settings and seed), if it has one.
+fn good_tray(d: &Demonstration) -> Option<virl_scenes::RegionBox> {
+    let kind = virl_scenes::SceneKind::from_name(&d.task).ok()?;
+    if kind != virl_scenes::SceneKind::Onion {
+        return None;
+    }
+    let mut spec = virl_scenes::SceneSpec::defaults(kind);
+    for (k, v) in &d.spec {
+        spec.set(k, *v, "demonstration").ok()?;
+    }
+    let scene = virl_scenes::Scene::new(&spec, d.seed, virl_scenes::EffectorMode::Hand).ok()?;
+    scene.region_box(virl_scenes::Region::GoodZone).copied()
+}
+
+/// The tray extra at every step of an episode, from the objects' perceived positions (each
+/// object's last detection while it is not detected) and from their true ones; the object of
+/// interest is left out while the hand holds it (perceived: the grip; true: the expert's state).
+/// Zeros for a scene without a good tray.
+fn episode_tray(
+    d: &Demonstration,
+    tray: Option<&virl_scenes::RegionBox>,
+) -> (Vec<[f64; TRAY_DIM]>, Vec<[f64; TRAY_DIM]>) {
+    let n = d.steps.len();
+    let Some(tray) = tray else { return (vec![[0.0; TRAY_DIM]; n], vec![[0.0; TRAY_DIM]; n]) };
+    let dist = |a: &[f64; 3], b: &[f64; 3]| (0..3).map(|j| (a[j] - b[j]).powi(2)).sum::<f64>();
+    // Leaves out the position nearest `held` (the held object), if within an onion's size of it.
+    let lying = |ps: Vec<[f64; 3]>, held: Option<[f64; 3]>| -> [f64; TRAY_DIM] {
+        let skip = held.and_then(|h| {
+            (0..ps.len())
+                .filter(|&k| dist(&ps[k], &h) <= HELD_RADIUS * HELD_RADIUS)
+                .min_by(|&a, &b| dist(&ps[a], &h).total_cmp(&dist(&ps[b], &h)))
+        });
+        tray_quadrants(tray, ps.into_iter().enumerate().filter(|(k, _)| Some(*k) != skip).map(|(_, p)| p))
+    };
+    let mut last: std::collections::BTreeMap<&str, [f64; 3]> = Default::default();
+    let (mut perceived, mut truth) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for s in &d.steps {
+        for o in &s.objects {
+            if let Some(p) = o.position {
+                last.insert(o.name.as_str(), p);
+            }
+        }
+        let seen: Vec<[f64; 3]> = s.objects.iter().filter_map(|o| last.get(o.name.as_str()).copied()).collect();
+        perceived.push(lying(seen, if s.s.held == Some(true) { s.s.object } else { None }));
+        let true_pos: Vec<[f64; 3]> = s.objects.iter().filter_map(|o| o.true_position).collect();
+        let true_held = s.s_star.as_ref().filter(|v| v.get(virl_env::Observation::HELD).is_some_and(|h| *h > 0.5));
+        let held_at = true_held.and_then(|v| v.get(virl_env::Observation::OBJ)).map(|o| [o[0], o[1], o[2]]);
+        truth.push(lying(true_pos, held_at));
+    }
+    (perceived, truth)
+}
+
 impl Pairs {
     fn extend(&mut self, d: &Demonstration, ee_offset: [f64; 3], smoothing: Smoothing) {
+        let (tray, true_tray) = episode_tray(d, good_tray(d).as_ref());
         let (mut prev, mut prev_true) = ([0.0; 3], [0.0; 3]);
         let mut ees: Vec<Option<[f64; 3]>> = d.steps.iter().map(|s| s.s.ee).collect();
         let mut objects: Vec<Option<[f64; 3]>> = d.steps.iter().map(|s| s.s.object).collect();
@@ -145,6 +247,8 @@ impl Pairs {
                 self.true_states.push(s.s_star.as_ref().and_then(|v| true_features(&d.task, v)));
                 self.prev_actions.push(prev);
                 self.prev_true_actions.push(prev_true);
+                self.tray.push(tray[f]);
+                self.true_tray.push(true_tray[f]);
             }
             if let Some(a) = input_step {
                 prev = a;
@@ -155,12 +259,12 @@ impl Pairs {
 
     /// The policy's input at pair `i`: the perceived state, with the extras perceived.
     pub fn input(&self, i: usize, extras: Extras) -> Vec<f64> {
-        extras.input(&self.states[i], self.held[i], &self.prev_actions[i])
+        extras.input(&self.states[i], self.held[i], &self.tray[i], &self.prev_actions[i])
     }
 
     /// The input at the expert's true state (with its true extras), if known.
     fn true_input(&self, i: usize, extras: Extras) -> Option<Vec<f64>> {
-        Some(extras.input(&self.true_states[i]?, self.true_held[i], &self.prev_true_actions[i]))
+        Some(extras.input(&self.true_states[i]?, self.true_held[i], &self.true_tray[i], &self.prev_true_actions[i]))
     }
 
     /// Number of pairs.
@@ -270,6 +374,8 @@ pub fn merge(parts: &[Pairs]) -> Pairs {
         all.prev_true_actions.extend(&p.prev_true_actions);
         all.held.extend(&p.held);
         all.true_held.extend(&p.true_held);
+        all.tray.extend(&p.tray);
+        all.true_tray.extend(&p.true_tray);
     }
     all
 }
@@ -296,6 +402,10 @@ pub struct BcConfig {
     /// A Markov extra beyond the paper's state: whether the hand holds an object (perceived from
     /// the grip's aperture). Off by default.
     pub held: bool,
+    /// A Markov extra beyond the paper's state: the onions lying in each quadrant of the good
+    /// tray while the hand holds an onion ([`Extras::tray`]; onions only). Off by default (it
+    /// lowers the cloned policy's completion; README).
+    pub tray: bool,
     /// Move the perceived hand to the grasp point ([`grasp_offset`]) before learning (on by
     /// default: the environment's end effector is the grasp point).
     pub calibrate: bool,
@@ -314,7 +424,7 @@ pub struct BcConfig {
 impl BcConfig {
     /// The policy's extras.
     pub fn extras(&self) -> Extras {
-        Extras { previous_action: self.previous_action, held: self.held }
+        Extras { previous_action: self.previous_action, held: self.held, tray: self.tray }
     }
 
     /// Checks the settings the learner itself does not: the denoising weight.
@@ -323,6 +433,17 @@ impl BcConfig {
             && !(l > 0.0 && l <= 0.1)
         {
             return Err(Error::invalid("config", format!("denoise = {l}: the weight must be in (0, 0.1] m, or null")));
+        }
+        Ok(())
+    }
+
+    /// Checks the settings against the task: the tray extra is the onion line's.
+    pub fn check_task(&self, kind: virl_scenes::SceneKind) -> Result<()> {
+        if self.tray && kind != virl_scenes::SceneKind::Onion {
+            return Err(Error::invalid(
+                "config",
+                format!("tray = true: the tray extra is the onion line's good tray; the {} task has none", kind.name()),
+            ));
         }
         Ok(())
     }
@@ -348,6 +469,7 @@ impl Default for BcConfig {
             hidden: vec![64, 64],
             previous_action: false,
             held: false,
+            tray: false,
             calibrate: true,
             smooth: false,
             denoise: None,
@@ -379,12 +501,14 @@ pub trait StatePolicy {
     /// Its action at an input ([`Extras::input`]).
     fn act(&self, x: &[f64]) -> [f64; 3];
 
-    /// Its input when it acts in an environment: the observation's features, its `held`, and
-    /// the last action taken. `None` when `obs` is not one of the task's.
-    fn input_from_obs(&self, kind: virl_scenes::SceneKind, obs: &[f64], previous: &[f64; 3]) -> Option<Vec<f64>> {
-        let f = observation_features(kind, obs)?;
+    /// Its input when it acts in an environment: the observation's features, its `held`, the
+    /// tray's quadrants in the environment's scene, and the last action taken. `None` when `obs`
+    /// is not one of the task's.
+    fn input_from_obs(&self, env: &virl_env::TaskEnv, obs: &[f64], previous: &[f64; 3]) -> Option<Vec<f64>> {
+        let f = observation_features(env.kind(), obs)?;
         let held = obs.get(virl_env::Observation::HELD).copied()?;
-        Some(self.extras().input(&f, held, previous))
+        let tray = if self.extras().tray { env.scene().map(scene_tray)? } else { [0.0; TRAY_DIM] };
+        Some(self.extras().input(&f, held, &tray, previous))
     }
 }
 
@@ -400,8 +524,8 @@ impl StatePolicy for BcPolicy {
 
 impl BcPolicy {
     /// The policy's input when it acts in an environment (see [`StatePolicy::input_from_obs`]).
-    pub fn input_from_obs(&self, kind: virl_scenes::SceneKind, obs: &[f64], previous: &[f64; 3]) -> Option<Vec<f64>> {
-        StatePolicy::input_from_obs(self, kind, obs, previous)
+    pub fn input_from_obs(&self, env: &virl_env::TaskEnv, obs: &[f64], previous: &[f64; 3]) -> Option<Vec<f64>> {
+        StatePolicy::input_from_obs(self, env, obs, previous)
     }
 
     /// The policy's action at an input (the state, and the previous action if it takes one).
@@ -795,7 +919,7 @@ pub fn task_outcome<P: StatePolicy + ?Sized>(policy: &P, dir: &Path) -> Result<O
                 return Err(Error::invalid("task success", "interrupted"));
             }
             let x = policy
-                .input_from_obs(kind, &obs, &previous)
+                .input_from_obs(&env, &obs, &previous)
                 .ok_or_else(|| Error::invalid("task success", "the observation is not the task's"))?;
             let a = policy.act(&x);
             let step = env.step(&a)?;

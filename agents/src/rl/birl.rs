@@ -243,7 +243,7 @@ impl Grid {
     }
 
     fn extras(&self) -> Extras {
-        Extras { previous_action: false, held: self.held }
+        Extras { previous_action: false, held: self.held, tray: false }
     }
 
     /// The cell key of a policy input (the state features, then `held` when the grid has it).
@@ -407,7 +407,12 @@ fn sample_episode(
     let mut rng = StdRng::seed_from_u64(seed);
     let cell = |obs: &[f64]| -> Option<u32> {
         let f = observation_features(kind, obs)?;
-        Some(grid.key(grid.cell(&grid.extras().input(&f, obs[Observation::HELD], &[0.0; 3]))))
+        Some(grid.key(grid.cell(&grid.extras().input(
+            &f,
+            obs[Observation::HELD],
+            &[0.0; super::bc::TRAY_DIM],
+            &[0.0; 3],
+        ))))
     };
     let mut out = Vec::with_capacity(path.len());
     let mut detour: Option<(usize, usize)> = None;

@@ -176,7 +176,11 @@ impl PolicyEnv {
         let f = super::bc::observation_features(self.kind, obs)
             .ok_or_else(|| EnvError::BadConfig("the observation is not the task's".into()))?;
         let held = obs.get(virl_env::Observation::HELD).copied().unwrap_or(0.0);
-        let mut x: Vec<f32> = self.extras.input(&f, held, &self.previous).iter().map(|v| *v as f32).collect();
+        let tray = match (self.extras.tray, self.env.scene()) {
+            (true, Some(scene)) => super::bc::scene_tray(scene),
+            _ => [0.0; super::bc::TRAY_DIM],
+        };
+        let mut x: Vec<f32> = self.extras.input(&f, held, &tray, &self.previous).iter().map(|v| *v as f32).collect();
         self.input.apply(&mut x);
         Ok(x.into_iter().map(f64::from).collect())
     }
@@ -249,7 +253,7 @@ pub fn expert_transitions(
             d.next_states.push(norm(input, p.input(i + 1, extras)));
         }
         if let (Some(h), Some(last)) = (pad_to, p.len().checked_sub(1)) {
-            let still = norm(input, extras.input(&p.states[last], p.held[last], &[0.0; 3]));
+            let still = norm(input, extras.input(&p.states[last], p.held[last], &p.tray[last], &[0.0; 3]));
             let zero = norm(output, vec![0.0; 3]);
             for _ in p.len()..h {
                 d.states.push(still.clone());

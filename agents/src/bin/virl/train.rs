@@ -305,6 +305,8 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
         TrainTask::Onion => "onion",
         _ => "pour",
     };
+    cfg.check_task(virl_scenes::SceneKind::from_name(task)?)
+        .with_context(|| args.config.as_ref().map_or("the default settings".into(), |p| p.display().to_string()))?;
     let (_, read) = read_folder(demos)?;
     let ee_offset = calibration(cfg.calibrate, demos, &read)?;
     let episodes = pairs_of(&read, ee_offset, cfg.smoothing());
@@ -447,6 +449,9 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
         TrainTask::Onion => "onion",
         _ => "pour",
     };
+    cfg.bc
+        .check_task(virl_scenes::SceneKind::from_name(task)?)
+        .with_context(|| args.config.as_ref().map_or("the default settings".into(), |p| p.display().to_string()))?;
     let (files, read) = read_folder(demos)?;
     let ee_offset = calibration(cfg.bc.calibrate, demos, &read)?;
     let episodes = pairs_of(&read, ee_offset, cfg.bc.smoothing());

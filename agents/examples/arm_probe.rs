@@ -1,0 +1,109 @@
+//! Where the arm controllers spend their steps on the onion line, the simulated expert acting
+//! (seeds 1000–1009): per controller, the steps in each of the expert's phases, the tracking
+//! error (the TCP after a step against where the action asked it to go), and how often a
+//! joint's command is more than its velocity limit allows in one control step (the motors then
+//! slow every joint together, and the arm lags the expert).
+//!
+//! `cargo run --release -p virl-agents --example arm_probe -- FK_DIR` (a Sawyer FK network,
+//! `virl train fk`).
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+
+use virl_env::{Env, TaskConfig, TaskEnv};
+
+#[derive(Default)]
+struct Tally {
+    commands: usize,
+    over_limit: usize,
+    per_joint: BTreeMap<String, usize>,
+}
+
+/// Delegates to a controller, counting the commands beyond a control step's velocity limits.
+struct Watch {
+    inner: Box<dyn virl_env::ArmController + Send>,
+    tally: Arc<Mutex<Tally>>,
+    dt: f64,
+}
+
+impl virl_env::ArmController for Watch {
+    fn joint_command(
+        &mut self,
+        robot: &virl_robots::Robot,
+        tcp_link: usize,
+        world_from_root: &nalgebra::Isometry3<f64>,
+        q: &[f64],
+        target: &virl_env::controller::TcpTarget,
+    ) -> Result<Vec<f64>, virl_env::EnvError> {
+        let cmd = self.inner.joint_command(robot, tcp_link, world_from_root, q, target)?;
+        let mut t = self.tally.lock().unwrap_or_else(|p| p.into_inner());
+        t.commands += 1;
+        let mut over = false;
+        for j in robot.joints() {
+            if let (Some(d), Some(l)) = (j.dof_index, j.limits.as_ref())
+                && (cmd[d] - q[d]).abs() > l.velocity * self.dt
+            {
+                *t.per_joint.entry(j.name.clone()).or_default() += 1;
+                over = true;
+            }
+        }
+        t.over_limit += usize::from(over);
+        Ok(cmd)
+    }
+
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let fk_dir = std::env::args().nth(1).ok_or("usage: arm_probe FK_DIR")?;
+    let device = virl_agents::nn::device(0);
+    let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
+    for name in ["mapper", "dls"] {
+        let inner: Box<dyn virl_env::ArmController + Send> = if name == "mapper" {
+            let fk = virl_agents::mapper::fk::FkModel::load(std::path::Path::new(&fk_dir), &device)?;
+            Box::new(virl_agents::mapper::controller::MapperController::new(fk, None))
+        } else {
+            Box::new(virl_env::DlsIkController::default())
+        };
+        let tally = Arc::new(Mutex::new(Tally::default()));
+        let config = TaskConfig { early_termination: true, ..TaskConfig::default() };
+        let dt = config.control_period;
+        let watch = Box::new(Watch { inner, tally: tally.clone(), dt });
+        let mut env = TaskEnv::new(spec.clone(), virl_scenes::EffectorMode::Arm, config)?.with_controller(watch);
+        let mut phases = BTreeMap::<String, usize>::new();
+        let (mut error, mut steps) = (0.0, 0usize);
+        for e in 0..10u64 {
+            env.reset(Some(1000 + e))?;
+            let mut expert = virl_env::expert::HumanExpert::new(virl_env::expert::subjects()[0].clone());
+            loop {
+                let (a, phase) = expert.act(&env);
+                *phases.entry(format!("{phase:?}")).or_default() += 1;
+                let before = env.scene().ok_or("no scene")?.tcp_pose().translation.vector;
+                let step = env.step(&a)?;
+                let after = env.scene().ok_or("no scene")?.tcp_pose().translation.vector;
+                error += (after - before - nalgebra::Vector3::new(a[0], a[1], a[2])).norm();
+                steps += 1;
+                if step.terminated || step.truncated {
+                    break;
+                }
+            }
+        }
+        let t = tally.lock().unwrap_or_else(|p| p.into_inner());
+        println!(
+            "{name}: {steps} steps, tracking error {:.1} mm per step; commands beyond a step's velocity limit: {} of {} ({:.1} %), by joint {:?}",
+            1000.0 * error / steps as f64,
+            t.over_limit,
+            t.commands,
+            100.0 * t.over_limit as f64 / t.commands.max(1) as f64,
+            t.per_joint
+        );
+        println!("{name}: steps by the expert's phase {phases:?}");
+    }
+    Ok(())
+}
