@@ -157,7 +157,8 @@ pub fn scene_tray(scene: &virl_scenes::Scene) -> [f64; TRAY_DIM] {
     )
 }
 
-/// The good tray of an episode's scene (its settings and seed), if it has one.
+/// The good tray of an episode's scene, if it has one (the region boxes follow from the
+/// scene's settings alone; the seed places only the objects).
 fn good_tray(d: &Demonstration) -> Option<virl_scenes::RegionBox> {
     let kind = virl_scenes::SceneKind::from_name(&d.task).ok()?;
     if kind != virl_scenes::SceneKind::Onion {
@@ -167,7 +168,7 @@ fn good_tray(d: &Demonstration) -> Option<virl_scenes::RegionBox> {
     for (k, v) in &d.spec {
         spec.set(k, *v, "demonstration").ok()?;
     }
-    let scene = virl_scenes::Scene::new(&spec, d.seed, virl_scenes::EffectorMode::Hand).ok()?;
+    let scene = virl_scenes::Scene::new(&spec, 0, virl_scenes::EffectorMode::Hand).ok()?;
     scene.region_box(virl_scenes::Region::GoodZone).copied()
 }
 
@@ -210,8 +211,14 @@ fn episode_tray(
 }
 
 impl Pairs {
-    fn extend(&mut self, d: &Demonstration, ee_offset: [f64; 3], smoothing: Smoothing) {
-        let (tray, true_tray) = episode_tray(d, good_tray(d).as_ref());
+    fn extend(
+        &mut self,
+        d: &Demonstration,
+        good: Option<&virl_scenes::RegionBox>,
+        ee_offset: [f64; 3],
+        smoothing: Smoothing,
+    ) {
+        let (tray, true_tray) = episode_tray(d, good);
         let (mut prev, mut prev_true) = ([0.0; 3], [0.0; 3]);
         let mut ees: Vec<Option<[f64; 3]>> = d.steps.iter().map(|s| s.s.ee).collect();
         let mut objects: Vec<Option<[f64; 3]>> = d.steps.iter().map(|s| s.s.object).collect();
@@ -342,11 +349,15 @@ pub fn read_folder(dir: &Path) -> Result<(Vec<std::path::PathBuf>, Vec<Demonstra
 
 /// [`load_pairs`] of episodes already read.
 pub fn pairs_of(demos: &[Demonstration], ee_offset: [f64; 3], smoothing: Smoothing) -> Vec<Pairs> {
+    // One scene built per distinct task and settings, for its tray.
+    let mut trays = std::collections::BTreeMap::new();
     demos
         .iter()
         .map(|d| {
+            let key = (d.task.clone(), d.spec.iter().map(|(k, v)| (k.clone(), v.to_bits())).collect::<Vec<_>>());
+            let good = *trays.entry(key).or_insert_with(|| good_tray(d));
             let mut p = Pairs::default();
-            p.extend(d, ee_offset, smoothing);
+            p.extend(d, good.as_ref(), ee_offset, smoothing);
             p
         })
         .collect()
