@@ -397,7 +397,7 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
         &["train", "bc", "--task", "onion", "--demos", &s(&train), "--out", &s(&fresh), "--resume"],
         &["state.json missing"],
     );
-    fails(&["train", "ppo", "--task", "pendulum", "--out", &s(&fresh), "--resume"], &["--resume", "only bc"]);
+    fails(&["train", "ppo", "--task", "pendulum", "--out", &s(&fresh), "--resume"], &["--resume", "only bc and airl"]);
     // By default the evaluation uses that offset; `--calibration folder` the test folder's own.
     assert_eq!(e["calibration"], "model");
     assert_eq!(e["ee_offset"], file["ee_offset"]);
@@ -518,6 +518,24 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     assert_eq!(ea["algo"], "airl", "{ea}");
     assert!((0.0..=1.0).contains(&ea["lba"].as_f64().unwrap()), "{ea}");
     fails(&args, &["--force"]);
+    // Two rounds, then --resume to the third: the uninterrupted run's policy and curves.
+    let half = dir.path().join("airl_half");
+    let (airl_s, half_s) = (s(&airl), s(&half));
+    let half_args: Vec<&str> = args.iter().map(|a| if *a == airl_s { half_s.as_str() } else { *a }).collect();
+    let mut two = half_args.clone();
+    let at = two.len() - 2;
+    two[at] = "512";
+    json(&two);
+    assert!(half.join("checkpoints/state.json").is_file());
+    let resumed = json(&[&half_args[..], &["--resume"]].concat());
+    for k in ["timesteps", "validation_lba", "best_round", "best_validation_lba", "disc_loss_last", "true_returns"] {
+        assert_eq!(resumed[k], v[k], "{k}: {resumed}");
+    }
+    // The same policy: every evaluation number (the files differ in their parameter ids only).
+    let eh = json(&["eval", "--model", &half_s, "--demos", &s(&test), "--json"]);
+    for k in ["lba", "lba_true_state", "cosine", "task_success", "steps"] {
+        assert_eq!(eh[k], ea[k], "{k}: {eh}");
+    }
     fails(&["train", "airl", "--task", "pour", "--out", &s(&airl), "--force"], &["--demos"]);
     fails(&["train", "airl", "--task", "pour", "--demos", &s(&train), "--out", &s(&airl), "--force"], &["not pour"]);
     fails(&["train", "trpo", "--task", "onion", "--out", &s(&model)], &["--task", "--generator trpo"]);

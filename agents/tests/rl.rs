@@ -87,7 +87,7 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     cfg.bc.held = true;
     cfg.validate_every = 1;
     let dev = device(0);
-    let (policy, report, reward) = train_task_airl(&episodes, spec.clone(), &cfg, 4096, 0, &dev, |_| {}).unwrap();
+    let (policy, report, reward) = train_task_airl(&episodes, spec.clone(), &cfg, 4096, 0, &dev, None, |_| {}).unwrap();
     assert_eq!(report.airl.timesteps, 4096);
     assert_eq!(report.validation_lba.len(), 1 + 8);
     assert!(report.airl.disc_loss.iter().all(|l| l.is_finite()), "{:?}", report.airl.disc_loss);
@@ -95,7 +95,7 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     // The floor: well above the majority class on new seeds (measured: about 50 % against 28.5 %).
     assert!(e.lba > e.majority_lba + 0.15, "{e:?}");
     // Same seed, same policy (a device seeded otherwise changes nothing).
-    let (again, _, reward_again) = train_task_airl(&episodes, spec, &cfg, 4096, 0, &device(5), |_| {}).unwrap();
+    let (again, _, reward_again) = train_task_airl(&episodes, spec, &cfg, 4096, 0, &device(5), None, |_| {}).unwrap();
     let probe = policy.snapshot.mean(&[0.1; 14]);
     assert_eq!(probe, again.snapshot.mean(&[0.1; 14]));
     // The learned reward is finite, varies with the state, and is the same again.
@@ -333,4 +333,90 @@ fn behaviour_cloning_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
     assert!(e.contains("latest.bpk"), "{e}");
     let e = resume(&cfg, &dir.path().join("none"));
     assert!(e.contains("state.json missing"), "{e}");
+}
+
+#[test]
+fn airl_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
+    use virl_agents::rl::airl::{AirlCheckpoint, AirlConfig, GeneratorKind, expert_demos, train_airl_from};
+    use virl_agents::rl::trpo::TrpoConfig;
+    use virl_env::Env;
+    use virl_env::pendulum::swing_up_expert;
+    let dev = device(0);
+    let demos = expert_demos(&mut Pendulum::new(), |o| vec![swing_up_expert(o)], 5, 50_000).unwrap();
+    // Rounds of 300 steps: every checkpoint falls inside a 200-step episode, so the resumed
+    // run has to replay the one under way.
+    let ppo = AirlConfig {
+        ppo: PpoConfig { n_steps: 300, batch_size: 100, ..PpoConfig::default() },
+        ..AirlConfig::default()
+    };
+    let trpo = AirlConfig {
+        generator: GeneratorKind::Trpo,
+        trpo: TrpoConfig { n_steps: 300, batch_size: 100, ..TrpoConfig::default() },
+        ..AirlConfig::default()
+    };
+    let probe = [0.3, -0.2, 0.5];
+    for cfg in [ppo, trpo] {
+        let run = |timesteps: usize, checkpoint: Option<AirlCheckpoint<'_>>| {
+            let mut env = Pendulum::new();
+            let start = ActorCriticConfig::new(env.observation_space().dim(), 1).init_seeded(4, &dev);
+            train_airl_from(&mut env, &demos, &cfg, start, timesteps, 4, &dev, checkpoint, |_| {}, |_, _, _| Ok(()))
+        };
+        let (whole, whole_disc, whole_report) = run(900, None).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let (_, _, first) = run(300, Some(AirlCheckpoint { dir: dir.path(), resume: false })).unwrap();
+        assert_eq!(first.disc_loss.len(), 1);
+        assert!(dir.path().join("state.json").is_file() && dir.path().join("round-000001").is_dir());
+        let (resumed, resumed_disc, report) = run(900, Some(AirlCheckpoint { dir: dir.path(), resume: true })).unwrap();
+        // Only the last round's folder is kept.
+        assert!(dir.path().join("round-000003").is_dir() && !dir.path().join("round-000001").exists());
+        assert_eq!(resumed.snapshot().unwrap().mean(&probe), whole.snapshot().unwrap().mean(&probe));
+        assert_eq!(resumed.snapshot().unwrap().value(&probe), whole.snapshot().unwrap().value(&probe));
+        let reward = |d: &virl_agents::rl::airl::Discriminator| {
+            let x = burn::tensor::Tensor::<2>::from_data(
+                burn::tensor::TensorData::new(vec![0.3f32, -0.2, 0.5], [1, 3]),
+                &dev,
+            );
+            d.reward(x).into_data().try_to_vec::<f32>().unwrap()
+        };
+        assert_eq!(reward(&resumed_disc), reward(&whole_disc));
+        let strip = |r: &virl_agents::rl::airl::AirlReport| {
+            (r.timesteps, r.disc_loss.clone(), r.disc_accuracy.clone(), r.true_returns.clone(), r.step_kl.clone())
+        };
+        assert_eq!(strip(&report), strip(&whole_report));
+        // Other settings, or no checkpoint at all, are refused with the file named.
+        let other = AirlConfig { disc_updates: cfg.disc_updates + 1, ..cfg.clone() };
+        let mut env = Pendulum::new();
+        let start = ActorCriticConfig::new(3, 1).init_seeded(4, &dev);
+        let e = train_airl_from(
+            &mut env,
+            &demos,
+            &other,
+            start.clone(),
+            1200,
+            4,
+            &dev,
+            Some(AirlCheckpoint { dir: dir.path(), resume: true }),
+            |_| {},
+            |_, _, _| Ok(()),
+        )
+        .err()
+        .expect("other settings");
+        assert!(e.to_string().contains("state.json") && e.to_string().contains("other settings"), "{e}");
+        let empty = tempfile::tempdir().unwrap();
+        let e = train_airl_from(
+            &mut env,
+            &demos,
+            &cfg,
+            start,
+            600,
+            4,
+            &dev,
+            Some(AirlCheckpoint { dir: empty.path(), resume: true }),
+            |_| {},
+            |_, _, _| Ok(()),
+        )
+        .err()
+        .expect("no checkpoint");
+        assert!(e.to_string().contains("state.json missing"), "{e}");
+    }
 }

@@ -6,12 +6,13 @@
 //! expert and newest generator transitions, relabels the rollout's rewards and runs the PPO
 //! update. The environment's reward is never used for learning (only reported).
 
+use std::path::Path;
 use std::time::Instant;
 
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
 use burn::tensor::activation::log_sigmoid;
-use rand::rngs::StdRng;
+use rand::rngs::ChaCha12Rng;
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 use virl_env::Env;
@@ -20,7 +21,7 @@ use super::actor::FlatActor;
 use super::gae::gae;
 use super::policy::{ActorCritic, ActorCriticConfig, Snapshot};
 use super::ppo::{PpoConfig, update};
-use super::rollout::{GaussianPolicy, Runner, normal};
+use super::rollout::{GaussianPolicy, Runner, RunnerPlace, normal};
 use super::trpo::{TrpoConfig, policy_step, regress_values};
 use crate::nn::{Mlp, MlpConfig};
 use crate::{Error, Result};
@@ -220,7 +221,7 @@ impl Discriminator {
 }
 
 /// What an AIRL run did.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AirlReport {
     /// Environment steps taken.
     pub timesteps: usize,
@@ -274,11 +275,105 @@ pub fn train_airl<E: Env>(
 ) -> Result<(ActorCritic, Discriminator, AirlReport)> {
     let model =
         ActorCriticConfig::new(env.observation_space().dim(), env.action_space().dim()).init_seeded(seed, device);
-    train_airl_from(env, demos, cfg, model, timesteps, seed, device, progress, |_, _| Ok(()))
+    train_airl_from(env, demos, cfg, model, timesteps, seed, device, None, progress, |_, _, _| Ok(()))
 }
 
-/// [`train_airl`] from a given generator (e.g. a cloned policy); `after_round(round, model)`
-/// runs after each round's update (validation, checkpoints; an error stops the run).
+/// Where [`train_airl_from`] keeps its checkpoint, and whether it continues from it.
+#[derive(Clone, Copy, Debug)]
+pub struct AirlCheckpoint<'a> {
+    /// The folder. After every round: a folder `round-NNNNNN` with the generator
+    /// (`generator.bpk`: the actor-critic, TRPO's critic), the discriminator and both
+    /// optimisers (and what the caller's `after_round` adds), then `state.json` naming it,
+    /// replaced atomically and written last; older round folders are then removed.
+    pub dir: &'a Path,
+    /// Continue from the checkpoint there (an error if there is none, or if it was made with
+    /// other settings, another seed or other expert transitions); a resumed run may ask for
+    /// more timesteps, to train on.
+    pub resume: bool,
+}
+
+impl AirlCheckpoint<'_> {
+    /// The round folder the checkpoint in `dir` names, if there is one (for a caller's own
+    /// files beside the learner's).
+    pub fn round_dir(dir: &Path) -> Result<Option<std::path::PathBuf>> {
+        let path = dir.join("state.json");
+        if !path.is_file() {
+            return Ok(None);
+        }
+        Ok(Some(dir.join(read_loop_state(&path)?.round_dir)))
+    }
+}
+
+/// A ChaCha12 generator's state, exactly (the word position as a decimal string: JSON numbers
+/// stop at 64 bits).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct RngState {
+    seed: [u8; 32],
+    stream: u64,
+    word_pos: String,
+}
+
+impl RngState {
+    fn of(r: &ChaCha12Rng) -> RngState {
+        RngState { seed: r.get_seed(), stream: r.get_stream(), word_pos: r.get_word_pos().to_string() }
+    }
+
+    fn restore(&self, path: &Path) -> Result<ChaCha12Rng> {
+        let pos: u128 =
+            self.word_pos.parse().map_err(|e| Error::file(path, format!("word_pos {:?}: {e}", self.word_pos)))?;
+        let mut r = ChaCha12Rng::from_seed(self.seed);
+        r.set_stream(self.stream);
+        r.set_word_pos(pos);
+        Ok(r)
+    }
+}
+
+/// The AIRL loop's state between rounds (`state.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AirlLoopState {
+    config: AirlConfig,
+    seed: u64,
+    expert_transitions: usize,
+    d_obs: usize,
+    round_dir: String,
+    report: AirlReport,
+    rng: RngState,
+    noise_rng: RngState,
+    runner: RunnerPlace,
+    /// TRPO's policy (its flat parameters, exact).
+    trpo_theta: Option<Vec<f64>>,
+}
+
+fn read_loop_state(path: &Path) -> Result<AirlLoopState> {
+    serde_json::from_str(&virl_env::fsio::read_text(path, 1 << 30)?)
+        .map_err(|e| Error::file(path, format!("not an AIRL checkpoint: {e}")))
+}
+
+fn save_optimizer(optim: &burn::optim::ModuleOptimizer, path: &Path) -> Result<()> {
+    let tmp = virl_env::fsio::temp_sibling(path, "tmp");
+    optim.save(&tmp).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::file(path, format!("cannot write: {e:?}"))
+    })?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::file(path, format!("cannot write: {e}")))
+}
+
+fn load_module<M: Module>(template: M, path: &Path) -> Result<M> {
+    if !path.is_file() {
+        return Err(Error::file(path, "missing (or not a regular file)"));
+    }
+    template.try_load_file(path).map_err(|e| {
+        Error::file(path, format!("cannot load the weights (truncated, edited, or of another network): {e:?}"))
+    })
+}
+
+/// [`train_airl`] from a given generator (e.g. a cloned policy), with a checkpoint after every
+/// round if `checkpoint` says where: with `resume`, the run continues from it to the same
+/// networks and report, bit for bit, as an uninterrupted run (the environment is replayed to
+/// where it was: its episodes' resets and the actions of the episode under way).
+/// `after_round(round, model, dir)` runs after each round's update (validation; an error stops
+/// the run), `dir` being the round's checkpoint folder for the caller's own files.
 #[allow(clippy::too_many_arguments)]
 pub fn train_airl_from<E: Env>(
     env: &mut E,
@@ -288,8 +383,9 @@ pub fn train_airl_from<E: Env>(
     timesteps: usize,
     seed: u64,
     device: &Device,
+    checkpoint: Option<AirlCheckpoint<'_>>,
     mut progress: impl FnMut(usize),
-    mut after_round: impl FnMut(usize, &ActorCritic) -> Result<()>,
+    mut after_round: impl FnMut(usize, &ActorCritic, Option<&Path>) -> Result<()>,
 ) -> Result<(ActorCritic, Discriminator, AirlReport)> {
     cfg.validate()?;
     if demos.states.is_empty() || cfg.disc_batch == 0 || cfg.disc_updates == 0 || cfg.disc_hidden.contains(&0) {
@@ -338,9 +434,9 @@ pub fn train_airl_from<E: Env>(
         GeneratorKind::Trpo => Generator::Trpo { actor: model.to_flat()?, critic: model },
     };
     let mut disc_optim = AdamConfig::new().init();
-    let mut rng = StdRng::seed_from_u64(seed ^ 0xa1e1);
-    let mut noise_rng = StdRng::seed_from_u64(seed ^ 0x5e45);
-    let mut runner = Runner::new(env, seed)?;
+    // ChaCha12, the standard generator's algorithm (the same streams), whose state can be saved.
+    let mut rng = ChaCha12Rng::seed_from_u64(seed ^ 0xa1e1);
+    let mut noise_rng = ChaCha12Rng::seed_from_u64(seed ^ 0x5e45);
     let mut report = AirlReport {
         timesteps: 0,
         timesteps_per_second: 0.0,
@@ -349,10 +445,61 @@ pub fn train_airl_from<E: Env>(
         true_returns: Vec::new(),
         step_kl: Vec::new(),
     };
-    let start = Instant::now();
+    let mut runner = match checkpoint.filter(|c| c.resume) {
+        None => Runner::new(env, seed)?,
+        Some(c) => {
+            let state_path = c.dir.join("state.json");
+            if !state_path.is_file() {
+                return Err(Error::file(c.dir, "--resume: no checkpoint here (state.json missing)"));
+            }
+            let saved = read_loop_state(&state_path)?;
+            if (&saved.config, saved.seed, saved.expert_transitions, saved.d_obs)
+                != (cfg, seed, demos.states.len(), d_obs)
+            {
+                return Err(Error::file(
+                    &state_path,
+                    "the checkpoint was made with other settings, another seed or other demonstrations: train afresh (--force) instead",
+                ));
+            }
+            let round = c.dir.join(&saved.round_dir);
+            let model = load_module(generator.model()?, &round.join("generator.bpk"))?;
+            generator = match (saved.trpo_theta, generator) {
+                (None, Generator::Ppo(_)) => Generator::Ppo(model),
+                (Some(theta), Generator::Trpo { actor, .. }) if theta.len() == actor.theta.len() => {
+                    Generator::Trpo { actor: FlatActor { widths: actor.widths, theta }, critic: model }
+                }
+                _ => return Err(Error::file(&state_path, "the checkpoint's generator is not this run's")),
+            };
+            disc = load_module(disc, &round.join("discriminator.bpk"))?;
+            let optim = |o: burn::optim::ModuleOptimizer, name: &str| {
+                let path = round.join(name);
+                o.load(&path).map_err(|e| Error::file(&path, format!("not an optimiser state: {e:?}")))
+            };
+            gen_optim = optim(gen_optim, "generator_optimizer.bpk")?;
+            disc_optim = optim(disc_optim, "discriminator_optimizer.bpk")?;
+            rng = saved.rng.restore(&state_path)?;
+            noise_rng = saved.noise_rng.restore(&state_path)?;
+            report = saved.report;
+            Runner::resume(env, seed, &saved.runner)?
+        }
+    };
+    let (start, resumed_at) = (Instant::now(), report.timesteps);
+    if resumed_at > 0 {
+        progress(resumed_at);
+    }
     while report.timesteps < timesteps {
         if virl_env::fsio::interrupted() {
-            return Err(Error::invalid("airl", "interrupted"));
+            return Err(Error::invalid(
+                "interrupted",
+                format!(
+                    "after {} timesteps{}",
+                    report.timesteps,
+                    checkpoint.map_or(String::new(), |c| format!(
+                        "; continue with --resume (checkpoint in {})",
+                        c.dir.display()
+                    ))
+                ),
+            ));
         }
         let snap = generator.acting()?;
         let r = runner.collect(n_steps, gen_gamma, &snap, |o| snap.value(o), &mut rng)?;
@@ -467,13 +614,45 @@ pub fn train_airl_from<E: Env>(
         };
         report.timesteps += n_steps;
         progress(report.timesteps);
-        if let Generator::Ppo(model) = &generator {
-            after_round(report.disc_loss.len(), model)?;
-        } else {
-            after_round(report.disc_loss.len(), &generator.model()?)?;
+        let round = report.disc_loss.len();
+        let round_dir = checkpoint.map(|c| c.dir.join(format!("round-{round:06}")));
+        if let Some(d) = &round_dir {
+            std::fs::create_dir_all(d).map_err(|e| Error::file(d, format!("cannot create: {e}")))?;
+        }
+        let model = generator.model()?;
+        after_round(round, &model, round_dir.as_deref())?;
+        if let (Some(c), Some(d)) = (checkpoint, &round_dir) {
+            crate::nn::train::save_weights(&model, &d.join("generator.bpk"))?;
+            crate::nn::train::save_weights(&disc, &d.join("discriminator.bpk"))?;
+            save_optimizer(&gen_optim, &d.join("generator_optimizer.bpk"))?;
+            save_optimizer(&disc_optim, &d.join("discriminator_optimizer.bpk"))?;
+            let state = AirlLoopState {
+                config: cfg.clone(),
+                seed,
+                expert_transitions: demos.states.len(),
+                d_obs,
+                round_dir: format!("round-{round:06}"),
+                report: report.clone(),
+                rng: RngState::of(&rng),
+                noise_rng: RngState::of(&noise_rng),
+                runner: runner.place().clone(),
+                trpo_theta: match &generator {
+                    Generator::Trpo { actor, .. } => Some(actor.theta.clone()),
+                    Generator::Ppo(_) => None,
+                },
+            };
+            let text = serde_json::to_vec(&state).expect("the loop state serialises");
+            virl_env::fsio::write_atomic(&c.dir.join("state.json"), &text, virl_env::fsio::Existing::Replace)?;
+            for e in std::fs::read_dir(c.dir).map_err(|e| Error::file(c.dir, format!("cannot list: {e}")))?.flatten() {
+                let name = e.file_name().to_string_lossy().into_owned();
+                if name.starts_with("round-") && e.path() != *d {
+                    let _ = std::fs::remove_dir_all(e.path());
+                }
+            }
         }
     }
-    report.timesteps_per_second = report.timesteps as f64 / start.elapsed().as_secs_f64();
+    report.timesteps_per_second =
+        (report.timesteps - resumed_at) as f64 / start.elapsed().as_secs_f64().max(f64::MIN_POSITIVE);
     Ok((generator.model()?, disc, report))
 }
 
@@ -524,4 +703,34 @@ pub fn expert_demos<E: Env>(
         }
     }
     Ok(d)
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::rngs::{ChaCha12Rng, StdRng};
+    use rand::{Rng, RngExt, SeedableRng};
+
+    use super::RngState;
+
+    #[test]
+    fn the_checkpointed_generator_draws_what_the_standard_one_does_and_restores_exactly() {
+        // AIRL's generators are ChaCha12 (saved in checkpoints); runs seeded before they were
+        // switched from the standard generator give the same numbers.
+        let (mut a, mut b) = (StdRng::seed_from_u64(0xa1e1), ChaCha12Rng::seed_from_u64(0xa1e1));
+        for k in 0..1000 {
+            match k % 3 {
+                0 => assert_eq!(a.next_u64(), b.next_u64()),
+                1 => assert_eq!(a.random::<f64>(), b.random::<f64>()),
+                _ => assert_eq!(a.random_range(0..977usize), b.random_range(0..977usize)),
+            }
+        }
+        // An odd number of 32-bit words drawn: the restored generator goes on from the same word.
+        b.next_u32();
+        let saved = serde_json::to_string(&RngState::of(&b)).unwrap();
+        let state: RngState = serde_json::from_str(&saved).unwrap();
+        let mut c = state.restore(std::path::Path::new("state.json")).unwrap();
+        for _ in 0..100 {
+            assert_eq!(b.next_u64(), c.next_u64());
+        }
+    }
 }

@@ -177,7 +177,7 @@ pub(crate) fn update(
     logps: &[f64],
     adv: &[f64],
     returns: &[f64],
-    rng: &mut StdRng,
+    rng: &mut (impl rand::Rng + ?Sized),
     device: &Device,
 ) -> Result<ActorCritic> {
     let (d_obs, d_action) = (states[0].len(), actions[0].len());

@@ -1,7 +1,7 @@
 //! Collecting on-policy rollouts and evaluating a deterministic policy, for the generators.
 
-use rand::RngExt;
-use rand::rngs::StdRng;
+use rand::{Rng, RngExt};
+use serde::{Deserialize, Serialize};
 use virl_env::Env;
 
 use super::gae::Transition;
@@ -40,7 +40,7 @@ pub trait GaussianPolicy {
 }
 
 /// A standard normal sample (Box–Muller).
-pub fn normal(rng: &mut StdRng) -> f64 {
+pub fn normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
     let u: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
     let v: f64 = rng.random();
     (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
@@ -56,13 +56,54 @@ pub struct Runner<'a, E> {
     env: &'a mut E,
     obs: Vec<f64>,
     episode_return: f64,
+    place: RunnerPlace,
+}
+
+/// Where a [`Runner`] is, for a checkpoint: the episodes ended since the first reset (each a
+/// reset without a seed, so the environment draws the next episode's seed) and the actions
+/// stepped in the episode under way. Replaying them on a deterministic environment
+/// ([`Runner::resume`]) puts it in the same state, bit for bit.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunnerPlace {
+    /// Episodes ended.
+    pub episodes: usize,
+    /// The actions stepped since the last reset, as the environment got them (clipped).
+    pub actions: Vec<Vec<f64>>,
 }
 
 impl<'a, E: Env> Runner<'a, E> {
     /// Resets `env` with `seed`.
     pub fn new(env: &'a mut E, seed: u64) -> Result<Runner<'a, E>> {
         let (obs, _) = env.reset(Some(seed))?;
-        Ok(Runner { env, obs, episode_return: 0.0 })
+        Ok(Runner { env, obs, episode_return: 0.0, place: RunnerPlace::default() })
+    }
+
+    /// A runner where [`Runner::place`] said one was: `env` reset with `seed`, reset again once
+    /// per episode ended, and the episode under way's actions stepped again. An error if a
+    /// replayed action ends the episode (another environment or other settings).
+    pub fn resume(env: &'a mut E, seed: u64, place: &RunnerPlace) -> Result<Runner<'a, E>> {
+        let mut r = Runner::new(env, seed)?;
+        for _ in 0..place.episodes {
+            r.obs = r.env.reset(None)?.0;
+        }
+        for a in &place.actions {
+            let s = r.env.step(a)?;
+            if s.terminated || s.truncated {
+                return Err(crate::Error::invalid(
+                    "resume",
+                    "the environment does not replay its checkpoint (an episode ended early)",
+                ));
+            }
+            r.episode_return += s.reward;
+            r.obs = s.obs;
+        }
+        r.place = place.clone();
+        Ok(r)
+    }
+
+    /// Where the runner is (see [`RunnerPlace`]).
+    pub fn place(&self) -> &RunnerPlace {
+        &self.place
     }
 
     /// `n` steps of `policy` (actions sampled, clipped into the action space when stepping).
@@ -72,7 +113,7 @@ impl<'a, E: Env> Runner<'a, E> {
         gamma: f64,
         policy: &impl GaussianPolicy,
         value: impl Fn(&[f64]) -> f64,
-        rng: &mut StdRng,
+        rng: &mut (impl Rng + ?Sized),
     ) -> Result<Rollout> {
         let (low, high) = (self.env.action_space().low.clone(), self.env.action_space().high.clone());
         let std: Vec<f64> = policy.log_std().iter().map(|l| l.exp()).collect();
@@ -80,7 +121,9 @@ impl<'a, E: Env> Runner<'a, E> {
         for _ in 0..n {
             let mean = policy.mean(&self.obs);
             let action: Vec<f64> = mean.iter().zip(&std).map(|(m, s)| m + s * normal(rng)).collect();
-            let s = self.env.step(&clip(&action, &low, &high))?;
+            let stepped = clip(&action, &low, &high);
+            let s = self.env.step(&stepped)?;
+            self.place.actions.push(stepped);
             self.episode_return += s.reward;
             let bootstrap = if s.truncated && !s.terminated { gamma * value(&s.obs) } else { 0.0 };
             let done = s.terminated || s.truncated;
@@ -94,6 +137,8 @@ impl<'a, E: Env> Runner<'a, E> {
                 r.finished.push(self.episode_return);
                 self.episode_return = 0.0;
                 self.obs = self.env.reset(None)?.0;
+                self.place.episodes += 1;
+                self.place.actions.clear();
             }
         }
         r.last_value = value(&self.obs);

@@ -24,7 +24,7 @@ use virl_env::spaces::BoxSpace;
 use virl_env::{Env, EnvError, ResetInfo, Step, TaskConfig, TaskEnv};
 use virl_scenes::{EffectorMode, SceneKind, SceneSpec};
 
-use super::airl::{AirlConfig, AirlReport, Demos, train_airl_from};
+use super::airl::{AirlCheckpoint, AirlConfig, AirlReport, Demos, train_airl_from};
 use super::bc::{BcConfig, BcPolicy, Extras, Pairs, train_bc};
 use super::lba::{DEADBAND, agreement};
 use super::policy::ActorCriticConfig;
@@ -305,6 +305,7 @@ pub fn train_task_airl(
     timesteps: usize,
     seed: u64,
     device: &Device,
+    checkpoint: Option<AirlCheckpoint<'_>>,
     progress: impl FnMut(usize),
 ) -> Result<(BcPolicy, TaskAirlReport, LearnedReward)> {
     cfg.validate()?;
@@ -345,6 +346,23 @@ pub fn train_task_airl(
     let first = policy_of(&start)?;
     let mut best = (lba_of(&first, &val).unwrap_or(0.0), 0usize, first);
     let mut validation_lba = vec![(0usize, best.0)];
+    // A resumed run picks up the validation curve and the best policy where the checkpoint has them.
+    if let Some(c) = checkpoint.filter(|c| c.resume)
+        && let Some(round) = AirlCheckpoint::round_dir(c.dir)?
+    {
+        let path = round.join("validation.json");
+        let saved: ValidationState = serde_json::from_str(&virl_env::fsio::read_text(&path, 64 << 20)?)
+            .map_err(|e| Error::file(&path, format!("not a validation checkpoint: {e}")))?;
+        let weights = round.join("best.bpk");
+        if !weights.is_file() {
+            return Err(Error::file(&weights, "missing (or not a regular file)"));
+        }
+        let net = start.clone().try_load_file(&weights).map_err(|e| {
+            Error::file(&weights, format!("cannot load the weights (truncated, edited, or of another network): {e:?}"))
+        })?;
+        best = (saved.best_lba, saved.best_round, policy_of(&net)?);
+        validation_lba = saved.validation_lba;
+    }
     let mut env = PolicyEnv::new(spec, input.clone(), output.clone(), prev, cfg.horizon)?;
     // The discriminator sees the state and `held`, not the previous action (see the module docs).
     let seen = Extras { previous_action: false, ..prev }.dim();
@@ -383,8 +401,9 @@ pub fn train_task_airl(
         timesteps,
         seed.wrapping_add(0x5eed_a1e1),
         device,
+        checkpoint,
         progress,
-        |round, net| {
+        |round, net, dir| {
             if round % cfg.validate_every == 0 {
                 let p = policy_of(net)?;
                 let l = lba_of(&p, &val).unwrap_or(0.0);
@@ -392,6 +411,13 @@ pub fn train_task_airl(
                 if l > best.0 {
                     best = (l, round, p);
                 }
+            }
+            if let Some(dir) = dir {
+                crate::nn::train::save_weights(&best.2.net, &dir.join("best.bpk"))?;
+                let state =
+                    ValidationState { validation_lba: validation_lba.clone(), best_lba: best.0, best_round: best.1 };
+                let text = serde_json::to_vec(&state).expect("the validation state serialises");
+                virl_env::fsio::write_atomic(&dir.join("validation.json"), &text, virl_env::fsio::Existing::Replace)?;
             }
             Ok(())
         },
@@ -403,6 +429,14 @@ pub fn train_task_airl(
         TaskAirlReport { airl, validation_lba, best_round: kept_round, episodes, bc_validation_loss: bc_curve };
     let reward = LearnedReward { disc, input, inputs: disc_inputs, projection, device: device.clone() };
     Ok((kept, report, reward))
+}
+
+/// The validation's state in a checkpoint's round folder (`validation.json`, beside `best.bpk`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct ValidationState {
+    validation_lba: Vec<(usize, f64)>,
+    best_lba: f64,
+    best_round: usize,
 }
 
 /// The reward AIRL learned (the last discriminator's g), on the policy's inputs.

@@ -241,7 +241,7 @@ pub(crate) fn regress_values(
     cfg: &TrpoConfig,
     states: &[Vec<f64>],
     returns: &[f64],
-    rng: &mut StdRng,
+    rng: &mut (impl rand::Rng + ?Sized),
     device: &Device,
 ) -> ActorCritic {
     let d = states[0].len();

@@ -144,7 +144,7 @@ fn prepare(args: &TrainArgs, summary: &std::path::Path) -> Result<()> {
     if args.timesteps == 0 || args.timesteps > 100_000_000 {
         bail!("--timesteps: {}: must be in 1..=100000000", args.timesteps);
     }
-    if summary.exists() && !args.force {
+    if summary.exists() && !args.force && !args.resume {
         bail!("{}: holds a trained model; pass --force to replace it", args.out.display());
     }
     Ok(())
@@ -200,8 +200,8 @@ pub fn train(args: TrainArgs) -> Result<Report> {
     if let Algo::HumanIk = args.algo {
         return crate::mapper::train_human_ik(args);
     }
-    if args.resume && !matches!(args.algo, Algo::Bc) {
-        bail!("--resume: only bc keeps checkpoints so far (the others train from the start)");
+    if args.resume && !matches!(args.algo, Algo::Bc | Algo::Airl) {
+        bail!("--resume: only bc and airl keep checkpoints so far (the others train from the start)");
     }
     if args.generator.is_some() && !matches!(args.algo, Algo::Airl) {
         bail!("--generator: only airl has a generator (ppo or trpo)");
@@ -457,9 +457,13 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     let episodes = pairs_of(&read, ee_offset, cfg.bc.smoothing());
     let spec = scene_of(demos, &files, &read, task)?;
     let device = virl_agents::nn::device(args.seed);
+    let checkpoints = args.out.join("checkpoints");
+    let checkpoint = virl_agents::rl::airl::AirlCheckpoint { dir: &checkpoints, resume: args.resume };
     let pb = progress_bar(args.timesteps as u64, "airl");
     let (policy, report, reward) =
-        train_task_airl(&episodes, spec, &cfg, args.timesteps, args.seed, &device, |d| pb.set_position(d as u64))?;
+        train_task_airl(&episodes, spec, &cfg, args.timesteps, args.seed, &device, Some(checkpoint), |d| {
+            pb.set_position(d as u64)
+        })?;
     pb.finish_and_clear();
     let n = cfg.airl.rollout_steps();
     plot_returns(&args.out, "airl", n, &report.airl.true_returns)?;
@@ -689,7 +693,9 @@ fn train_trpo(args: TrainArgs) -> Result<Report> {
 }
 
 fn train_airl(args: TrainArgs) -> Result<Report> {
-    use virl_agents::rl::airl::{AirlConfig, expert_demos, train_airl};
+    use virl_agents::rl::airl::{AirlCheckpoint, AirlConfig, expert_demos, train_airl_from};
+    use virl_agents::rl::policy::ActorCriticConfig;
+    use virl_env::Env;
     use virl_env::pendulum::swing_up_expert;
     let (mut cfg, summary) = setup(&args, AirlConfig::validate)?;
     if let Some(g) = args.generator {
@@ -699,10 +705,23 @@ fn train_airl(args: TrainArgs) -> Result<Report> {
     let demos = expert_demos(&mut Pendulum::new(), |o| vec![swing_up_expert(o)], 60, 50_000)?;
     let device = virl_agents::nn::device(args.seed);
     let pb = progress_bar(args.timesteps as u64, "airl");
-    let (model, _disc, report) =
-        train_airl(&mut Pendulum::new(), &demos, &cfg, args.timesteps, args.seed, &device, |d| {
-            pb.set_position(d as u64)
-        })?;
+    let mut env = Pendulum::new();
+    let start =
+        ActorCriticConfig::new(env.observation_space().dim(), env.action_space().dim()).init_seeded(args.seed, &device);
+    let checkpoints = args.out.join("checkpoints");
+    let checkpoint = AirlCheckpoint { dir: &checkpoints, resume: args.resume };
+    let (model, _disc, report) = train_airl_from(
+        &mut env,
+        &demos,
+        &cfg,
+        start,
+        args.timesteps,
+        args.seed,
+        &device,
+        Some(checkpoint),
+        |d| pb.set_position(d as u64),
+        |_, _, _| Ok(()),
+    )?;
     pb.finish_and_clear();
     plot_returns(&args.out, "airl", cfg.rollout_steps(), &report.true_returns)?;
     let snap = model.snapshot()?;
