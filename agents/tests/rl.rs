@@ -402,6 +402,14 @@ fn airl_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
         .err()
         .expect("other settings");
         assert!(e.to_string().contains("state.json") && e.to_string().contains("other settings"), "{e}");
+        // A corrupt file of the checkpoint is an error naming it.
+        let disc_file = dir.path().join("round-000003/discriminator.bpk");
+        std::fs::write(&disc_file, b"not weights").unwrap();
+        let e = run(1200, Some(AirlCheckpoint { dir: dir.path(), resume: true })).err().expect("corrupt weights");
+        assert!(e.to_string().contains("discriminator.bpk"), "{e}");
+        std::fs::write(dir.path().join("state.json"), b"{\"config\": 3}").unwrap();
+        let e = run(1200, Some(AirlCheckpoint { dir: dir.path(), resume: true })).err().expect("corrupt state");
+        assert!(e.to_string().contains("state.json") && e.to_string().contains("not an AIRL checkpoint"), "{e}");
         let empty = tempfile::tempdir().unwrap();
         let e = train_airl_from(
             &mut env,
