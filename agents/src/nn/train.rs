@@ -226,6 +226,27 @@ pub fn save_weights<M: Module + Clone>(model: &M, path: &Path) -> Result<()> {
     std::fs::rename(&tmp, path).map_err(|e| Error::file(path, format!("cannot write: {e}")))
 }
 
+/// Writes an optimiser's state to `path`: beside it first, then renamed.
+pub fn save_optimizer(optim: &ModuleOptimizer, path: &Path) -> Result<()> {
+    let tmp = virl_env::fsio::temp_sibling(path, "tmp");
+    optim.save(&tmp).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::file(path, format!("cannot write: {e:?}"))
+    })?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::file(path, format!("cannot write: {e}")))
+}
+
+/// `template` with the weights of the burnpack file `path`; a missing, truncated or edited
+/// file, or weights of another shape, is an error naming the file.
+pub fn load_module<M: Module>(template: M, path: &Path) -> Result<M> {
+    if !path.is_file() {
+        return Err(Error::file(path, "missing (or not a regular file)"));
+    }
+    template.try_load_file(path).map_err(|e| {
+        Error::file(path, format!("cannot load the weights (truncated, edited, or of another network): {e:?}"))
+    })
+}
+
 /// A network of `config` with the weights of the burnpack file `path`; a missing, truncated or
 /// edited file, or weights of another shape, is an error naming the file.
 pub fn load_weights<C: RegressorConfig>(config: &C, device: &Device, path: &Path) -> Result<C::Net> {

@@ -23,6 +23,7 @@ use super::policy::{ActorCritic, ActorCriticConfig, Snapshot};
 use super::ppo::{PpoConfig, update};
 use super::rollout::{GaussianPolicy, Runner, RunnerPlace, normal};
 use super::trpo::{TrpoConfig, policy_step, regress_values};
+use crate::nn::train::{load_module, save_optimizer};
 use crate::nn::{Mlp, MlpConfig};
 use crate::{Error, Result};
 
@@ -348,24 +349,6 @@ struct AirlLoopState {
 fn read_loop_state(path: &Path) -> Result<AirlLoopState> {
     serde_json::from_str(&virl_env::fsio::read_text(path, 1 << 30)?)
         .map_err(|e| Error::file(path, format!("not an AIRL checkpoint: {e}")))
-}
-
-fn save_optimizer(optim: &burn::optim::ModuleOptimizer, path: &Path) -> Result<()> {
-    let tmp = virl_env::fsio::temp_sibling(path, "tmp");
-    optim.save(&tmp).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::file(path, format!("cannot write: {e:?}"))
-    })?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::file(path, format!("cannot write: {e}")))
-}
-
-fn load_module<M: Module>(template: M, path: &Path) -> Result<M> {
-    if !path.is_file() {
-        return Err(Error::file(path, "missing (or not a regular file)"));
-    }
-    template.try_load_file(path).map_err(|e| {
-        Error::file(path, format!("cannot load the weights (truncated, edited, or of another network): {e:?}"))
-    })
 }
 
 /// [`train_airl`] from a given generator (e.g. a cloned policy), with a checkpoint after every

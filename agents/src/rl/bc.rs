@@ -644,15 +644,7 @@ pub fn train_bc_with(
                 "the checkpoint was made with other settings, another seed or other demonstrations: train afresh (--force) instead",
             ));
         }
-        let load = |name: &str| -> Result<ActorCritic> {
-            let path = c.dir.join(name);
-            if !path.is_file() {
-                return Err(Error::file(&path, "missing (or not a regular file)"));
-            }
-            net_cfg.init_seeded(0, device).try_load_file(&path).map_err(|e| {
-                Error::file(&path, format!("cannot load the weights (truncated, edited, or of another network): {e:?}"))
-            })
-        };
+        let load = |name: &str| crate::nn::train::load_module(net_cfg.init_seeded(0, device), &c.dir.join(name));
         (net, best) = (load("latest.bpk")?, load("best.bpk")?);
         let optim_path = c.dir.join("optimizer.bpk");
         optim =
@@ -719,17 +711,11 @@ fn save_checkpoint(
     optim: &burn::optim::ModuleOptimizer,
     state: &BcLoopState,
 ) -> Result<()> {
-    use virl_env::fsio::{Existing, temp_sibling, write_atomic};
+    use virl_env::fsio::{Existing, write_atomic};
     std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, format!("cannot create: {e}")))?;
     crate::nn::train::save_weights(net, &dir.join("latest.bpk"))?;
     crate::nn::train::save_weights(best, &dir.join("best.bpk"))?;
-    let path = dir.join("optimizer.bpk");
-    let tmp = temp_sibling(&path, "tmp");
-    optim.save(&tmp).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::file(&path, format!("cannot write: {e:?}"))
-    })?;
-    std::fs::rename(&tmp, &path).map_err(|e| Error::file(&path, format!("cannot write: {e}")))?;
+    crate::nn::train::save_optimizer(optim, &dir.join("optimizer.bpk"))?;
     let text = serde_json::to_vec_pretty(state).expect("the loop state serialises");
     Ok(write_atomic(&dir.join("state.json"), &text, Existing::Replace)?)
 }

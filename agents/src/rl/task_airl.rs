@@ -297,7 +297,11 @@ pub fn lba_of(policy: &BcPolicy, episodes: &[Pairs]) -> Option<f64> {
 
 /// Learns a policy for the task of `spec` from perceived demonstrations by AIRL: a hand-mode
 /// generator (its episodes a stream seeded from `seed`, never a held-out folder's seeds) against
-/// a discriminator on the training episodes' transitions.
+/// a discriminator on the training episodes' transitions. With `checkpoint`, as
+/// [`train_airl_from`]'s, each round's folder also holds the validation curve and the best
+/// policy so far (`validation.json`, `best.bpk`); a resumed run trains its cloned start again
+/// first (the same, from its seed).
+#[allow(clippy::too_many_arguments)]
 pub fn train_task_airl(
     episodes: &[Pairs],
     spec: SceneSpec,
@@ -353,13 +357,7 @@ pub fn train_task_airl(
         let path = round.join("validation.json");
         let saved: ValidationState = serde_json::from_str(&virl_env::fsio::read_text(&path, 64 << 20)?)
             .map_err(|e| Error::file(&path, format!("not a validation checkpoint: {e}")))?;
-        let weights = round.join("best.bpk");
-        if !weights.is_file() {
-            return Err(Error::file(&weights, "missing (or not a regular file)"));
-        }
-        let net = start.clone().try_load_file(&weights).map_err(|e| {
-            Error::file(&weights, format!("cannot load the weights (truncated, edited, or of another network): {e:?}"))
-        })?;
+        let net = crate::nn::train::load_module(start.clone(), &round.join("best.bpk"))?;
         best = (saved.best_lba, saved.best_round, policy_of(&net)?);
         validation_lba = saved.validation_lba;
     }
