@@ -9,6 +9,9 @@
 //! ```text
 //! cargo run --release -p virl-agents --example grasp_motion -- DEMO_DIR [DEMO_DIR …]
 //! ```
+//!
+//! The rows "a missed tip from the other" read the detections only: give them a recording,
+//! not a filled folder (on a filled one every tip is already there).
 
 use std::path::PathBuf;
 
@@ -64,6 +67,172 @@ fn hand_basis(w: [f64; 3], i: [f64; 3], t: [f64; 3]) -> Option<(Vector3<f64>, [V
     let n = (m - w).cross(&(i - t));
     let n = n.try_normalize(1e-9)?;
     Some((m, [m - w, n, i - t]))
+}
+
+
+fn minjerk(t: f64) -> f64 {
+    t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
+}
+
+/// The perceived path as a chain of straight minimum-jerk submovements between knots at frames
+/// (rests are submovements with equal ends): knots chosen by dynamic programming on each
+/// segment's own least-squares fit plus `beta` per segment, then the knot positions refitted
+/// jointly so the path is continuous.
+fn submovements(x: &[P], beta: f64, lmax: usize) -> Vec<P> {
+    let n = x.len();
+    let Some(first) = x.iter().position(|p| p.is_some()) else { return vec![None; n] };
+    let last = x.iter().rposition(|p| p.is_some()).unwrap();
+    if last == first {
+        return x.to_vec();
+    }
+    // Segment fit: per axis LS of y ≈ a (1 − s) + b s over known frames of i..=j.
+    let seg_cost = |i: usize, j: usize| -> f64 {
+        let mut sw = [[0.0f64; 2]; 2];
+        let mut sy = [[0.0f64; 3]; 2];
+        let mut yy = 0.0;
+        let mut cnt = 0;
+        for k in i..=j {
+            let Some(y) = x[k] else { continue };
+            cnt += 1;
+            let s = minjerk((k - i) as f64 / (j - i) as f64);
+            let w = [1.0 - s, s];
+            for r in 0..2 {
+                for c in 0..2 {
+                    sw[r][c] += w[r] * w[c];
+                }
+                for ax in 0..3 {
+                    sy[r][ax] += w[r] * y[ax];
+                }
+            }
+            yy += y[0] * y[0] + y[1] * y[1] + y[2] * y[2];
+        }
+        if cnt == 0 {
+            return 0.0;
+        }
+        let det = sw[0][0] * sw[1][1] - sw[0][1] * sw[1][0];
+        if det.abs() < 1e-12 {
+            // One known frame: fitted exactly.
+            return 0.0;
+        }
+        let mut fit = 0.0;
+        for ax in 0..3 {
+            let a = (sw[1][1] * sy[0][ax] - sw[0][1] * sy[1][ax]) / det;
+            let b = (sw[0][0] * sy[1][ax] - sw[1][0] * sy[0][ax]) / det;
+            fit += a * sy[0][ax] + b * sy[1][ax];
+        }
+        (yy - fit).max(0.0)
+    };
+    let mut best = vec![f64::INFINITY; last + 1];
+    let mut from = vec![usize::MAX; last + 1];
+    best[first] = 0.0;
+    for j in first + 1..=last {
+        for i in j.saturating_sub(lmax).max(first)..j {
+            let c = best[i] + seg_cost(i, j) + beta;
+            if c < best[j] {
+                best[j] = c;
+                from[j] = i;
+            }
+        }
+    }
+    let mut knots = vec![last];
+    while *knots.last().unwrap() != first {
+        knots.push(from[*knots.last().unwrap()]);
+    }
+    knots.reverse();
+    let m = knots.len();
+    // Joint refit of the knot positions.
+    let mut ata = DMatrix::<f64>::zeros(m, m);
+    let mut atb = DMatrix::<f64>::zeros(m, 3);
+    let mut rows: Vec<(usize, usize, f64)> = Vec::new();
+    for a in 0..m - 1 {
+        let (i, j) = (knots[a], knots[a + 1]);
+        let start = if a == 0 { i } else { i + 1 };
+        for k in start..=j {
+            let s = minjerk((k - i) as f64 / (j - i) as f64);
+            rows.push((k, a, s));
+        }
+    }
+    for &(k, a, s) in &rows {
+        let Some(y) = x[k] else { continue };
+        let w = [(a, 1.0 - s), (a + 1, s)];
+        for &(r, wr) in &w {
+            for &(c, wc) in &w {
+                ata[(r, c)] += wr * wc;
+            }
+            for ax in 0..3 {
+                atb[(r, ax)] += wr * y[ax];
+            }
+        }
+    }
+    for d in 0..m {
+        ata[(d, d)] += 1e-9;
+    }
+    let Some(sol) = ata.clone().cholesky().map(|c| c.solve(&atb)) else { return x.to_vec() };
+    let mut out = vec![None; n];
+    for &(k, a, s) in &rows {
+        out[k] = Some([0, 1, 2].map(|ax| (1.0 - s) * sol[(a, ax)] + s * sol[(a + 1, ax)]));
+    }
+    out
+}
+
+
+/// Linear interpolation of a series over its interior gaps, held at the ends.
+fn interp(x: &[P]) -> Vec<P> {
+    let n = x.len();
+    let known: Vec<usize> = (0..n).filter(|&k| x[k].is_some()).collect();
+    if known.is_empty() {
+        return vec![None; n];
+    }
+    (0..n)
+        .map(|f| {
+            if x[f].is_some() {
+                return x[f];
+            }
+            let after = known.partition_point(|&k| k < f);
+            match (after.checked_sub(1).map(|b| known[b]), known.get(after)) {
+                (Some(a), Some(&b)) => {
+                    let (pa, pb) = (x[a].unwrap(), x[b].unwrap());
+                    let u = (f - a) as f64 / (b - a) as f64;
+                    Some([0, 1, 2].map(|j| pa[j] + u * (pb[j] - pa[j])))
+                }
+                (Some(a), None) => x[a],
+                (None, Some(&b)) => x[b],
+                (None, None) => None,
+            }
+        })
+        .collect()
+}
+
+/// The hand (the tips' mean) with a missing tip put where the other tip and the hand's own
+/// index-to-thumb vector (interpolated over the gap) say, and with both missing, from the
+/// wrist and the wrist-to-hand vector; what is still missing, interpolated.
+fn relative_hand(d: &Demonstration) -> Vec<P> {
+    let k = |j: usize| -> Vec<P> { d.steps.iter().map(|s| s.keypoints_3d[j]).collect() };
+    let (w, i, t) = (k(3), k(4), k(5));
+    let n = w.len();
+    let both: Vec<P> = (0..n).map(|f| Some(mean(i[f]?, t[f]?))).collect();
+    let it: Vec<P> = (0..n).map(|f| { let (a, b) = (i[f]?, t[f]?); Some([0, 1, 2].map(|j| b[j] - a[j])) }).collect();
+    let it = interp(&it);
+    let wm: Vec<P> = (0..n).map(|f| { let (b, a) = (both[f]?, w[f]?); Some([0, 1, 2].map(|j| b[j] - a[j])) }).collect();
+    let wm = interp(&wm);
+    let m: Vec<P> = (0..n)
+        .map(|f| {
+            if both[f].is_some() {
+                return both[f];
+            }
+            if let (Some(a), Some(o)) = (i[f], it[f]) {
+                return Some([0, 1, 2].map(|j| a[j] + 0.5 * o[j]));
+            }
+            if let (Some(b), Some(o)) = (t[f], it[f]) {
+                return Some([0, 1, 2].map(|j| b[j] - 0.5 * o[j]));
+            }
+            if let (Some(a), Some(o)) = (w[f], wm[f]) {
+                return Some([0, 1, 2].map(|j| a[j] + o[j]));
+            }
+            None
+        })
+        .collect();
+    interp(&m)
 }
 
 fn main() -> Result<()> {
@@ -167,6 +336,56 @@ fn main() -> Result<()> {
             }),
         ));
     }
+    for (k, name) in [(3usize, "wrist"), (4, "index"), (5, "thumb")] {
+        rows.push((
+            format!("true {name}, difference"),
+            Box::new(move |d: &Demonstration| {
+                let x = series(d, k, true);
+                (0..x.len()).map(|f| diff(&x, f)).collect()
+            }),
+        ));
+        for lambda in [0.0, 0.002, 0.003, 0.005] {
+            rows.push((
+                format!("perceived {name} interpolated, total variation λ {:.0} mm", lambda * 1e3),
+                Box::new(move |d: &Demonstration| {
+                    let x = total_variation_3d(&interp(&series(d, k, false)), lambda);
+                    (0..x.len()).map(|f| diff(&x, f)).collect()
+                }),
+            ));
+        }
+    }
+    for beta in [1e-4, 3e-4] {
+        rows.push((
+            format!("perceived s.ee, minimum-jerk submovements β {beta:.0e}"),
+            Box::new(move |d: &Demonstration| {
+                let x: Vec<P> = d.steps.iter().map(|s| s.s.ee).collect();
+                let x = submovements(&x, beta, 20);
+                (0..x.len()).map(|f| diff(&x, f)).collect()
+            }),
+        ));
+    }
+    // On a recording (not a filled folder): a missed tip from the other one.
+    rows.push((
+        "perceived, a missed tip from the other, difference".into(),
+        Box::new(|d: &Demonstration| {
+            let x = relative_hand(d);
+            (0..x.len()).map(|f| diff(&x, f)).collect()
+        }),
+    ));
+    rows.push((
+        "perceived, a missed tip from the other, total variation λ 3 mm".into(),
+        Box::new(|d: &Demonstration| {
+            let x = total_variation_3d(&relative_hand(d), 0.003);
+            (0..x.len()).map(|f| diff(&x, f)).collect()
+        }),
+    ));
+    rows.push((
+        "perceived, a missed tip from the other, submovements β 3e-4".into(),
+        Box::new(|d: &Demonstration| {
+            let x = submovements(&relative_hand(d), 3e-4, 20);
+            (0..x.len()).map(|f| diff(&x, f)).collect()
+        }),
+    ));
     println!("| estimate | agrees with a_star | steps estimated / with a_star |\n| --- | --- | --- |");
     for (name, est) in &rows {
         let (mut same, mut n, mut total) = (0usize, 0usize, 0usize);
