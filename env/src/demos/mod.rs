@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use virl_scenes::SceneSpec;
 
 pub use import::{ImportedFrame, ImportedObject, ImportedPoint, ImportedRecording, import_recording, import_to_dir};
-pub use record::{StepView, record_episode, record_episode_with};
+pub use record::{Frame, Observer, StepView, record_episode, record_episode_with};
 
 use crate::expert::{ExpertPhase, Subject};
 use crate::fsio::{Existing, StagedDir, read_text, write_atomic};

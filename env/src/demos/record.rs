@@ -37,36 +37,63 @@ pub struct StepView<'a> {
     pub camera: &'a Camera,
 }
 
-/// [`record_episode`], calling `on_step` at every step (e.g. to render depth images).
-pub fn record_episode_with(
-    spec: &SceneSpec,
-    subject: &Subject,
-    seed: u64,
-    noise: &NoiseModel,
-    horizon: usize,
-    mut on_step: impl FnMut(&StepView),
-) -> Result<Demonstration, DemoError> {
-    let kind = spec.kind;
-    let config = TaskConfig { horizon, early_termination: true, ..TaskConfig::default() };
-    let near_ee = config.rules.near_ee_radius;
-    let dt = config.control_period;
-    let mut env = TaskEnv::new(spec.clone(), EffectorMode::Hand, config)?;
-    let (mut obs, info) = env.reset(Some(seed))?;
-    let mut expert = HumanExpert::new(subject.clone());
-    // The sway's phase differs from episode to episode.
-    let phase = (seed % 1000) as f64 * 0.0063;
-    let mut body = HumanBody::new(subject, spec).map_err(crate::EnvError::from)?.with_sway_phase(phase);
-    let scene = env.scene().expect("reset");
-    let camera = Camera { intrinsics: Intrinsics::l515(), pose: scene.camera_pose() };
-    let mut rng = StdRng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
-    let mut steps: Vec<StepRecord> = Vec::new();
-    let mut tracker = Tracker::default();
-    let mut success = false;
+/// What the camera perceived of one frame (the step's fields before the step is taken).
+pub struct Frame {
+    /// The body's true keypoints.
+    pub keypoints_true: [[f64; 3]; 6],
+    /// Detector output per keypoint.
+    pub keypoints_detected: [DetectionRecord; 6],
+    /// Deprojected keypoints (null when missed).
+    pub keypoints_3d: [Option<[f64; 3]>; 6],
+    /// Objects.
+    pub objects: Vec<ObjectRecord>,
+    /// The perceived state.
+    pub s: super::PerceivedState,
+}
+
+/// A demonstrator's body following the end effector of a hand-mode environment, watched by the
+/// scene's camera: the frames a demonstration is recorded from, whoever moves the hand (the
+/// simulated expert, or a learner acting in hand mode, seen the same way).
+pub struct Observer {
+    body: HumanBody,
+    camera: Camera,
+    noise: NoiseModel,
+    rng: StdRng,
+    tracker: Tracker,
+    near_ee: f64,
+    dt: f64,
     // Each target's image position in the previous frame (for the motion blur).
-    let mut previous_kp: [Option<Pixel>; 6] = [None; 6];
-    let mut previous_obj: Vec<Option<Pixel>> = vec![None; env.scene().expect("reset").objects().len()];
-    for _ in 0..horizon {
-        let scene = env.scene().expect("reset");
+    previous_kp: [Option<Pixel>; 6],
+    previous_obj: Vec<Option<Pixel>>,
+}
+
+impl Observer {
+    /// An observer of the episode `env` was just reset to with `seed` (the body's sway phase and
+    /// the detector's noise follow from it).
+    pub fn new(env: &TaskEnv, subject: &Subject, seed: u64, noise: &NoiseModel) -> Result<Observer, DemoError> {
+        let scene = env.scene().ok_or_else(|| crate::EnvError::BadConfig("the environment is not reset".into()))?;
+        // The sway's phase differs from episode to episode.
+        let phase = (seed % 1000) as f64 * 0.0063;
+        let body = HumanBody::new(subject, &scene.spec).map_err(crate::EnvError::from)?.with_sway_phase(phase);
+        let camera = Camera { intrinsics: Intrinsics::l515(), pose: scene.camera_pose() };
+        Ok(Observer {
+            body,
+            camera,
+            noise: *noise,
+            rng: StdRng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15),
+            tracker: Tracker::default(),
+            near_ee: env.config().rules.near_ee_radius,
+            dt: env.config().control_period,
+            previous_kp: [None; 6],
+            previous_obj: vec![None; scene.objects().len()],
+        })
+    }
+
+    /// The body put at the environment's end effector and the camera's detections of it and
+    /// of the objects.
+    pub fn observe(&mut self, env: &TaskEnv) -> Frame {
+        let scene = env.scene().expect("an observer is made after a reset");
+        let (body, camera, noise, dt) = (&mut self.body, &self.camera, &self.noise, self.dt);
         let tcp = scene.tcp_pose().translation.vector;
         body.reach(&tcp);
         body.set_grip(scene.held().is_some());
@@ -80,10 +107,10 @@ pub fn record_episode_with(
                 own_object: None,
                 skip: &skip,
                 radius: noise.confidence.keypoint_radius,
-                previous: previous_kp[k].map(|px| (px, dt)),
+                previous: self.previous_kp[k].map(|px| (px, dt)),
             };
-            detections.push(camera.detect_with(Some(scene), &occluders, &target, &p, noise, &mut rng));
-            previous_kp[k] = camera.project(&p);
+            detections.push(camera.detect_with(Some(scene), &occluders, &target, &p, noise, &mut self.rng));
+            self.previous_kp[k] = camera.project(&p);
         }
         let kp3: Vec<Option<[f64; 3]>> = detections
             .iter()
@@ -95,7 +122,7 @@ pub fn record_episode_with(
         let mut objects = Vec::new();
         let mut dets = Vec::new();
         let mut weak = Vec::new();
-        for (i, previous) in previous_obj.iter_mut().enumerate() {
+        for (i, previous) in self.previous_obj.iter_mut().enumerate() {
             let p = scene.object_pose(i).translation.vector;
             let half = scene.objects()[i].half_extents;
             let target = Target {
@@ -104,7 +131,7 @@ pub fn record_episode_with(
                 radius: half[0].min(half[2]),
                 previous: previous.map(|px| (px, dt)),
             };
-            let d = camera.detect_with(Some(scene), &occluders, &target, &p, noise, &mut rng);
+            let d = camera.detect_with(Some(scene), &occluders, &target, &p, noise, &mut self.rng);
             *previous = camera.project(&p);
             let label = env.visible_label(i);
             let position = match &d {
@@ -138,16 +165,9 @@ pub fn record_episode_with(
                 label: label.into(),
             });
         }
-        let perceived_state = perceived(&kp3, &dets, &weak, near_ee, &mut tracker);
-        on_step(&StepView { index: steps.len(), env: &env, body: &body, camera: &camera });
-        let (a_star, phase) = expert.act(&env);
-        let s_star = obs.clone();
-        let step = env.step(&a_star)?;
-        obs = step.obs.clone();
-        steps.push(StepRecord {
-            t: env.scene().expect("reset").time(),
-            phase: Some(phase),
-            keypoints_true: Some(kp.0),
+        let s = perceived(&kp3, &dets, &weak, self.near_ee, &mut self.tracker);
+        Frame {
+            keypoints_true: kp.0,
             keypoints_detected: detections
                 .into_iter()
                 .map(DetectionRecord::from)
@@ -156,7 +176,93 @@ pub fn record_episode_with(
                 .expect("six keypoints"),
             keypoints_3d: kp3.try_into().expect("six keypoints"),
             objects,
-            s: perceived_state,
+            s,
+        }
+    }
+
+    /// The demonstrator's body.
+    pub fn body(&self) -> &HumanBody {
+        &self.body
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// A demonstration of the recorded `steps` (their perceived actions set from the perceived
+    /// end effector), with the episode's settings from `env`.
+    pub fn demonstration(
+        &self,
+        env: &TaskEnv,
+        subject: &Subject,
+        seed: u64,
+        episode_seed: u64,
+        success: Option<bool>,
+        mut steps: Vec<StepRecord>,
+    ) -> Demonstration {
+        // Perceived actions: the change of the perceived end effector to the next step.
+        for k in 0..steps.len().saturating_sub(1) {
+            if let (Some(a), Some(b)) = (steps[k].s.ee, steps[k + 1].s.ee) {
+                steps[k].a = Some([b[0] - a[0], b[1] - a[1], b[2] - a[2]]);
+            }
+        }
+        let scene = env.scene().expect("reset");
+        let q = self.camera.pose.rotation.coords;
+        let t = self.camera.pose.translation.vector;
+        Demonstration {
+            format: FORMAT.into(),
+            version: VERSION,
+            task: scene.spec.kind.name().into(),
+            source: "simulated".into(),
+            subject: subject.name.into(),
+            subject_height_m: Some(subject.height_m),
+            seed,
+            episode_seed,
+            spec: scene.spec.values().clone(),
+            intrinsics: self.camera.intrinsics,
+            camera_translation: [t.x, t.y, t.z],
+            camera_rotation_xyzw: [q.x, q.y, q.z, q.w],
+            noise: self.noise,
+            keypoint_names: KEYPOINTS.iter().map(|s| s.to_string()).collect(),
+            success,
+            hash: String::new(),
+            steps,
+        }
+    }
+}
+
+/// [`record_episode`], calling `on_step` at every step (e.g. to render depth images).
+pub fn record_episode_with(
+    spec: &SceneSpec,
+    subject: &Subject,
+    seed: u64,
+    noise: &NoiseModel,
+    horizon: usize,
+    mut on_step: impl FnMut(&StepView),
+) -> Result<Demonstration, DemoError> {
+    let config = TaskConfig { horizon, early_termination: true, ..TaskConfig::default() };
+    let mut env = TaskEnv::new(spec.clone(), EffectorMode::Hand, config)?;
+    let (mut obs, info) = env.reset(Some(seed))?;
+    let mut expert = HumanExpert::new(subject.clone());
+    let mut observer = Observer::new(&env, subject, seed, noise)?;
+    let mut steps: Vec<StepRecord> = Vec::new();
+    let mut success = false;
+    for _ in 0..horizon {
+        let frame = observer.observe(&env);
+        on_step(&StepView { index: steps.len(), env: &env, body: &observer.body, camera: &observer.camera });
+        let (a_star, phase) = expert.act(&env);
+        let s_star = obs.clone();
+        let step = env.step(&a_star)?;
+        obs = step.obs.clone();
+        steps.push(StepRecord {
+            t: env.scene().expect("reset").time(),
+            phase: Some(phase),
+            keypoints_true: Some(frame.keypoints_true),
+            keypoints_detected: frame.keypoints_detected,
+            keypoints_3d: frame.keypoints_3d,
+            objects: frame.objects,
+            s: frame.s,
             a: None,
             s_star: Some(s_star),
             a_star: Some(a_star),
@@ -167,33 +273,5 @@ pub fn record_episode_with(
             break;
         }
     }
-    // Perceived actions: the change of the perceived end effector to the next step.
-    for k in 0..steps.len().saturating_sub(1) {
-        if let (Some(a), Some(b)) = (steps[k].s.ee, steps[k + 1].s.ee) {
-            steps[k].a = Some([b[0] - a[0], b[1] - a[1], b[2] - a[2]]);
-        }
-    }
-    let scene = env.scene().expect("reset");
-    let q = camera.pose.rotation.coords;
-    let t = camera.pose.translation.vector;
-    Ok(Demonstration {
-        format: FORMAT.into(),
-        version: VERSION,
-        task: kind.name().into(),
-        source: "simulated".into(),
-        subject: subject.name.into(),
-        subject_height_m: Some(subject.height_m),
-        seed,
-        episode_seed: info.episode_seed,
-        spec: scene.spec.values().clone(),
-        intrinsics: camera.intrinsics,
-        camera_translation: [t.x, t.y, t.z],
-        camera_rotation_xyzw: [q.x, q.y, q.z, q.w],
-        noise: *noise,
-        keypoint_names: KEYPOINTS.iter().map(|s| s.to_string()).collect(),
-        success: Some(success),
-        hash: String::new(),
-        steps,
-    }
-    .seal())
+    Ok(observer.demonstration(&env, subject, seed, info.episode_seed, Some(success), steps).seal())
 }
