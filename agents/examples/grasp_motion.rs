@@ -69,7 +69,6 @@ fn hand_basis(w: [f64; 3], i: [f64; 3], t: [f64; 3]) -> Option<(Vector3<f64>, [V
     Some((m, [m - w, n, i - t]))
 }
 
-
 fn minjerk(t: f64) -> f64 {
     t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
 }
@@ -175,7 +174,6 @@ fn submovements(x: &[P], beta: f64, lmax: usize) -> Vec<P> {
     out
 }
 
-
 /// Linear interpolation of a series over its interior gaps, held at the ends.
 fn interp(x: &[P]) -> Vec<P> {
     let n = x.len();
@@ -211,9 +209,19 @@ fn relative_hand(d: &Demonstration) -> Vec<P> {
     let (w, i, t) = (k(3), k(4), k(5));
     let n = w.len();
     let both: Vec<P> = (0..n).map(|f| Some(mean(i[f]?, t[f]?))).collect();
-    let it: Vec<P> = (0..n).map(|f| { let (a, b) = (i[f]?, t[f]?); Some([0, 1, 2].map(|j| b[j] - a[j])) }).collect();
+    let it: Vec<P> = (0..n)
+        .map(|f| {
+            let (a, b) = (i[f]?, t[f]?);
+            Some([0, 1, 2].map(|j| b[j] - a[j]))
+        })
+        .collect();
     let it = interp(&it);
-    let wm: Vec<P> = (0..n).map(|f| { let (b, a) = (both[f]?, w[f]?); Some([0, 1, 2].map(|j| b[j] - a[j])) }).collect();
+    let wm: Vec<P> = (0..n)
+        .map(|f| {
+            let (b, a) = (both[f]?, w[f]?);
+            Some([0, 1, 2].map(|j| b[j] - a[j]))
+        })
+        .collect();
     let wm = interp(&wm);
     let m: Vec<P> = (0..n)
         .map(|f| {

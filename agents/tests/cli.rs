@@ -536,6 +536,36 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     for k in ["lba", "lba_true_state", "cosine", "task_success", "steps"] {
         assert_eq!(eh[k], ea[k], "{k}: {eh}");
     }
+    // The generator seen through the demonstrations' camera: the same resume, bit for bit (the
+    // episode under way at a checkpoint is perceived again as it was).
+    let pcfg = dir.path().join("airl_seen.json");
+    std::fs::write(
+        &pcfg,
+        r#"{"perceive_generator": true, "bc": {"max_epochs": 5, "held": true}, "airl": {"ppo": {"n_steps": 256, "batch_size": 64}}}"#,
+    )
+    .unwrap();
+    let (seen_s, seen_half_s) = (s(&dir.path().join("airl_seen")), s(&dir.path().join("airl_seen_half")));
+    let (acfg_s, pcfg_s) = (s(&acfg), s(&pcfg));
+    let with = |out: &str, steps: &'static str| -> Vec<String> {
+        args.iter()
+            .map(|a| match *a {
+                a if a == airl_s => out.to_string(),
+                a if a == acfg_s => pcfg_s.clone(),
+                "768" => steps.to_string(),
+                a => a.to_string(),
+            })
+            .collect()
+    };
+    let full: Vec<String> = with(&seen_s, "768");
+    let vs = json(&full.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_ne!(vs["disc_loss_last"], v["disc_loss_last"], "the discriminator saw the same either way: {vs}");
+    json(&with(&seen_half_s, "512").iter().map(String::as_str).collect::<Vec<_>>());
+    let mut again = with(&seen_half_s, "768");
+    again.push("--resume".into());
+    let resumed = json(&again.iter().map(String::as_str).collect::<Vec<_>>());
+    for k in ["timesteps", "validation_lba", "best_round", "best_validation_lba", "disc_loss_last", "true_returns"] {
+        assert_eq!(resumed[k], vs[k], "{k}: {resumed}");
+    }
     fails(&["train", "airl", "--task", "pour", "--out", &s(&airl), "--force"], &["--demos"]);
     fails(&["train", "airl", "--task", "pour", "--demos", &s(&train), "--out", &s(&airl), "--force"], &["not pour"]);
     fails(&["train", "trpo", "--task", "onion", "--out", &s(&model)], &["--task", "--generator trpo"]);

@@ -87,7 +87,8 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     cfg.bc.held = true;
     cfg.validate_every = 1;
     let dev = device(0);
-    let (policy, report, reward) = train_task_airl(&episodes, spec.clone(), &cfg, 4096, 0, &dev, None, |_| {}).unwrap();
+    let (policy, report, reward) =
+        train_task_airl(&episodes, spec.clone(), &cfg, 4096, 0, &dev, None, None, |_| {}).unwrap();
     assert_eq!(report.airl.timesteps, 4096);
     assert_eq!(report.validation_lba.len(), 1 + 8);
     assert!(report.airl.disc_loss.iter().all(|l| l.is_finite()), "{:?}", report.airl.disc_loss);
@@ -95,7 +96,8 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     // The floor: well above the majority class on new seeds (measured: about 50 % against 28.5 %).
     assert!(e.lba > e.majority_lba + 0.15, "{e:?}");
     // Same seed, same policy (a device seeded otherwise changes nothing).
-    let (again, _, reward_again) = train_task_airl(&episodes, spec, &cfg, 4096, 0, &device(5), None, |_| {}).unwrap();
+    let (again, _, reward_again) =
+        train_task_airl(&episodes, spec, &cfg, 4096, 0, &device(5), None, None, |_| {}).unwrap();
     let probe = policy.snapshot.mean(&[0.1; 14]);
     assert_eq!(probe, again.snapshot.mean(&[0.1; 14]));
     // The learned reward is finite, varies with the state, and is the same again.
@@ -103,6 +105,55 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     assert!(r0.is_finite() && r1.is_finite() && r0 != r1, "{r0} {r1}");
     assert_eq!(r0, reward_again.at(&[0.1; 14]));
     assert_eq!(policy.extras, Extras { previous_action: true, held: true, tray: false });
+}
+
+#[test]
+fn a_generator_doing_what_the_demonstrator_did_is_seen_as_the_demonstrator_was() {
+    use virl_agents::nn::Normalizer;
+    use virl_agents::rl::airl::Observed;
+    use virl_agents::rl::bc::{Extras, Smoothing, frame_inputs, grasp_offset, read_folder};
+    use virl_agents::rl::task_airl::{GeneratorCamera, PolicyEnv};
+    use virl_env::Env;
+    let dir = tempfile::tempdir().unwrap();
+    let (spec, train, _) = onion_folders(dir.path());
+    let (_, demos) = read_folder(&train).unwrap();
+    let offset = grasp_offset(&train).unwrap().expect("closed grips in view");
+    let extras = Extras { previous_action: true, held: true, tray: false };
+    let camera = GeneratorCamera::of_folder(&train, &demos, offset, Smoothing::NONE, &device(0)).unwrap();
+    assert!(camera.infill.is_none(), "a recording: nothing to fill");
+    // Standardisation that changes nothing, so the observed inputs are the perceived ones.
+    let unit = |d: usize| Normalizer { mean: vec![0.0; d], std: vec![1.0; d] };
+    let mut env = PolicyEnv::new(spec, unit(extras.dim()), unit(3), extras, 400).unwrap().watched_by(camera);
+    let demo = &demos[1];
+    env.reset(Some(demo.seed)).unwrap();
+    let actions: Vec<[f64; 3]> = demo.steps.iter().filter_map(|s| s.a_star).collect();
+    let n = actions.len() - 1;
+    for a in &actions[..n] {
+        env.step(a).unwrap();
+    }
+    let (states, next) = env.observed(n).unwrap().expect("watched");
+    let want = frame_inputs(demo, offset, Smoothing::NONE, extras);
+    // The actions pass through f32 on the way in, so the two runs agree to rounding until the
+    // rounding changes a contact or an occlusion; from there on the detector's noise is drawn
+    // for other detections and the two differ by that noise.
+    let (mut same, mut close, mut compared) = (0, 0, 0);
+    let mut first_apart = None;
+    for f in 0..n {
+        let (Some(a), Some(b)) = (&want[f], &want[f + 1]) else { continue };
+        let diff = states[f].iter().zip(a).chain(next[f].iter().zip(b)).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        compared += 1;
+        same += usize::from(diff < 1e-4);
+        let positions = states[f][..6].iter().zip(&a[..6]).all(|(x, y)| (x - y).abs() < 0.03);
+        close += usize::from(positions && states[f][6..11] == a[6..11]);
+        if diff >= 1e-4 && first_apart.is_none() {
+            first_apart = Some(f);
+        }
+    }
+    assert!(compared > n / 2, "{compared} of {n} transitions perceived");
+    assert!(first_apart.is_none_or(|f| f >= 50), "apart from transition {first_apart:?}");
+    assert!(close as f64 >= 0.8 * compared as f64, "{close} of {compared} transitions close");
+    // Asking for more transitions than were stepped is an error, not a guess.
+    assert!(env.observed(n + 1).is_err());
 }
 
 #[test]

@@ -264,8 +264,22 @@ fn col(v: &[f64], device: &Device) -> Tensor<1> {
     Tensor::from_data(TensorData::new(v.iter().map(|x| *x as f32).collect::<Vec<f32>>(), [v.len()]), device)
 }
 
+/// What the discriminator sees of an environment's transitions, when that is not the
+/// learner's own observation: an environment watched by a camera reports the states an
+/// observer perceived, as the expert's demonstrations were perceived.
+pub trait Observed {
+    /// The observed states and next states of the last `n` transitions stepped (in the
+    /// learner's units), or `None` to use the learner's own observations.
+    fn observed(&mut self, n: usize) -> Result<Option<(Vec<Vec<f64>>, Vec<Vec<f64>>)>> {
+        let _ = n;
+        Ok(None)
+    }
+}
+
+impl Observed for virl_env::pendulum::Pendulum {}
+
 /// Trains a policy for `env` from `demos` by AIRL for `timesteps` steps.
-pub fn train_airl<E: Env>(
+pub fn train_airl<E: Env + Observed>(
     env: &mut E,
     demos: &Demos,
     cfg: &AirlConfig,
@@ -358,7 +372,7 @@ fn read_loop_state(path: &Path) -> Result<AirlLoopState> {
 /// `after_round(round, model, dir)` runs after each round's update (validation; an error stops
 /// the run), `dir` being the round's checkpoint folder for the caller's own files.
 #[allow(clippy::too_many_arguments)]
-pub fn train_airl_from<E: Env>(
+pub fn train_airl_from<E: Env + Observed>(
     env: &mut E,
     demos: &Demos,
     cfg: &AirlConfig,
@@ -490,8 +504,15 @@ pub fn train_airl_from<E: Env>(
             report.true_returns.push(r.finished.iter().sum::<f64>() / r.finished.len() as f64);
         }
         // What the discriminator sees of the generator's states.
-        let (seen, seen_next) = match &cfg.generator_state_noise {
-            Some(sigma) => {
+        let observed = runner.env_mut().observed(r.states.len())?;
+        let (seen, seen_next) = match (observed, &cfg.generator_state_noise) {
+            (Some(o), _) => {
+                if o.0.len() != r.states.len() || o.1.len() != r.states.len() {
+                    return Err(Error::invalid("airl", "the environment observed another number of transitions"));
+                }
+                o
+            }
+            (None, Some(sigma)) => {
                 let mut noisy = |v: &[Vec<f64>]| -> Vec<Vec<f64>> {
                     v.iter()
                         .map(|s| {
@@ -504,7 +525,7 @@ pub fn train_airl_from<E: Env>(
                 };
                 (noisy(&r.states), noisy(&r.next_states))
             }
-            None => (r.states.clone(), r.next_states.clone()),
+            (None, None) => (r.states.clone(), r.next_states.clone()),
         };
         // Discriminator steps: expert against this rollout's transitions.
         let (mut loss, mut acc) = (f64::NAN, f64::NAN);

@@ -210,16 +210,16 @@ fn episode_tray(
     (perceived, truth)
 }
 
-impl Pairs {
-    fn extend(
-        &mut self,
-        d: &Demonstration,
-        good: Option<&virl_scenes::RegionBox>,
-        ee_offset: [f64; 3],
-        smoothing: Smoothing,
-    ) {
-        let (tray, true_tray) = episode_tray(d, good);
-        let (mut prev, mut prev_true) = ([0.0; 3], [0.0; 3]);
+/// An episode's perceived end effector and object of interest as a learner sees them
+/// (smoothed as `smoothing` says), and the end effector the actions are taken from.
+struct Series {
+    ees: Vec<Option<[f64; 3]>>,
+    objects: Vec<Option<[f64; 3]>>,
+    targets: Vec<Option<[f64; 3]>>,
+}
+
+impl Series {
+    fn of(d: &Demonstration, smoothing: Smoothing) -> Series {
         let mut ees: Vec<Option<[f64; 3]>> = d.steps.iter().map(|s| s.s.ee).collect();
         let mut objects: Vec<Option<[f64; 3]>> = d.steps.iter().map(|s| s.s.object).collect();
         if smoothing.savitzky_golay {
@@ -238,10 +238,56 @@ impl Pairs {
             }
             None => ees.clone(),
         };
-        let step = |x: &[Option<[f64; 3]>], f: usize| match (x[f], x.get(f + 1).copied().flatten()) {
-            (Some(a), Some(b)) => Some([0, 1, 2].map(|j| b[j] - a[j])),
-            _ => None,
-        };
+        Series { ees, objects, targets }
+    }
+}
+
+/// The change of a series from frame `f` to the next, where both are known.
+fn step(x: &[Option<[f64; 3]>], f: usize) -> Option<[f64; 3]> {
+    match (x[f], x.get(f + 1).copied().flatten()) {
+        (Some(a), Some(b)) => Some([0, 1, 2].map(|j| b[j] - a[j])),
+        _ => None,
+    }
+}
+
+/// The policy's input at every frame of an episode, perceived as for [`Pairs`] (the hand
+/// calibrated by `ee_offset`, the extras perceived), including frames without an action (an
+/// episode's last); `None` where no end effector was perceived.
+pub fn frame_inputs(
+    d: &Demonstration,
+    ee_offset: [f64; 3],
+    smoothing: Smoothing,
+    extras: Extras,
+) -> Vec<Option<Vec<f64>>> {
+    let good = if extras.tray { good_tray(d) } else { None };
+    let (tray, _) = episode_tray(d, good.as_ref());
+    let Series { ees, objects, .. } = Series::of(d, smoothing);
+    let mut prev = [0.0; 3];
+    let mut out = Vec::with_capacity(d.steps.len());
+    for (f, s) in d.steps.iter().enumerate() {
+        out.push(ees[f].map(|ee| {
+            let ee = [0, 1, 2].map(|j| ee[j] + ee_offset[j]);
+            let held = f64::from(u8::from(s.s.held == Some(true)));
+            extras.input(&perceived_features(ee, objects[f], label_code(s)), held, &tray[f], &prev)
+        }));
+        if let Some(a) = step(&ees, f) {
+            prev = a;
+        }
+    }
+    out
+}
+
+impl Pairs {
+    fn extend(
+        &mut self,
+        d: &Demonstration,
+        good: Option<&virl_scenes::RegionBox>,
+        ee_offset: [f64; 3],
+        smoothing: Smoothing,
+    ) {
+        let (tray, true_tray) = episode_tray(d, good);
+        let (mut prev, mut prev_true) = ([0.0; 3], [0.0; 3]);
+        let Series { ees, objects, targets } = Series::of(d, smoothing);
         for (f, s) in d.steps.iter().enumerate() {
             let (a, input_step) = (step(&targets, f), step(&ees, f));
             if let (Some(ee), Some(a)) = (ees[f], a) {

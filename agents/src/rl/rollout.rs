@@ -101,6 +101,11 @@ impl<'a, E: Env> Runner<'a, E> {
         Ok(r)
     }
 
+    /// The environment being stepped.
+    pub fn env_mut(&mut self) -> &mut E {
+        self.env
+    }
+
     /// Where the runner is (see [`RunnerPlace`]).
     pub fn place(&self) -> &RunnerPlace {
         &self.place

@@ -69,6 +69,12 @@ pub struct TaskAirlConfig {
     /// 53.3 % of new-seed episodes, 52.5 and 70.0 % of subject 2's, against 33.3 and 50.0 %, 30.0
     /// and 60.0 % with the absolute state; LBA within 0.3 points; subject 2 +1.8, +0.1).
     pub disc_relative: bool,
+    /// The discriminator sees the generator's episodes as the demonstrations were seen: the
+    /// demonstrations' subject's body put at the generator's end effector, watched by the same
+    /// camera with the same detector noise, the gaps filled by the in-fill model that filled the
+    /// demonstrations, the hand calibrated and smoothed as for them ([`GeneratorCamera`]);
+    /// `perception_noise_m` is then not used. Off: the generator's own states.
+    pub perceive_generator: bool,
 }
 
 impl Default for TaskAirlConfig {
@@ -109,6 +115,7 @@ impl Default for TaskAirlConfig {
             pad_expert: false,
             perception_noise_m: 0.008,
             disc_relative: true,
+            perceive_generator: false,
         }
     }
 }
@@ -143,6 +150,101 @@ pub struct PolicyEnv {
     previous: [f64; 3],
     obs_space: BoxSpace,
     act_space: BoxSpace,
+    watch: Option<Watch>,
+}
+
+/// How the generator's episodes are seen when `perceive_generator` is on: as the
+/// demonstrations were (their subject's body, camera noise and in-fill model), with the
+/// calibration and smoothing their pairs had.
+pub struct GeneratorCamera {
+    /// The demonstrator whose body is put at the generator's end effector.
+    pub subject: virl_env::expert::Subject,
+    /// The detector's noise, misses and confidence.
+    pub noise: virl_env::perception::NoiseModel,
+    /// The model that filled the demonstrations' gaps (none for a recording).
+    pub infill: Option<crate::infill::apply::InfillModel>,
+    /// The perceived hand's calibration (added to the end effector).
+    pub ee_offset: [f64; 3],
+    /// The smoothing of the perceived positions.
+    pub smoothing: super::bc::Smoothing,
+    /// Where the in-fill runs.
+    pub device: Device,
+}
+
+impl GeneratorCamera {
+    /// The camera of the demonstration folder `dir` (its episodes `demos`, read): the first
+    /// episode's subject and noise, the in-fill model its index names. An error names the folder
+    /// when its subject is not a simulated one (an imported recording) or its model is missing.
+    pub fn of_folder(
+        dir: &std::path::Path,
+        demos: &[virl_env::demos::Demonstration],
+        ee_offset: [f64; 3],
+        smoothing: super::bc::Smoothing,
+        device: &Device,
+    ) -> Result<GeneratorCamera> {
+        let first = demos.first().ok_or_else(|| Error::file(dir, "no episodes"))?;
+        let subject = virl_env::expert::subjects().into_iter().find(|s| s.name == first.subject).ok_or_else(|| {
+            Error::file(
+                dir,
+                format!(
+                    "perceive_generator: the demonstrator '{}' is not a simulated subject, so the generator cannot be seen with its body",
+                    first.subject
+                ),
+            )
+        })?;
+        let index_path = dir.join("index.json");
+        let index: virl_env::demos::DemoIndex =
+            serde_json::from_slice(&virl_env::fsio::read_regular(&index_path, 256 << 20)?)
+                .map_err(|e| Error::file(&index_path, format!("not an index: {e}")))?;
+        let infill = match &index.filled_by {
+            Some(by) => {
+                let model = std::path::PathBuf::from(&by.model);
+                if !model.is_dir() {
+                    return Err(Error::file(
+                        &index_path,
+                        format!(
+                            "perceive_generator: the in-fill model that filled these demonstrations ({}) is not there",
+                            by.model
+                        ),
+                    ));
+                }
+                let loaded = crate::infill::apply::InfillModel::load(&model, device)?;
+                if loaded.hash != by.model_hash {
+                    return Err(Error::file(
+                        &index_path,
+                        format!(
+                            "perceive_generator: the in-fill model in {} is not the one that filled these demonstrations (hash {}, the index says {})",
+                            by.model, loaded.hash, by.model_hash
+                        ),
+                    ));
+                }
+                Some(loaded)
+            }
+            None => None,
+        };
+        Ok(GeneratorCamera { subject, noise: first.noise, infill, ee_offset, smoothing, device: device.clone() })
+    }
+}
+
+/// One frame the camera saw of a generator episode, with the generator's own features there
+/// (used where the camera perceived no end effector).
+struct Seen {
+    frame: virl_env::demos::Frame,
+    own: Vec<f64>,
+    t: f64,
+}
+
+/// The generator's episodes as the camera sees them.
+struct Watch {
+    camera: GeneratorCamera,
+    observer: Option<virl_env::demos::Observer>,
+    episode: usize,
+    /// The episode under way's frames.
+    frames: Vec<Seen>,
+    /// Ended episodes whose transitions were not yet observed.
+    ended: BTreeMap<usize, Vec<Seen>>,
+    /// Transitions stepped since they were last observed: (episode, frame they start from).
+    log: Vec<(usize, usize)>,
 }
 
 impl PolicyEnv {
@@ -169,7 +271,68 @@ impl PolicyEnv {
         let act_space = BoxSpace::new(low, high, a.names.clone());
         let names: Vec<String> = (0..dim).map(|i| format!("feature_{i}")).collect();
         let obs_space = BoxSpace::new(vec![-1e6; dim], vec![1e6; dim], names);
-        Ok(PolicyEnv { env, kind, input, output, extras, previous: [0.0; 3], obs_space, act_space })
+        Ok(PolicyEnv { env, kind, input, output, extras, previous: [0.0; 3], obs_space, act_space, watch: None })
+    }
+
+    /// The generator's episodes seen by `camera` from the next reset on ([`Observed`]).
+    pub fn watched_by(mut self, camera: GeneratorCamera) -> PolicyEnv {
+        self.watch = Some(Watch {
+            camera,
+            observer: None,
+            episode: 0,
+            frames: Vec::new(),
+            ended: BTreeMap::new(),
+            log: Vec::new(),
+        });
+        self
+    }
+
+    /// The camera's frame of the environment's present state.
+    fn see(&mut self, own: &[f64]) {
+        let Some(w) = self.watch.as_mut() else { return };
+        let Some(observer) = w.observer.as_mut() else { return };
+        let frame = observer.observe(&self.env);
+        let t = self.env.scene().map_or(0.0, |s| s.time());
+        w.frames.push(Seen { frame, own: own.to_vec(), t });
+    }
+
+    /// The standardised inputs of every frame of a generator episode as perceived.
+    fn perceived_inputs(&self, frames: &[Seen]) -> Result<Vec<Vec<f64>>> {
+        let w = self.watch.as_ref().expect("watched");
+        let observer = w.observer.as_ref().expect("an observer after a reset");
+        let steps: Vec<virl_env::demos::StepRecord> = frames
+            .iter()
+            .map(|f| virl_env::demos::StepRecord {
+                t: f.t,
+                phase: None,
+                keypoints_true: Some(f.frame.keypoints_true),
+                keypoints_detected: f.frame.keypoints_detected.clone(),
+                keypoints_3d: f.frame.keypoints_3d,
+                objects: f.frame.objects.clone(),
+                s: f.frame.s.clone(),
+                a: None,
+                s_star: None,
+                a_star: None,
+                filled: None,
+            })
+            .collect();
+        let mut demo = observer.demonstration(&self.env, &w.camera.subject, 0, 0, None, steps);
+        if let Some(model) = &w.camera.infill {
+            demo = crate::infill::apply::fill_demo(&demo, model, &w.camera.device)?;
+        }
+        let inputs = super::bc::frame_inputs(&demo, w.camera.ee_offset, w.camera.smoothing, self.extras);
+        Ok(inputs
+            .into_iter()
+            .zip(frames)
+            .map(|(x, f)| match x {
+                Some(x) => {
+                    let mut v: Vec<f32> = x.iter().map(|v| *v as f32).collect();
+                    self.input.apply(&mut v);
+                    v.into_iter().map(f64::from).collect()
+                }
+                None => f.own.clone(),
+            })
+            .collect())
     }
 
     fn features(&self, obs: &[f64]) -> std::result::Result<Vec<f64>, EnvError> {
@@ -198,7 +361,26 @@ impl Env for PolicyEnv {
     fn reset(&mut self, seed: Option<u64>) -> std::result::Result<(Vec<f64>, ResetInfo), EnvError> {
         let (obs, info) = self.env.reset(seed)?;
         self.previous = [0.0; 3];
-        Ok((self.features(&obs)?, info))
+        let x = self.features(&obs)?;
+        if let Some(w) = self.watch.as_mut() {
+            let frames = std::mem::take(&mut w.frames);
+            if !frames.is_empty() {
+                w.ended.insert(w.episode, frames);
+                w.episode += 1;
+            }
+            // Seeded as a recording of this episode would be: by the seed it was reset with,
+            // else by the one the environment drew.
+            let observer = virl_env::demos::Observer::new(
+                &self.env,
+                &w.camera.subject,
+                seed.unwrap_or(info.episode_seed),
+                &w.camera.noise,
+            )
+            .map_err(|e| EnvError::BadConfig(e.to_string()))?;
+            w.observer = Some(observer);
+            self.see(&x);
+        }
+        Ok((x, info))
     }
 
     fn step(&mut self, action: &[f64]) -> std::result::Result<Step, EnvError> {
@@ -211,6 +393,11 @@ impl Env for PolicyEnv {
         let mut step = self.env.step(&a)?;
         self.previous = a;
         step.obs = self.features(&step.obs)?;
+        if self.watch.is_some() {
+            self.see(&step.obs);
+            let w = self.watch.as_mut().expect("watched");
+            w.log.push((w.episode, w.frames.len() - 2));
+        }
         Ok(step)
     }
 
@@ -224,6 +411,45 @@ impl Env for PolicyEnv {
 
     fn horizon(&self) -> Option<usize> {
         self.env.horizon()
+    }
+}
+
+impl super::airl::Observed for PolicyEnv {
+    /// With a camera ([`PolicyEnv::watched_by`]): the last `n` transitions' states as perceived
+    /// (each episode involved perceived whole, the one under way as far as it has gone).
+    fn observed(&mut self, n: usize) -> Result<Option<(Vec<Vec<f64>>, Vec<Vec<f64>>)>> {
+        let Some(w) = self.watch.as_mut() else { return Ok(None) };
+        if w.log.len() < n {
+            return Err(Error::invalid("airl", format!("{n} transitions asked for, {} stepped", w.log.len())));
+        }
+        let log: Vec<(usize, usize)> = w.log.split_off(w.log.len() - n);
+        w.log.clear();
+        let ended = std::mem::take(&mut w.ended);
+        let current = w.episode;
+        let mut inputs: BTreeMap<usize, Vec<Vec<f64>>> = BTreeMap::new();
+        for &(e, _) in &log {
+            if inputs.contains_key(&e) {
+                continue;
+            }
+            let x = if e == current {
+                let frames = std::mem::take(&mut self.watch.as_mut().expect("watched").frames);
+                let x = self.perceived_inputs(&frames);
+                self.watch.as_mut().expect("watched").frames = frames;
+                x?
+            } else {
+                let frames =
+                    ended.get(&e).ok_or_else(|| Error::invalid("airl", "a transition of an episode not kept"))?;
+                self.perceived_inputs(frames)?
+            };
+            inputs.insert(e, x);
+        }
+        let (mut states, mut next) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for (e, f) in log {
+            let x = &inputs[&e];
+            states.push(x[f].clone());
+            next.push(x[f + 1].clone());
+        }
+        Ok(Some((states, next)))
     }
 }
 
@@ -300,7 +526,8 @@ pub fn lba_of(policy: &BcPolicy, episodes: &[Pairs]) -> Option<f64> {
 /// a discriminator on the training episodes' transitions. With `checkpoint`, as
 /// [`train_airl_from`]'s, each round's folder also holds the validation curve and the best
 /// policy so far (`validation.json`, `best.bpk`); a resumed run trains its cloned start again
-/// first (the same, from its seed).
+/// first (the same, from its seed). `camera` is how the generator is seen with
+/// `perceive_generator` (needed then, unused otherwise).
 #[allow(clippy::too_many_arguments)]
 pub fn train_task_airl(
     episodes: &[Pairs],
@@ -310,9 +537,13 @@ pub fn train_task_airl(
     seed: u64,
     device: &Device,
     checkpoint: Option<AirlCheckpoint<'_>>,
+    camera: Option<GeneratorCamera>,
     progress: impl FnMut(usize),
 ) -> Result<(BcPolicy, TaskAirlReport, LearnedReward)> {
     cfg.validate()?;
+    if cfg.perceive_generator && camera.is_none() {
+        return Err(Error::invalid("config", "perceive_generator: needs the demonstrations' camera"));
+    }
     if episodes.len() < 3 {
         return Err(Error::invalid("demos", format!("{} episodes: AIRL needs at least 3", episodes.len())));
     }
@@ -362,6 +593,9 @@ pub fn train_task_airl(
         validation_lba = saved.validation_lba;
     }
     let mut env = PolicyEnv::new(spec, input.clone(), output.clone(), prev, cfg.horizon)?;
+    if let Some(camera) = camera.filter(|_| cfg.perceive_generator) {
+        env = env.watched_by(camera);
+    }
     // The discriminator sees the state and `held`, not the previous action (see the module docs).
     let seen = Extras { previous_action: false, ..prev }.dim();
     // Relative positions in m / 0.1 from the standardised features; the rest as they are.
@@ -384,7 +618,7 @@ pub fn train_task_airl(
         disc_projection: cfg.airl.disc_projection.clone().or_else(|| cfg.disc_relative.then(relative)),
         disc_inputs: cfg.airl.disc_inputs.or(Some(seen)),
         generator_state_noise: cfg.airl.generator_state_noise.clone().or_else(|| {
-            (cfg.perception_noise_m > 0.0)
+            (cfg.perception_noise_m > 0.0 && !cfg.perceive_generator)
                 .then(|| (0..dim).map(|j| if j < 6 { cfg.perception_noise_m / input.std[j] } else { 0.0 }).collect())
         }),
         ..cfg.airl.clone()

@@ -459,9 +459,20 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     let device = virl_agents::nn::device(args.seed);
     let checkpoints = args.out.join("checkpoints");
     let checkpoint = virl_agents::rl::airl::AirlCheckpoint { dir: &checkpoints, resume: args.resume };
+    let camera = if cfg.perceive_generator {
+        Some(virl_agents::rl::task_airl::GeneratorCamera::of_folder(
+            demos,
+            &read,
+            ee_offset,
+            cfg.bc.smoothing(),
+            &device,
+        )?)
+    } else {
+        None
+    };
     let pb = progress_bar(args.timesteps as u64, "airl");
     let (policy, report, reward) =
-        train_task_airl(&episodes, spec, &cfg, args.timesteps, args.seed, &device, Some(checkpoint), |d| {
+        train_task_airl(&episodes, spec, &cfg, args.timesteps, args.seed, &device, Some(checkpoint), camera, |d| {
             pb.set_position(d as u64)
         })?;
     pb.finish_and_clear();
