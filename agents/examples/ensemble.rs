@@ -2,7 +2,9 @@
 //!
 //! Loads policies trained on the same folder with the same settings (only the seed differs;
 //! they share the calibration), and scores each, then their mean action, as `virl eval` does:
-//! LBA on a held-out folder and the share of its episodes completed in hand mode.
+//! LBA on a held-out folder and the share of its episodes completed in hand mode. Policies of
+//! seeds S, S + 1, … averaged are the policy `virl train bc --seed S` clones with
+//! `"ensemble": K`.
 //!
 //! ```text
 //! cargo run --release -p virl-agents --example ensemble -- HELD_OUT_DIR MODEL_DIR MODEL_DIR …
@@ -23,12 +25,13 @@ impl StatePolicy for Mean<'_> {
     }
 
     fn act(&self, x: &[f64]) -> [f64; 3] {
-        let mut a = [0.0; 3];
-        for m in self.0 {
+        // Summed, then divided: the arithmetic of a cloned ensemble (`"ensemble": K`).
+        let mut a = self.0[0].policy.act(x);
+        for m in &self.0[1..] {
             let b = m.policy.act(x);
-            (0..3).for_each(|j| a[j] += b[j] / self.0.len() as f64);
+            (0..3).for_each(|j| a[j] += b[j]);
         }
-        a
+        a.map(|v| v / self.0.len() as f64)
     }
 }
 

@@ -362,9 +362,9 @@ fn behaviour_cloning_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
     // Interrupted after 3 epochs (its checkpoint), then resumed to 6.
     let ck = dir.path().join("ck");
     let first = BcConfig { max_epochs: 3, ..cfg.clone() };
-    train_bc_with(&episodes, &first, 0, &dev, Some(BcCheckpoint { dir: &ck, resume: false })).unwrap();
+    train_bc_with(&episodes, &first, 0, &dev, Some(BcCheckpoint { dir: &ck, resume: false }), |_, _| {}).unwrap();
     let (resumed, resumed_curve) =
-        train_bc_with(&episodes, &cfg, 0, &dev, Some(BcCheckpoint { dir: &ck, resume: true })).unwrap();
+        train_bc_with(&episodes, &cfg, 0, &dev, Some(BcCheckpoint { dir: &ck, resume: true }), |_, _| {}).unwrap();
     assert_eq!(curve.len(), 6);
     assert_eq!(resumed_curve, curve, "the same validation losses, epoch for epoch");
     assert_eq!(resumed.snapshot.mean(&probe), full.snapshot.mean(&probe), "the same weights");
@@ -373,7 +373,10 @@ fn behaviour_cloning_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
     assert_ne!(other.snapshot.mean(&probe), full.snapshot.mean(&probe));
     // A checkpoint of other settings, a damaged one, or none, is an error naming the file.
     let resume = |c: &BcConfig, at: &std::path::Path| {
-        train_bc_with(&episodes, c, 0, &dev, Some(BcCheckpoint { dir: at, resume: true })).err().unwrap().to_string()
+        train_bc_with(&episodes, c, 0, &dev, Some(BcCheckpoint { dir: at, resume: true }), |_, _| {})
+            .err()
+            .unwrap()
+            .to_string()
     };
     let e = resume(&BcConfig { learning_rate: 2e-3, ..cfg.clone() }, &ck);
     assert!(e.contains("state.json") && e.contains("other settings"), "{e}");
@@ -384,6 +387,69 @@ fn behaviour_cloning_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
     assert!(e.contains("latest.bpk"), "{e}");
     let e = resume(&cfg, &dir.path().join("none"));
     assert!(e.contains("state.json missing"), "{e}");
+}
+
+#[test]
+fn a_cloned_ensemble_acts_by_its_networks_mean_and_saves_resumes_and_loads_whole() {
+    use virl_agents::rl::bc::{
+        Baselines, BcCheckpoint, BcConfig, BcFile, MemberFile, Smoothing, grasp_offset, load, load_pairs, save,
+        train_bc, train_bc_with,
+    };
+    use virl_env::demos::write_demos;
+    use virl_env::fsio::Existing;
+    let dir = tempfile::tempdir().unwrap();
+    let demos = dir.path().join("d");
+    let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
+    let noise = virl_env::perception::NoiseModel::default();
+    write_demos(&spec, &virl_env::expert::subjects()[0], 3, 4, &demos, &noise, Existing::Refuse, |_| {}, |_, _| Ok(()))
+        .unwrap();
+    let episodes = load_pairs(&demos, grasp_offset(&demos).unwrap().unwrap(), Smoothing::NONE).unwrap();
+    let one = BcConfig { max_epochs: 4, patience: 100, held: true, previous_action: true, ..BcConfig::default() };
+    let three = BcConfig { ensemble: 3, ..one.clone() };
+    let dev = device(0);
+    let probe = [0.2, -0.1, 1.1, 0.3, 0.0, 1.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.01, 0.0, -0.02];
+    // Network k is the single network of seed 7 + k; the ensemble acts by their mean.
+    let singles: Vec<[f64; 3]> = (7..10).map(|s| train_bc(&episodes, &one, s, &dev).unwrap().0.act(&probe)).collect();
+    let (ens, curve) = train_bc(&episodes, &three, 7, &dev).unwrap();
+    assert_eq!(ens.members.len(), 2);
+    assert_eq!(curve.len(), 4);
+    let mean = [0, 1, 2].map(|j| (singles[0][j] + singles[1][j] + singles[2][j]) / 3.0);
+    assert_eq!(ens.act(&probe), mean);
+    assert_ne!(ens.act(&probe), singles[0]);
+    // Interrupted while cloning (2 epochs each), resumed to 4: the same ensemble.
+    let ck = dir.path().join("ck");
+    let short = BcConfig { max_epochs: 2, ..three.clone() };
+    train_bc_with(&episodes, &short, 7, &dev, Some(BcCheckpoint { dir: &ck, resume: false }), |_, _| {}).unwrap();
+    assert!(ck.join("member-2/state.json").is_file());
+    let (resumed, _) =
+        train_bc_with(&episodes, &three, 7, &dev, Some(BcCheckpoint { dir: &ck, resume: true }), |_, _| {}).unwrap();
+    assert_eq!(resumed.act(&probe), ens.act(&probe));
+    // Saved and loaded whole; a missing network or a file that does not match is named.
+    let out = dir.path().join("model");
+    let file = BcFile {
+        task: "onion".into(),
+        config: three.clone(),
+        input: ens.input.clone(),
+        output: ens.output.clone(),
+        baselines: Baselines::of(&episodes),
+        validation_loss: curve,
+        seed: 7,
+        ee_offset: [0.0; 3],
+        algo: "bc".into(),
+        members: MemberFile::of(&ens),
+    };
+    save(&out, &ens, &file).unwrap();
+    let (back, _) = load(&out, &dev).unwrap();
+    assert_eq!(back.act(&probe), ens.act(&probe));
+    std::fs::remove_file(out.join("policy_2.bpk")).unwrap();
+    let e = load(&out, &dev).err().unwrap().to_string();
+    assert!(e.contains("policy_2.bpk"), "{e}");
+    save(&out, &ens, &BcFile { members: Vec::new(), ..file }).unwrap();
+    let e = load(&out, &dev).err().unwrap().to_string();
+    assert!(e.contains("bc.json") && e.contains("members"), "{e}");
+    // Out of range.
+    let e = train_bc(&episodes, &BcConfig { ensemble: 0, ..one }, 7, &dev).err().unwrap().to_string();
+    assert!(e.contains("ensemble"), "{e}");
 }
 
 #[test]

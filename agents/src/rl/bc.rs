@@ -476,6 +476,9 @@ pub struct BcConfig {
     /// With `denoise`: denoise only the actions learnt; the state's end effector and the
     /// previous action stay as perceived (off by default: both denoised).
     pub denoise_targets_only: bool,
+    /// Networks cloned, each from its own seed (the run's seed, + 1, …; each with its own
+    /// validation split), acting by their mean action (1: one network, the default).
+    pub ensemble: usize,
 }
 
 impl BcConfig {
@@ -490,6 +493,9 @@ impl BcConfig {
             && !(l > 0.0 && l <= 0.1)
         {
             return Err(Error::invalid("config", format!("denoise = {l}: the weight must be in (0, 0.1] m, or null")));
+        }
+        if !(1..=16).contains(&self.ensemble) {
+            return Err(Error::invalid("config", format!("ensemble = {}: must be in 1..=16", self.ensemble)));
         }
         Ok(())
     }
@@ -531,6 +537,7 @@ impl Default for BcConfig {
             smooth: false,
             denoise: None,
             denoise_targets_only: false,
+            ensemble: 1,
         }
     }
 }
@@ -547,6 +554,31 @@ pub struct BcPolicy {
     pub output: Normalizer,
     /// What the input holds after the state.
     pub extras: Extras,
+    /// The ensemble's other networks (`ensemble` − 1 of them; the policy acts by the mean
+    /// action of all).
+    pub members: Vec<Member>,
+}
+
+/// One more network of a cloned ensemble, with its own normalisation.
+pub struct Member {
+    /// The network.
+    pub net: ActorCritic,
+    /// Its plain-Rust snapshot.
+    pub snapshot: Snapshot,
+    /// State normalisation.
+    pub input: Normalizer,
+    /// Action normalisation.
+    pub output: Normalizer,
+}
+
+/// The mean action of a network at an input, through its normalisation.
+fn net_act(snapshot: &Snapshot, input: &Normalizer, output: &Normalizer, x: &[f64]) -> [f64; 3] {
+    let mut v: Vec<f32> = x.iter().map(|v| *v as f32).collect();
+    input.apply(&mut v);
+    let mut m: Vec<f32> =
+        snapshot.mean(&v.iter().map(|v| *v as f64).collect::<Vec<_>>()).iter().map(|v| *v as f32).collect();
+    output.invert(&mut m);
+    [m[0] as f64, m[1] as f64, m[2] as f64]
 }
 
 /// A policy over the perceived state and its extras: what LBA and task success evaluate
@@ -587,18 +619,23 @@ impl BcPolicy {
 
     /// The policy's action at an input (the state, and the previous action if it takes one).
     pub fn act(&self, x: &[f64]) -> [f64; 3] {
-        let mut v: Vec<f32> = x.iter().map(|v| *v as f32).collect();
-        self.input.apply(&mut v);
-        let mut m: Vec<f32> =
-            self.snapshot.mean(&v.iter().map(|v| *v as f64).collect::<Vec<_>>()).iter().map(|v| *v as f32).collect();
-        self.output.invert(&mut m);
-        [m[0] as f64, m[1] as f64, m[2] as f64]
+        let first = net_act(&self.snapshot, &self.input, &self.output, x);
+        if self.members.is_empty() {
+            return first;
+        }
+        let mut sum = first;
+        for m in &self.members {
+            let a = net_act(&m.snapshot, &m.input, &m.output, x);
+            (0..3).for_each(|j| sum[j] += a[j]);
+        }
+        let n = (1 + self.members.len()) as f64;
+        sum.map(|v| v / n)
     }
 }
 
 /// Fits a policy to the episodes' pairs; returns it and the validation loss per epoch.
 pub fn train_bc(episodes: &[Pairs], cfg: &BcConfig, seed: u64, device: &Device) -> Result<(BcPolicy, Vec<f64>)> {
-    train_bc_with(episodes, cfg, seed, device, None)
+    train_bc_with(episodes, cfg, seed, device, None, |_, _| {})
 }
 
 /// Where [`train_bc_with`] keeps its checkpoint, and whether it continues from it.
@@ -629,12 +666,42 @@ struct BcLoopState {
 /// to the same weights, bit for bit, as an uninterrupted run (the minibatch shuffles of the
 /// epochs done are replayed); a resumed run may set another `max_epochs` (to train on). An interrupt (Ctrl-C, SIGTERM) stops after the epoch in progress
 /// with the checkpoint kept, and is an error that says so.
+///
+/// With `ensemble` K > 1 the networks are trained one after the other, network k from seed
+/// `seed + k` with its checkpoint in `checkpoints/member-k` (network 0 in the folder itself);
+/// the curve returned is network 0's. `progress(epochs, most)` counts the epochs of all the
+/// networks (`most`: `max_epochs` each).
 pub fn train_bc_with(
     episodes: &[Pairs],
     cfg: &BcConfig,
     seed: u64,
     device: &Device,
     checkpoint: Option<BcCheckpoint<'_>>,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<(BcPolicy, Vec<f64>)> {
+    cfg.validate()?;
+    let most = cfg.max_epochs * cfg.ensemble;
+    let (mut first, curve) = train_one(episodes, cfg, seed, device, checkpoint, &mut |e: usize| progress(e, most))?;
+    for k in 1..cfg.ensemble {
+        let dir = checkpoint.map(|c| c.dir.join(format!("member-{k}")));
+        let at = checkpoint.zip(dir.as_deref()).map(|(c, d)| BcCheckpoint { dir: d, resume: c.resume });
+        let done = k * cfg.max_epochs;
+        let (p, _) = train_one(episodes, cfg, seed.wrapping_add(k as u64), device, at, &mut |e: usize| {
+            progress(done + e, most)
+        })?;
+        first.members.push(Member { net: p.net, snapshot: p.snapshot, input: p.input, output: p.output });
+    }
+    Ok((first, curve))
+}
+
+/// One network of [`train_bc_with`].
+fn train_one(
+    episodes: &[Pairs],
+    cfg: &BcConfig,
+    seed: u64,
+    device: &Device,
+    checkpoint: Option<BcCheckpoint<'_>>,
+    progress: &mut dyn FnMut(usize),
 ) -> Result<(BcPolicy, Vec<f64>)> {
     if episodes.len() < 2 {
         return Err(Error::invalid(
@@ -745,9 +812,10 @@ pub fn train_bc_with(
         if let Some(c) = checkpoint {
             save_checkpoint(c.dir, &net, &best, &optim, &state)?;
         }
+        progress(state.epochs);
     }
     let snapshot = best.snapshot()?;
-    Ok((BcPolicy { net: best, snapshot, input, output, extras }, state.curve))
+    Ok((BcPolicy { net: best, snapshot, input, output, extras, members: Vec::new() }, state.curve))
 }
 
 fn save_checkpoint(
@@ -871,6 +939,27 @@ pub struct BcFile {
     /// The learner that made it (`bc`, `airl`).
     #[serde(default = "bc_algo")]
     pub algo: String,
+    /// An ensemble's other networks' normalisation, in order (their weights in
+    /// `policy_1.bpk`, …); empty for one network.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub members: Vec<MemberFile>,
+}
+
+/// An ensemble member's normalisation in `bc.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MemberFile {
+    /// State normalisation.
+    pub input: Normalizer,
+    /// Action normalisation.
+    pub output: Normalizer,
+}
+
+impl MemberFile {
+    /// The normalisation of each of `policy`'s other networks.
+    pub fn of(policy: &BcPolicy) -> Vec<MemberFile> {
+        policy.members.iter().map(|m| MemberFile { input: m.input.clone(), output: m.output.clone() }).collect()
+    }
 }
 
 fn bc_algo() -> String {
@@ -882,6 +971,9 @@ pub fn save(dir: &Path, policy: &BcPolicy, file: &BcFile) -> Result<()> {
     use virl_env::fsio::{Existing, write_atomic};
     std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, format!("cannot create: {e}")))?;
     crate::nn::train::save_weights(&policy.net, &dir.join("policy.bpk"))?;
+    for (k, m) in policy.members.iter().enumerate() {
+        crate::nn::train::save_weights(&m.net, &dir.join(format!("policy_{}.bpk", k + 1)))?;
+    }
     let text = serde_json::to_vec_pretty(file).expect("serialises");
     Ok(write_atomic(&dir.join("bc.json"), &text, Existing::Replace)?)
 }
@@ -896,19 +988,42 @@ pub fn load(dir: &Path, device: &Device) -> Result<(BcPolicy, BcFile)> {
     if file.input.mean.len() != dim || file.output.mean.len() != 3 {
         return Err(Error::file(&meta, "the normalisation does not fit the policy's states and actions"));
     }
-    let weights = dir.join("policy.bpk");
-    if !weights.is_file() {
-        return Err(Error::file(&weights, "missing (or not a regular file)"));
+    if file.members.len() + 1 != file.config.ensemble.max(1)
+        || file.members.iter().any(|m| m.input.mean.len() != dim || m.output.mean.len() != 3)
+    {
+        return Err(Error::file(
+            &meta,
+            format!(
+                "members: {} other networks' normalisation for an ensemble of {} (each fitting the policy's states and actions)",
+                file.members.len(),
+                file.config.ensemble
+            ),
+        ));
     }
-    let net = ActorCriticConfig::new(dim, 3)
-        .with_hidden(file.config.hidden.clone())
-        .init_seeded(0, device)
-        .try_load_file(&weights)
-        .map_err(|e| {
-            Error::file(&weights, format!("cannot load the weights (truncated, edited, or of another network): {e:?}"))
-        })?;
+    let load_net = |name: &str| -> Result<ActorCritic> {
+        let weights = dir.join(name);
+        if !weights.is_file() {
+            return Err(Error::file(&weights, "missing (or not a regular file)"));
+        }
+        ActorCriticConfig::new(dim, 3)
+            .with_hidden(file.config.hidden.clone())
+            .init_seeded(0, device)
+            .try_load_file(&weights)
+            .map_err(|e| {
+                Error::file(
+                    &weights,
+                    format!("cannot load the weights (truncated, edited, or of another network): {e:?}"),
+                )
+            })
+    };
+    let net = load_net("policy.bpk")?;
     let snapshot = net.snapshot()?;
-    Ok((BcPolicy { net, snapshot, input: file.input.clone(), output: file.output.clone(), extras }, file))
+    let mut members = Vec::with_capacity(file.members.len());
+    for (k, m) in file.members.iter().enumerate() {
+        let net = load_net(&format!("policy_{}.bpk", k + 1))?;
+        members.push(Member { snapshot: net.snapshot()?, net, input: m.input.clone(), output: m.output.clone() });
+    }
+    Ok((BcPolicy { net, snapshot, input: file.input.clone(), output: file.output.clone(), extras, members }, file))
 }
 
 /// The share of a folder's simulated episodes that the policy completes itself, on the ground

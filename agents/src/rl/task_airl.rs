@@ -541,6 +541,12 @@ pub fn train_task_airl(
     progress: impl FnMut(usize),
 ) -> Result<(BcPolicy, TaskAirlReport, LearnedReward)> {
     cfg.validate()?;
+    if cfg.bc.ensemble != 1 {
+        return Err(Error::invalid(
+            "config",
+            format!("bc.ensemble = {}: AIRL's generator starts from one cloned network; set it to 1", cfg.bc.ensemble),
+        ));
+    }
     if cfg.perceive_generator && camera.is_none() {
         return Err(Error::invalid("config", "perceive_generator: needs the demonstrations' camera"));
     }
@@ -576,6 +582,7 @@ pub fn train_task_airl(
             input: input.clone(),
             output: output.clone(),
             extras: prev,
+            members: Vec::new(),
         })
     };
     let first = policy_of(&start)?;

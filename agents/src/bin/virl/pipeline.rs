@@ -25,6 +25,10 @@ use crate::Report;
 /// The total-variation weight of the onion pipeline's cloned actions, m (README, `denoise`).
 const ONION_DENOISE_M: f64 = 0.001;
 
+/// The onion pipeline's cloned networks, acting by their mean action (README, `ensemble`: one
+/// network's completion depends on its seed from 13 % to 70 %).
+const ONION_ENSEMBLE: usize = 5;
+
 /// `virl pipeline`.
 #[derive(Args, Debug)]
 pub struct PipelineArgs {
@@ -266,13 +270,15 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
 
     // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
     // hand calibrated to the grasp point; on onions the actions learnt denoised by 1 mm of total
-    // variation, measured ahead on LBA and completion; on pouring it loses bottles), LBA held out.
+    // variation, measured ahead on LBA and completion (on pouring it loses bottles), and an
+    // ensemble of networks), LBA held out.
     let bc_config = d("models/bc_config.json");
     std::fs::create_dir_all(d("models")).with_context(|| format!("{}: cannot create", d("models").display()))?;
     let mut bc_settings = json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true});
     if task == "onion" {
         bc_settings["denoise"] = json!(ONION_DENOISE_M);
         bc_settings["denoise_targets_only"] = json!(true);
+        bc_settings["ensemble"] = json!(ONION_ENSEMBLE);
     }
     write_atomic(&bc_config, bc_settings.to_string().as_bytes(), Existing::Replace)?;
     let birl_config = d("models/birl_config.json");
@@ -501,8 +507,10 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     r += "The imitation stage is behaviour cloning with the previous action and the perceived grip as Markov extras, the perceived hand calibrated to the grasp point";
     if task == "onion" {
         r += &format!(
-            ", the actions learnt denoised by a total variation of λ {} mm, the inputs as perceived",
-            ONION_DENOISE_M * 1e3
+            ", the actions learnt denoised by a total variation of λ {} mm, the inputs as perceived, {} networks (seeds S to S + {}) acting by their mean action",
+            ONION_DENOISE_M * 1e3,
+            ONION_ENSEMBLE,
+            ONION_ENSEMBLE - 1
         );
     }
     r += ". AIRL on the tasks does not yet improve on it (see the README). Beside it the paper's baseline learner, MAP-BIRL on a grid MDP sampled from the hand-mode environment.\n\n";

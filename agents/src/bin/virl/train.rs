@@ -313,7 +313,10 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
     let device = virl_agents::nn::device(args.seed);
     let checkpoints = args.out.join("checkpoints");
     let checkpoint = BcCheckpoint { dir: &checkpoints, resume: args.resume };
-    let (policy, curve) = train_bc_with(&episodes, &cfg, args.seed, &device, Some(checkpoint))?;
+    let pb = progress_bar((cfg.max_epochs * cfg.ensemble) as u64, "bc epochs");
+    let (policy, curve) =
+        train_bc_with(&episodes, &cfg, args.seed, &device, Some(checkpoint), |e, _| pb.set_position(e as u64))?;
+    pb.finish_and_clear();
     let file = BcFile {
         task: task.into(),
         config: cfg,
@@ -324,6 +327,7 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
         seed: args.seed,
         ee_offset,
         algo: "bc".into(),
+        members: virl_agents::rl::bc::MemberFile::of(&policy),
     };
     save(&args.out, &policy, &file)?;
     let value = json!({"algo": "bc", "task": task, "episodes": episodes.len(),
@@ -507,6 +511,7 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
         seed: args.seed,
         ee_offset,
         algo: "airl".into(),
+        members: Vec::new(),
     };
     save(&args.out, &policy, &file)?;
     let at = |x: &[f64]| Some(reward.at(x));
