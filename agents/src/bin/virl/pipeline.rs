@@ -27,7 +27,7 @@ const ONION_DENOISE_M: f64 = 0.001;
 
 /// The onion pipeline's cloned networks, acting by their mean action (README, `ensemble`: one
 /// network's completion depends on its seed from 13 % to 70 %).
-const ONION_ENSEMBLE: usize = 5;
+const ONION_ENSEMBLE: usize = 10;
 
 /// `virl pipeline`.
 #[derive(Args, Debug)]
