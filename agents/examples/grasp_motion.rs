@@ -209,20 +209,12 @@ fn relative_hand(d: &Demonstration) -> Vec<P> {
     let (w, i, t) = (k(3), k(4), k(5));
     let n = w.len();
     let both: Vec<P> = (0..n).map(|f| Some(mean(i[f]?, t[f]?))).collect();
-    let it: Vec<P> = (0..n)
-        .map(|f| {
-            let (a, b) = (i[f]?, t[f]?);
-            Some([0, 1, 2].map(|j| b[j] - a[j]))
-        })
-        .collect();
-    let it = interp(&it);
-    let wm: Vec<P> = (0..n)
-        .map(|f| {
-            let (b, a) = (both[f]?, w[f]?);
-            Some([0, 1, 2].map(|j| b[j] - a[j]))
-        })
-        .collect();
-    let wm = interp(&wm);
+    // y − x where both are known.
+    let between = |x: &[P], y: &[P]| -> Vec<P> {
+        x.iter().zip(y).map(|(a, b)| a.zip(*b).map(|(a, b)| [0, 1, 2].map(|j| b[j] - a[j]))).collect()
+    };
+    let it = interp(&between(&i, &t));
+    let wm = interp(&between(&w, &both));
     let m: Vec<P> = (0..n)
         .map(|f| {
             if both[f].is_some() {

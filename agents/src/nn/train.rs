@@ -226,6 +226,13 @@ pub fn save_weights<M: Module + Clone>(model: &M, path: &Path) -> Result<()> {
     std::fs::rename(&tmp, path).map_err(|e| Error::file(path, format!("cannot write: {e}")))
 }
 
+/// The error a training loop stops with when interrupted (Ctrl-C, SIGTERM): how far it got
+/// (`done`, e.g. "12 epochs") and, when it keeps a checkpoint in `checkpoint`, how to go on.
+pub fn interrupted(done: &str, checkpoint: Option<&Path>) -> crate::Error {
+    let how = checkpoint.map_or(String::new(), |d| format!("; continue with --resume (checkpoint in {})", d.display()));
+    crate::Error::invalid("interrupted", format!("after {done}{how}"))
+}
+
 /// Writes an optimiser's state to `path`: beside it first, then renamed.
 pub fn save_optimizer(optim: &ModuleOptimizer, path: &Path) -> Result<()> {
     let tmp = virl_env::fsio::temp_sibling(path, "tmp");
@@ -416,4 +423,16 @@ pub fn fit_from<C: RegressorConfig>(
     state.report.seconds = seconds;
     state.report.train_samples_per_second = if seconds > 0.0 { trained as f64 / seconds } else { 0.0 };
     Ok((best, state.report))
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn an_interrupted_run_says_how_far_it_got_and_how_to_go_on() {
+        let dir = std::path::Path::new("out/checkpoints");
+        let e = super::interrupted("3 epochs", Some(dir)).to_string();
+        assert!(e.contains("after 3 epochs") && e.contains("--resume") && e.contains("out/checkpoints"), "{e}");
+        let e = super::interrupted("512 timesteps", None).to_string();
+        assert!(e.contains("after 512 timesteps") && !e.contains("--resume"), "{e}");
+    }
 }

@@ -486,16 +486,9 @@ pub fn train_airl_from<E: Env + Observed>(
     }
     while report.timesteps < timesteps {
         if virl_env::fsio::interrupted() {
-            return Err(Error::invalid(
-                "interrupted",
-                format!(
-                    "after {} timesteps{}",
-                    report.timesteps,
-                    checkpoint.map_or(String::new(), |c| format!(
-                        "; continue with --resume (checkpoint in {})",
-                        c.dir.display()
-                    ))
-                ),
+            return Err(crate::nn::train::interrupted(
+                &format!("{} timesteps", report.timesteps),
+                checkpoint.map(|c| c.dir),
             ));
         }
         let snap = generator.acting()?;

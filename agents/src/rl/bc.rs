@@ -781,17 +781,7 @@ fn train_one(
             break;
         }
         if virl_env::fsio::interrupted() {
-            return Err(Error::invalid(
-                "interrupted",
-                format!(
-                    "after {} epochs{}",
-                    state.epochs,
-                    checkpoint.map_or(String::new(), |c| format!(
-                        "; continue with --resume (checkpoint in {})",
-                        c.dir.display()
-                    ))
-                ),
-            ));
+            return Err(crate::nn::train::interrupted(&format!("{} epochs", state.epochs), checkpoint.map(|c| c.dir)));
         }
         idx.shuffle(&mut shuffle);
         for chunk in idx.chunks(cfg.batch_size.max(1)) {
