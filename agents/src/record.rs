@@ -579,6 +579,7 @@ pub fn record_learned(
                     let x = extras.input(
                         &crate::rl::bc::perceived_features(ee, object, code as u8),
                         0.0,
+                        1.0,
                         &[0.0; crate::rl::bc::TRAY_DIM],
                         &[0.0; 3],
                     );

@@ -104,7 +104,10 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     let (r0, r1) = (reward.at(&[0.1; 14]), reward.at(&[0.5; 14]));
     assert!(r0.is_finite() && r1.is_finite() && r0 != r1, "{r0} {r1}");
     assert_eq!(r0, reward_again.at(&[0.1; 14]));
-    assert_eq!(policy.extras, Extras { previous_action: true, held: true, tray: false });
+    assert_eq!(
+        policy.extras,
+        Extras { previous_action: true, held: true, tray: false, fill: false, held_object: false }
+    );
 }
 
 #[test]
@@ -118,7 +121,7 @@ fn a_generator_doing_what_the_demonstrator_did_is_seen_as_the_demonstrator_was()
     let (spec, train, _) = onion_folders(dir.path());
     let (_, demos) = read_folder(&train).unwrap();
     let offset = grasp_offset(&train).unwrap().expect("closed grips in view");
-    let extras = Extras { previous_action: true, held: true, tray: false };
+    let extras = Extras { previous_action: true, held: true, tray: false, fill: false, held_object: false };
     let camera = GeneratorCamera::of_folder(&train, &demos, offset, Smoothing::NONE, &device(0)).unwrap();
     assert!(camera.infill.is_none(), "a recording: nothing to fill");
     // Standardisation that changes nothing, so the observed inputs are the perceived ones.
@@ -252,6 +255,73 @@ fn the_hand_is_calibrated_to_the_grasp_point_from_perception_alone() {
     jump[4] = Some([1.0, 1.0, 1.0]);
     assert_eq!(savitzky_golay(&jump, 0.05)[4], jump[4]);
     assert_ne!(savitzky_golay(&jump, f64::INFINITY)[4], jump[4]);
+}
+
+#[test]
+fn the_fill_extra_sees_each_pour_once_and_the_held_bottle_places_the_hand() {
+    use virl_agents::rl::bc::{Extras, Smoothing, held_object_ee, pairs_of, perceived_fill, read_folder};
+    use virl_env::demos::write_demos;
+    use virl_env::expert::ExpertPhase;
+    use virl_env::fsio::Existing;
+    use virl_scenes::{SceneKind, SceneSpec};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d");
+    let spec = SceneSpec::defaults(SceneKind::Pour);
+    let noise = virl_env::perception::NoiseModel::default();
+    let subject = &virl_env::expert::subjects()[0];
+    write_demos(&spec, subject, 70, 3, &out, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    let (_, demos) = read_folder(&out).unwrap();
+    for d in &demos {
+        let fill = perceived_fill(d);
+        assert_eq!(fill.len(), d.steps.len());
+        // Each bottle is marked poured once, from shortly after its pour's end (the hand is
+        // often missed as it leaves; 0–3 steps before the end in filled folders) until the grip
+        // is seen open, and never while the grip is seen open.
+        let pours: Vec<usize> = (1..d.steps.len())
+            .filter(|&f| d.steps[f - 1].phase == Some(ExpertPhase::Pour) && d.steps[f].phase != Some(ExpertPhase::Pour))
+            .collect();
+        let marks: Vec<usize> = (1..fill.len()).filter(|&f| fill[f - 1] == 1.0 && fill[f] == 0.0).collect();
+        assert_eq!(pours.len(), 2, "two bottles poured");
+        assert_eq!(marks.len(), pours.len(), "marks {marks:?}, pours end at {pours:?}");
+        for (m, p) in marks.iter().zip(&pours) {
+            assert!(*m + 3 >= *p && *m <= *p + 20, "marked at {m}, the pour ends at {p}");
+        }
+        for (s, v) in d.steps.iter().zip(&fill) {
+            assert!(s.s.held == Some(true) || *v == 1.0);
+        }
+    }
+    // Onion episodes have no fill to see.
+    let (_, onions) = {
+        let o = dir.path().join("o");
+        let spec = SceneSpec::defaults(SceneKind::Onion);
+        write_demos(&spec, subject, 0, 1, &o, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+        read_folder(&o).unwrap()
+    };
+    assert!(perceived_fill(&onions[0]).iter().all(|v| *v == 1.0));
+    // While the bottle is held, it places the end effector closer to the truth than the
+    // calibrated hand (the hand turns about what it holds: measured 13 against 27 mm median).
+    let offset = virl_agents::rl::bc::grasp_offset_of(&demos).unwrap();
+    let error = |smoothing: Smoothing| {
+        let mut e: Vec<f64> = Vec::new();
+        for p in pairs_of(&demos, offset, smoothing) {
+            for i in 0..p.len() {
+                if let (true, Some(t)) = (p.held[i] > 0.5 && p.true_held[i] > 0.5, p.true_states[i]) {
+                    e.push((0..3).map(|j| (p.states[i][j] - t[j]).powi(2)).sum::<f64>().sqrt());
+                }
+            }
+        }
+        e.sort_by(f64::total_cmp);
+        e[e.len() / 2]
+    };
+    let (hand, held) = (error(Smoothing::NONE), error(Smoothing { held_object: true, ..Smoothing::NONE }));
+    assert!(held < 0.8 * hand, "median error held object {held:.4} m, calibrated hand {hand:.4} m");
+    let mut x = [0.0; 10];
+    x[3..7].copy_from_slice(&[0.4, 0.3, 1.1, 1.0]);
+    held_object_ee(&mut x, true);
+    assert_eq!(&x[..3], &[0.4, 0.3, 1.1]);
+    let extras = Extras { fill: true, held: true, ..Extras::default() };
+    assert_eq!(extras.dim(), 12);
+    assert_eq!(extras.input(&x, 1.0, 0.0, &[0.0; 4], &[0.0; 3])[10..], [1.0, 0.0]);
 }
 
 #[test]

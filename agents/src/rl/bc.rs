@@ -82,6 +82,11 @@ pub struct Pairs {
     pub tray: Vec<[f64; TRAY_DIM]>,
     /// The same from the objects' true positions (zeros when the file has none).
     pub true_tray: Vec<[f64; TRAY_DIM]>,
+    /// Whether the held (or next) bottle still holds its liquid as perception tells it (0/1,
+    /// [`perceived_fill`]; 1 for onions).
+    pub fill: Vec<f64>,
+    /// The same from the expert's true state (its fill above the tilt rule's `empty_fill`).
+    pub true_fill: Vec<f64>,
 }
 
 /// What the policy's input holds beyond the paper's state (the Markov extras).
@@ -96,6 +101,14 @@ pub struct Extras {
     /// perceived in the demonstrations, the scene's when acting), given while the hand holds an
     /// object (`held`), zeros otherwise. Onions only.
     pub tray: bool,
+    /// Whether the held (or next) bottle still holds its liquid (1 number, 0/1: perceived as
+    /// [`perceived_fill`] says, the environment's `fill` above the tilt rule's `empty_fill` when
+    /// acting). Pouring only: an emptied bottle looks like a full one.
+    pub fill: bool,
+    /// While the hand holds an object, the state's end effector is the held object's position
+    /// (perceived: its detection, [`Smoothing::held_object`]; acting: the observation's object
+    /// of interest). No number of its own.
+    pub held_object: bool,
 }
 
 impl Extras {
@@ -103,16 +116,27 @@ impl Extras {
     pub fn dim(self) -> usize {
         STATE_DIM
             + usize::from(self.held)
+            + usize::from(self.fill)
             + if self.tray { TRAY_DIM } else { 0 }
             + if self.previous_action { 3 } else { 0 }
     }
 
-    /// The input: the state, then `held`, the tray's quadrants and the previous action, as the
-    /// extras say.
-    pub fn input(self, state: &[f64; STATE_DIM], held: f64, tray: &[f64; TRAY_DIM], previous: &[f64; 3]) -> Vec<f64> {
+    /// The input: the state, then `held`, `fill`, the tray's quadrants and the previous action,
+    /// as the extras say.
+    pub fn input(
+        self,
+        state: &[f64; STATE_DIM],
+        held: f64,
+        fill: f64,
+        tray: &[f64; TRAY_DIM],
+        previous: &[f64; 3],
+    ) -> Vec<f64> {
         let mut x = state.to_vec();
         if self.held {
             x.push(held);
+        }
+        if self.fill {
+            x.push(fill);
         }
         if self.tray {
             x.extend(tray.map(|v| v * held));
@@ -121,6 +145,15 @@ impl Extras {
             x.extend(previous);
         }
         x
+    }
+}
+
+/// The end effector of state features taken as the held object's position ([`Extras::held_object`])
+/// when the hand holds an object and the object of interest is there.
+pub fn held_object_ee(x: &mut [f64; STATE_DIM], held: bool) {
+    if held && x[6] > 0.5 {
+        let o = [x[3], x[4], x[5]];
+        x[..3].copy_from_slice(&o);
     }
 }
 
@@ -210,6 +243,72 @@ fn episode_tray(
     (perceived, truth)
 }
 
+/// Steps the perceived hand must stay still while holding for a pour to be taken as seen (1 s).
+pub const POUR_STILL_STEPS: usize = 10;
+
+/// How still: every perceived hand position of those steps within this of their mean, m.
+pub const POUR_STILL_RADIUS: f64 = 0.03;
+
+/// The fill extra as a camera can tell it: whether the held (or next) bottle still holds its
+/// liquid (1) or has been poured (0). Perception sees neither the liquid nor the bottle's tilt
+/// (the detector gives positions), but it sees the pour's pause: the tilt rule pours only with
+/// the hand still, for 2 s or more, and a carried bottle is otherwise on the move. So once the
+/// perceived hand, seen closed on an object (`s.held`), has stayed within [`POUR_STILL_RADIUS`]
+/// of its mean over [`POUR_STILL_STEPS`] perceived steps, the bottle counts as poured from the
+/// step the hand leaves that spot (by more than the radius) until the grip is seen open again.
+/// Marked at the departure, not at the pause, because the environment's pouring routine
+/// ignores actions: the steps of the pause are the rule's, and after it the environment's own
+/// fill (the policy's input when it acts) is already low. On the 120 training episodes of the
+/// pouring folders this marks every grasp once, 0–3 steps before the demonstrator's pour ends.
+/// All ones for onions.
+pub fn perceived_fill(d: &Demonstration) -> Vec<f64> {
+    let mut fill = vec![1.0; d.steps.len()];
+    if d.task != virl_scenes::SceneKind::Pour.name() {
+        return fill;
+    }
+    let near =
+        |a: &[f64; 3], b: &[f64; 3]| (0..3).map(|j| (a[j] - b[j]).powi(2)).sum::<f64>() < POUR_STILL_RADIUS.powi(2);
+    // Per grasp: the spot of the pause, once seen, and whether the hand has left it.
+    let (mut pause, mut poured): (Option<[f64; 3]>, bool) = (None, false);
+    for f in 0..d.steps.len() {
+        if d.steps[f].s.held != Some(true) {
+            (pause, poured) = (None, false);
+            continue;
+        }
+        if pause.is_none() && f + 1 >= POUR_STILL_STEPS {
+            let window = &d.steps[f + 1 - POUR_STILL_STEPS..=f];
+            let ees: Option<Vec<[f64; 3]>> = window.iter().map(|s| s.s.ee.filter(|_| s.s.held == Some(true))).collect();
+            if let Some(ees) = ees {
+                let n = ees.len() as f64;
+                let mean: [f64; 3] = std::array::from_fn(|j| ees.iter().map(|e| e[j]).sum::<f64>() / n);
+                pause = ees.iter().all(|e| near(e, &mean)).then_some(mean);
+            }
+        }
+        if let (Some(spot), Some(ee)) = (pause, d.steps[f].s.ee)
+            && !near(&ee, &spot)
+        {
+            poured = true;
+        }
+        if poured {
+            fill[f] = 0.0;
+        }
+    }
+    fill
+}
+
+/// The fill extra of an environment observation: its `fill` (the held or next bottle's liquid)
+/// above the tilt rule's `empty_fill`.
+pub fn observation_fill(env: &virl_env::TaskEnv, obs: &[f64]) -> Option<f64> {
+    let fill = obs.get(virl_env::Observation::FILL).copied()?;
+    Some(f64::from(u8::from(fill > env.config().rules.empty_fill)))
+}
+
+/// The fill extra of the expert's true state.
+fn true_fill(s_star: Option<&Vec<f64>>) -> f64 {
+    let fill = s_star.and_then(|v| v.get(virl_env::Observation::FILL)).copied().unwrap_or(1.0);
+    f64::from(u8::from(fill > virl_env::TaskRules::default().empty_fill))
+}
+
 /// An episode's perceived end effector and object of interest as a learner sees them
 /// (smoothed as `smoothing` says), and the end effector the actions are taken from.
 struct Series {
@@ -219,8 +318,18 @@ struct Series {
 }
 
 impl Series {
-    fn of(d: &Demonstration, smoothing: Smoothing) -> Series {
-        let mut ees: Vec<Option<[f64; 3]>> = d.steps.iter().map(|s| s.s.ee).collect();
+    /// The series of an episode, the end effector calibrated by `ee_offset`.
+    fn of(d: &Demonstration, smoothing: Smoothing, ee_offset: [f64; 3]) -> Series {
+        let mut ees: Vec<Option<[f64; 3]>> = d
+            .steps
+            .iter()
+            .map(|s| match (smoothing.held_object, s.s.held, s.s.object) {
+                // The calibration's own assumption (the grasp point is where held objects are),
+                // taken step by step while the grip is seen closed.
+                (true, Some(true), Some(o)) => Some(o),
+                _ => s.s.ee.map(|e| [0, 1, 2].map(|j| e[j] + ee_offset[j])),
+            })
+            .collect();
         let mut objects: Vec<Option<[f64; 3]>> = d.steps.iter().map(|s| s.s.object).collect();
         if smoothing.savitzky_golay {
             ees = savitzky_golay(&ees, f64::INFINITY);
@@ -261,14 +370,14 @@ pub fn frame_inputs(
 ) -> Vec<Option<Vec<f64>>> {
     let good = if extras.tray { good_tray(d) } else { None };
     let (tray, _) = episode_tray(d, good.as_ref());
-    let Series { ees, objects, .. } = Series::of(d, smoothing);
+    let fill = perceived_fill(d);
+    let Series { ees, objects, .. } = Series::of(d, smoothing, ee_offset);
     let mut prev = [0.0; 3];
     let mut out = Vec::with_capacity(d.steps.len());
     for (f, s) in d.steps.iter().enumerate() {
         out.push(ees[f].map(|ee| {
-            let ee = [0, 1, 2].map(|j| ee[j] + ee_offset[j]);
             let held = f64::from(u8::from(s.s.held == Some(true)));
-            extras.input(&perceived_features(ee, objects[f], label_code(s)), held, &tray[f], &prev)
+            extras.input(&perceived_features(ee, objects[f], label_code(s)), held, fill[f], &tray[f], &prev)
         }));
         if let Some(a) = step(&ees, f) {
             prev = a;
@@ -286,22 +395,30 @@ impl Pairs {
         smoothing: Smoothing,
     ) {
         let (tray, true_tray) = episode_tray(d, good);
+        let fill = perceived_fill(d);
         let (mut prev, mut prev_true) = ([0.0; 3], [0.0; 3]);
-        let Series { ees, objects, targets } = Series::of(d, smoothing);
+        let Series { ees, objects, targets } = Series::of(d, smoothing, ee_offset);
         for (f, s) in d.steps.iter().enumerate() {
             let (a, input_step) = (step(&targets, f), step(&ees, f));
             if let (Some(ee), Some(a)) = (ees[f], a) {
-                let ee = [0, 1, 2].map(|j| ee[j] + ee_offset[j]);
                 self.states.push(perceived_features(ee, objects[f], label_code(s)));
                 self.held.push(f64::from(u8::from(s.s.held == Some(true))));
                 self.true_held.push(s.s_star.as_ref().and_then(|v| v.get(10)).copied().unwrap_or(0.0));
                 self.actions.push(a);
                 self.true_actions.push(s.a_star);
-                self.true_states.push(s.s_star.as_ref().and_then(|v| true_features(&d.task, v)));
+                let true_held = s.s_star.as_ref().and_then(|v| v.get(virl_env::Observation::HELD)).copied();
+                self.true_states.push(s.s_star.as_ref().and_then(|v| true_features(&d.task, v)).map(|mut x| {
+                    if smoothing.held_object {
+                        held_object_ee(&mut x, true_held.is_some_and(|h| h > 0.5));
+                    }
+                    x
+                }));
                 self.prev_actions.push(prev);
                 self.prev_true_actions.push(prev_true);
                 self.tray.push(tray[f]);
                 self.true_tray.push(true_tray[f]);
+                self.fill.push(fill[f]);
+                self.true_fill.push(true_fill(s.s_star.as_ref()));
             }
             if let Some(a) = input_step {
                 prev = a;
@@ -312,12 +429,18 @@ impl Pairs {
 
     /// The policy's input at pair `i`: the perceived state, with the extras perceived.
     pub fn input(&self, i: usize, extras: Extras) -> Vec<f64> {
-        extras.input(&self.states[i], self.held[i], &self.tray[i], &self.prev_actions[i])
+        extras.input(&self.states[i], self.held[i], self.fill[i], &self.tray[i], &self.prev_actions[i])
     }
 
     /// The input at the expert's true state (with its true extras), if known.
     fn true_input(&self, i: usize, extras: Extras) -> Option<Vec<f64>> {
-        Some(extras.input(&self.true_states[i]?, self.true_held[i], &self.true_tray[i], &self.prev_true_actions[i]))
+        Some(extras.input(
+            &self.true_states[i]?,
+            self.true_held[i],
+            self.true_fill[i],
+            &self.true_tray[i],
+            &self.prev_true_actions[i],
+        ))
     }
 
     /// Number of pairs.
@@ -344,11 +467,15 @@ pub struct Smoothing {
     /// With `total_variation`: denoise only the actions learnt (the targets); the inputs (the
     /// state's end effector and the previous action) stay as perceived.
     pub targets_only: bool,
+    /// While the grip is seen closed, the end effector is the held object's perceived position
+    /// (before any smoothing) instead of the calibrated hand.
+    pub held_object: bool,
 }
 
 impl Smoothing {
     /// No smoothing: the positions as perceived.
-    pub const NONE: Smoothing = Smoothing { savitzky_golay: false, total_variation: None, targets_only: false };
+    pub const NONE: Smoothing =
+        Smoothing { savitzky_golay: false, total_variation: None, targets_only: false, held_object: false };
 }
 
 /// Positions within this of each other over a smoothing window are taken for one object, m
@@ -433,6 +560,8 @@ pub fn merge(parts: &[Pairs]) -> Pairs {
         all.true_held.extend(&p.true_held);
         all.tray.extend(&p.tray);
         all.true_tray.extend(&p.true_tray);
+        all.fill.extend(&p.fill);
+        all.true_fill.extend(&p.true_fill);
     }
     all
 }
@@ -463,9 +592,18 @@ pub struct BcConfig {
     /// tray while the hand holds an onion ([`Extras::tray`]; onions only). Off by default (it
     /// lowers the cloned policy's completion; README).
     pub tray: bool,
+    /// A Markov extra beyond the paper's state: whether the held (or next) bottle still holds
+    /// its liquid, perceived from the pour's pause ([`perceived_fill`]; pouring only). Off by
+    /// default.
+    pub fill: bool,
     /// Move the perceived hand to the grasp point ([`grasp_offset`]) before learning (on by
     /// default: the environment's end effector is the grasp point).
     pub calibrate: bool,
+    /// While the grip is seen closed on an object, take the held object's perceived position
+    /// for the end effector instead of the calibrated hand (the calibration's assumption step
+    /// by step: the hand turns about what it holds, so the offset is not constant). Off by
+    /// default.
+    pub held_object: bool,
     /// Smooth the perceived positions before learning and evaluating ([`savitzky_golay`]); the
     /// actions are then the smoothed end effector's steps. Off by default.
     pub smooth: bool,
@@ -484,7 +622,13 @@ pub struct BcConfig {
 impl BcConfig {
     /// The policy's extras.
     pub fn extras(&self) -> Extras {
-        Extras { previous_action: self.previous_action, held: self.held, tray: self.tray }
+        Extras {
+            previous_action: self.previous_action,
+            held: self.held,
+            tray: self.tray,
+            fill: self.fill,
+            held_object: self.held_object,
+        }
     }
 
     /// Checks the settings the learner itself does not: the denoising weight.
@@ -500,8 +644,15 @@ impl BcConfig {
         Ok(())
     }
 
-    /// Checks the settings against the task: the tray extra is the onion line's.
+    /// Checks the settings against the task: the tray extra is the onion line's, the fill
+    /// extra the pouring table's.
     pub fn check_task(&self, kind: virl_scenes::SceneKind) -> Result<()> {
+        if self.fill && kind != virl_scenes::SceneKind::Pour {
+            return Err(Error::invalid(
+                "config",
+                format!("fill = true: the fill extra is the bottles' liquid; the {} task has none", kind.name()),
+            ));
+        }
         if self.tray && kind != virl_scenes::SceneKind::Onion {
             return Err(Error::invalid(
                 "config",
@@ -517,6 +668,7 @@ impl BcConfig {
             savitzky_golay: self.smooth,
             total_variation: self.denoise,
             targets_only: self.denoise_targets_only,
+            held_object: self.held_object,
         }
     }
 }
@@ -533,7 +685,9 @@ impl Default for BcConfig {
             previous_action: false,
             held: false,
             tray: false,
+            fill: false,
             calibrate: true,
+            held_object: false,
             smooth: false,
             denoise: None,
             denoise_targets_only: false,
@@ -590,14 +744,18 @@ pub trait StatePolicy {
     /// Its action at an input ([`Extras::input`]).
     fn act(&self, x: &[f64]) -> [f64; 3];
 
-    /// Its input when it acts in an environment: the observation's features, its `held`, the
-    /// tray's quadrants in the environment's scene, and the last action taken. `None` when `obs`
-    /// is not one of the task's.
+    /// Its input when it acts in an environment: the observation's features, its `held` and
+    /// `fill` ([`observation_fill`]), the tray's quadrants in the environment's scene, and the
+    /// last action taken. `None` when `obs` is not one of the task's.
     fn input_from_obs(&self, env: &virl_env::TaskEnv, obs: &[f64], previous: &[f64; 3]) -> Option<Vec<f64>> {
-        let f = observation_features(env.kind(), obs)?;
+        let mut f = observation_features(env.kind(), obs)?;
         let held = obs.get(virl_env::Observation::HELD).copied()?;
+        if self.extras().held_object {
+            held_object_ee(&mut f, held > 0.5);
+        }
+        let fill = observation_fill(env, obs)?;
         let tray = if self.extras().tray { env.scene().map(scene_tray)? } else { [0.0; TRAY_DIM] };
-        Some(self.extras().input(&f, held, &tray, previous))
+        Some(self.extras().input(&f, held, fill, &tray, previous))
     }
 }
 

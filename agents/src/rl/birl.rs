@@ -243,7 +243,7 @@ impl Grid {
     }
 
     fn extras(&self) -> Extras {
-        Extras { previous_action: false, held: self.held, tray: false }
+        Extras { previous_action: false, held: self.held, tray: false, fill: false, held_object: false }
     }
 
     /// The cell key of a policy input (the state features, then `held` when the grid has it).
@@ -410,6 +410,7 @@ fn sample_episode(
         Some(grid.key(grid.cell(&grid.extras().input(
             &f,
             obs[Observation::HELD],
+            1.0,
             &[0.0; super::bc::TRAY_DIM],
             &[0.0; 3],
         ))))

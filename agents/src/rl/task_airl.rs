@@ -336,14 +336,19 @@ impl PolicyEnv {
     }
 
     fn features(&self, obs: &[f64]) -> std::result::Result<Vec<f64>, EnvError> {
-        let f = super::bc::observation_features(self.kind, obs)
+        let mut f = super::bc::observation_features(self.kind, obs)
             .ok_or_else(|| EnvError::BadConfig("the observation is not the task's".into()))?;
         let held = obs.get(virl_env::Observation::HELD).copied().unwrap_or(0.0);
+        if self.extras.held_object {
+            super::bc::held_object_ee(&mut f, held > 0.5);
+        }
+        let fill = super::bc::observation_fill(&self.env, obs).unwrap_or(1.0);
         let tray = match (self.extras.tray, self.env.scene()) {
             (true, Some(scene)) => super::bc::scene_tray(scene),
             _ => [0.0; super::bc::TRAY_DIM],
         };
-        let mut x: Vec<f32> = self.extras.input(&f, held, &tray, &self.previous).iter().map(|v| *v as f32).collect();
+        let mut x: Vec<f32> =
+            self.extras.input(&f, held, fill, &tray, &self.previous).iter().map(|v| *v as f32).collect();
         self.input.apply(&mut x);
         Ok(x.into_iter().map(f64::from).collect())
     }
@@ -479,7 +484,8 @@ pub fn expert_transitions(
             d.next_states.push(norm(input, p.input(i + 1, extras)));
         }
         if let (Some(h), Some(last)) = (pad_to, p.len().checked_sub(1)) {
-            let still = norm(input, extras.input(&p.states[last], p.held[last], &p.tray[last], &[0.0; 3]));
+            let still =
+                norm(input, extras.input(&p.states[last], p.held[last], p.fill[last], &p.tray[last], &[0.0; 3]));
             let zero = norm(output, vec![0.0; 3]);
             for _ in p.len()..h {
                 d.states.push(still.clone());

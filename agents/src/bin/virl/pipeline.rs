@@ -271,7 +271,8 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
     // hand calibrated to the grasp point; on onions the actions learnt denoised by 1 mm of total
     // variation, measured ahead on LBA and completion (on pouring it loses bottles), and an
-    // ensemble of networks), LBA held out.
+    // ensemble of networks; on pouring the perceived fill as a third extra and the held bottle
+    // as the end effector while held), LBA held out.
     let bc_config = d("models/bc_config.json");
     std::fs::create_dir_all(d("models")).with_context(|| format!("{}: cannot create", d("models").display()))?;
     let mut bc_settings = json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true});
@@ -279,6 +280,9 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         bc_settings["denoise"] = json!(ONION_DENOISE_M);
         bc_settings["denoise_targets_only"] = json!(true);
         bc_settings["ensemble"] = json!(ONION_ENSEMBLE);
+    } else {
+        bc_settings["fill"] = json!(true);
+        bc_settings["held_object"] = json!(true);
     }
     write_atomic(&bc_config, bc_settings.to_string().as_bytes(), Existing::Replace)?;
     let birl_config = d("models/birl_config.json");
@@ -512,6 +516,8 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
             ONION_ENSEMBLE,
             ONION_ENSEMBLE - 1
         );
+    } else {
+        r += ", the bottle's perceived fill (poured once the held bottle was seen paused and then moved on) as a third extra, and while the bottle is held the end effector at the bottle's perceived position";
     }
     r += ". AIRL on the tasks does not yet improve on it (see the README). Beside it the paper's baseline learner, MAP-BIRL on a grid MDP sampled from the hand-mode environment.\n\n";
     r += "| learner | held out | LBA | LBA at the true state | majority class | random | cosine | steps | the policy alone completes (hand mode) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";

@@ -1,0 +1,98 @@
+//! Where does a learned pouring policy fail in hand mode?
+//!
+//! Runs the policy alone in the scenes of a held-out folder (as `virl eval` does) and prints,
+//! per episode, the rule events with the step and the TCP, then every bottle's liquid (in the
+//! right container, the wrong one, spilt, left in the bottle) and where it ended; beside it, the
+//! TCP where the demonstrator's tilts began in the same scene.
+//!
+//! ```text
+//! cargo run --release -p virl-agents --example pour_probe -- HELD_OUT_DIR MODEL_DIR [EPISODES]
+//! ```
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use virl_agents::rl::bc::StatePolicy;
+use virl_agents::rl::load_policy;
+use virl_env::demos::{read_demo, validate_dir};
+use virl_env::{Env, TaskConfig, TaskEnv};
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.len() < 2 {
+        bail!("usage: pour_probe HELD_OUT_DIR MODEL_DIR [EPISODES]");
+    }
+    let (dir, model) = (PathBuf::from(&args[0]), PathBuf::from(&args[1]));
+    let limit: usize = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(5);
+    let device = virl_agents::nn::device(0);
+    let loaded = load_policy(&model, &device)?;
+    let policy: &dyn StatePolicy = loaded.policy.as_ref();
+    let summary = validate_dir(&dir)?;
+    let trace = std::env::var_os("PROBE_TRACE").is_some();
+    for f in summary.files.iter().take(limit) {
+        let demo = read_demo(f)?;
+        let kind = virl_scenes::SceneKind::from_name(&demo.task)?;
+        let mut spec = virl_scenes::SceneSpec::defaults(kind);
+        for (k, v) in &demo.spec {
+            spec.set(k, *v, &f.display().to_string())?;
+        }
+        // The demonstrator's tilts: the expert's TCP at the first step of each pouring phase.
+        let mut last = None;
+        let mut tilts = Vec::new();
+        for s in &demo.steps {
+            let phase = s.phase.map(|p| format!("{p:?}"));
+            if phase.as_deref().is_some_and(|p| p.contains("Pour") || p.contains("Tilt"))
+                && last.as_deref().is_none_or(|p: &str| !(p.contains("Pour") || p.contains("Tilt")))
+                && let Some(st) = &s.s_star
+            {
+                tilts.push(format!("{:.3},{:.3},{:.3}", st[0], st[1], st[2]));
+            }
+            last = phase;
+        }
+        println!("== {} (seed {}): demonstrator tilts at {}", f.display(), demo.seed, tilts.join(" | "));
+        let config =
+            TaskConfig { horizon: virl_env::demos::DEMO_HORIZON, early_termination: true, ..TaskConfig::default() };
+        let mut env = TaskEnv::new(spec, virl_scenes::EffectorMode::Hand, config)?;
+        let (mut obs, _) = env.reset(Some(demo.seed))?;
+        let mut previous = [0.0; 3];
+        for k in 0.. {
+            let x = policy.input_from_obs(&env, &obs, &previous).expect("the task's observation");
+            let a = policy.act(&x);
+            let step = env.step(&a)?;
+            if trace {
+                println!(
+                    "    {k:3} tcp {:.3},{:.3},{:.3} a {:+.3},{:+.3},{:+.3} fill {:.2} {:?}",
+                    step.obs[0],
+                    step.obs[1],
+                    step.obs[2],
+                    a[0],
+                    a[1],
+                    a[2],
+                    x[11.min(x.len() - 1)],
+                    step.info.routine
+                );
+            }
+            for e in &step.info.events {
+                println!("  step {k:3}: {e:<28} tcp {:.3},{:.3},{:.3}", step.obs[0], step.obs[1], step.obs[2]);
+            }
+            (obs, previous) = (step.obs, a);
+            if step.terminated || step.truncated {
+                println!(
+                    "  end at step {k}: success {}, dealt with {} / {}",
+                    step.info.success, step.info.dealt_with, step.info.objects
+                );
+                let snap = env.task_snapshot().expect("a task");
+                let names: Vec<String> = env.scene().expect("scene").objects().iter().map(|o| o.name.clone()).collect();
+                for (o, name) in snap.objects.iter().zip(&names) {
+                    let l = o.liquid;
+                    println!(
+                        "  {name:<10} {:?} in {:?}: right {} wrong {} spilt {} in bottle {} of {}",
+                        o.label, o.region, l.in_right, l.in_wrong, l.spilt, l.in_bottle, l.initial
+                    );
+                }
+                break;
+            }
+        }
+    }
+    Ok(())
+}
