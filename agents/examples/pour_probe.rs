@@ -3,7 +3,9 @@
 //! Runs the policy alone in the scenes of a held-out folder (as `virl eval` does) and prints,
 //! per episode, the rule events with the step and the TCP, then every bottle's liquid (in the
 //! right container, the wrong one, spilt, left in the bottle) and where it ended; beside it, the
-//! TCP where the demonstrator's tilts began in the same scene.
+//! TCP where the demonstrator's tilts began in the same scene. `PROBE_TRACE=1` prints every
+//! step; `PROBE_ARM=1` runs arm mode with the environment's DLS IK instead of hand mode, `PROBE_FK=DIR`
+//! arm mode through the mapper with that FK network.
 //!
 //! ```text
 //! cargo run --release -p virl-agents --example pour_probe -- HELD_OUT_DIR MODEL_DIR [EPISODES]
@@ -29,6 +31,10 @@ fn main() -> Result<()> {
     let policy: &dyn StatePolicy = loaded.policy.as_ref();
     let summary = validate_dir(&dir)?;
     let trace = std::env::var_os("PROBE_TRACE").is_some();
+    // PROBE_ARM: arm mode with the environment's own controller (the DLS IK) instead.
+    // PROBE_FK=DIR: arm mode through the mapper with that FK network.
+    let fk = std::env::var_os("PROBE_FK").map(PathBuf::from);
+    let arm = std::env::var_os("PROBE_ARM").is_some() || fk.is_some();
     for f in summary.files.iter().take(limit) {
         let demo = read_demo(f)?;
         let kind = virl_scenes::SceneKind::from_name(&demo.task)?;
@@ -52,7 +58,12 @@ fn main() -> Result<()> {
         println!("== {} (seed {}): demonstrator tilts at {}", f.display(), demo.seed, tilts.join(" | "));
         let config =
             TaskConfig { horizon: virl_env::demos::DEMO_HORIZON, early_termination: true, ..TaskConfig::default() };
-        let mut env = TaskEnv::new(spec, virl_scenes::EffectorMode::Hand, config)?;
+        let mode = if arm { virl_scenes::EffectorMode::Arm } else { virl_scenes::EffectorMode::Hand };
+        let mut env = TaskEnv::new(spec, mode, config)?;
+        if let Some(fk) = &fk {
+            let fk = virl_agents::mapper::fk::FkModel::load(fk, &device)?;
+            env = env.with_controller(Box::new(virl_agents::mapper::controller::MapperController::new(fk, None)));
+        }
         let (mut obs, _) = env.reset(Some(demo.seed))?;
         let mut previous = [0.0; 3];
         for k in 0.. {
