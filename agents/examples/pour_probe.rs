@@ -35,6 +35,7 @@ fn main() -> Result<()> {
     // PROBE_FK=DIR: arm mode through the mapper with that FK network.
     let fk = std::env::var_os("PROBE_FK").map(PathBuf::from);
     let arm = std::env::var_os("PROBE_ARM").is_some() || fk.is_some();
+    let sent = std::env::var_os("PROBE_SENT").is_some();
     for f in summary.files.iter().take(limit) {
         let demo = read_demo(f)?;
         let kind = virl_scenes::SceneKind::from_name(&demo.task)?;
@@ -67,6 +68,14 @@ fn main() -> Result<()> {
         let (mut obs, _) = env.reset(Some(demo.seed))?;
         let mut previous = [0.0; 3];
         for k in 0.. {
+            if sent {
+                // The policy sees where the tool was sent (and a held object with it).
+                let shift = env.setpoint() - env.scene().expect("reset").tcp_pose().translation.vector;
+                (0..3).for_each(|j| obs[j] += shift[j]);
+                if obs[virl_env::Observation::HELD] > 0.5 {
+                    (0..3).for_each(|j| obs[virl_env::Observation::OBJ.start + j] += shift[j]);
+                }
+            }
             let x = policy.input_from_obs(&env, &obs, &previous).expect("the task's observation");
             let a = policy.act(&x);
             let step = env.step(&a)?;

@@ -260,6 +260,13 @@ impl TaskEnv {
         self.routine
     }
 
+    /// The TCP set-point the actions have moved (world, m): the hand's position in hand mode;
+    /// in arm mode where the arm is sent, which leads the TCP while the arm lags (by at most
+    /// `max_step` per axis).
+    pub fn setpoint(&self) -> Vector3<f64> {
+        self.setpoint
+    }
+
     /// The arm controller in use.
     pub fn controller(&self) -> &(dyn ArmController + Send) {
         self.controller.as_ref()

@@ -114,6 +114,25 @@ pub enum Actor<'a> {
     Expert,
     /// A learned policy, on the observation's features (and its previous action if it takes it).
     Policy(&'a (dyn crate::rl::bc::StatePolicy + Send + Sync)),
+    /// A learned policy that sees where the tool was sent (the set-point, which the actions
+    /// move exactly as they moved the demonstrator's hand), and a held object with it, rather
+    /// than where the lagging arm has the tool.
+    PolicySent(&'a (dyn crate::rl::bc::StatePolicy + Send + Sync)),
+}
+
+/// An observation with the tool (and a held object) moved to the set-point.
+fn as_sent(env: &TaskEnv, obs: &[f64]) -> Vec<f64> {
+    let mut o = obs.to_vec();
+    let Some(scene) = env.scene() else { return o };
+    let shift = env.setpoint() - scene.tcp_pose().translation.vector;
+    let held = o.get(virl_env::Observation::HELD).is_some_and(|h| *h > 0.5);
+    for j in 0..3 {
+        o[virl_env::Observation::EE.start + j] += shift[j];
+        if held {
+            o[virl_env::Observation::OBJ.start + j] += shift[j];
+        }
+    }
+    o
 }
 
 /// Runs `episodes` episodes (seeds `seed`, `seed + 1`, …) of the task of `spec` in arm mode
@@ -194,9 +213,10 @@ pub fn rollout_with(
             }
             let a = match actor {
                 Actor::Expert => expert.act(&env).0,
-                Actor::Policy(p) => {
+                Actor::Policy(p) | Actor::PolicySent(p) => {
+                    let seen = if matches!(actor, Actor::PolicySent(_)) { as_sent(&env, &obs) } else { obs.clone() };
                     let x = p
-                        .input_from_obs(&env, &obs, &previous)
+                        .input_from_obs(&env, &seen, &previous)
                         .ok_or_else(|| Error::invalid("policy", "the observation is not the task's"))?;
                     p.act(&x)
                 }
@@ -205,7 +225,7 @@ pub fn rollout_with(
             // controllers that plan whole motions.
             let goal = match actor {
                 Actor::Expert => expert.goal(),
-                Actor::Policy(_) => None,
+                Actor::Policy(_) | Actor::PolicySent(_) => None,
             };
             env.set_goal(goal);
             let step = env.step(&a)?;

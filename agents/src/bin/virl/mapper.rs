@@ -323,6 +323,15 @@ pub enum PlanningName {
     Subtask,
 }
 
+/// Where a learned policy sees the tool in arm mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PolicySees {
+    /// Where the arm has it (the observation as it is).
+    Tool,
+    /// Where it was sent: the set-point its actions move, as they moved the demonstrator's hand.
+    Sent,
+}
+
 /// `virl rollout`.
 #[derive(Args, Debug)]
 pub struct RolloutArgs {
@@ -350,6 +359,9 @@ pub struct RolloutArgs {
     /// A learned policy's folder (`virl train bc|airl|birl`) to act instead of the simulated expert.
     #[arg(long)]
     policy: Option<PathBuf>,
+    /// Where the policy sees the tool: where the arm has it, or where it was sent.
+    #[arg(long, value_enum, default_value_t = PolicySees::Tool)]
+    policy_sees: PolicySees,
     /// Write each controller's first episode to a Rerun recording: FILE itself for one
     /// controller, FILE's stem + `-<controller>.rrd` beside it for several, each scene then
     /// under `world/<stem>-<controller>`, the controllers 2 m apart along x (a learned policy's
@@ -396,6 +408,7 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         None => None,
     };
     let actor = match &policy {
+        Some(p) if args.policy_sees == PolicySees::Sent => virl_agents::mapper::rollout::Actor::PolicySent(p.as_ref()),
         Some(p) => virl_agents::mapper::rollout::Actor::Policy(p.as_ref()),
         None => virl_agents::mapper::rollout::Actor::Expert,
     };
