@@ -139,13 +139,12 @@ fn a_generator_doing_what_the_demonstrator_did_is_seen_as_the_demonstrator_was()
     // The actions pass through f32 on the way in, so the two runs agree to rounding until the
     // rounding changes a contact or an occlusion; from there on the detector's noise is drawn
     // for other detections and the two differ by that noise.
-    let (mut same, mut close, mut compared) = (0, 0, 0);
+    let (mut close, mut compared) = (0, 0);
     let mut first_apart = None;
     for f in 0..n {
         let (Some(a), Some(b)) = (&want[f], &want[f + 1]) else { continue };
         let diff = states[f].iter().zip(a).chain(next[f].iter().zip(b)).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
         compared += 1;
-        same += usize::from(diff < 1e-4);
         let positions = states[f][..6].iter().zip(&a[..6]).all(|(x, y)| (x - y).abs() < 0.03);
         close += usize::from(positions && states[f][6..11] == a[6..11]);
         if diff >= 1e-4 && first_apart.is_none() {
