@@ -72,6 +72,34 @@ fn onion_folders(dir: &std::path::Path) -> (virl_scenes::SceneSpec, std::path::P
     (spec, train, test)
 }
 
+/// `episodes` recorded episodes of `kind` by subject `subject` (0-based), seeds from `seed`, in
+/// a temporary folder (kept alive by the returned guard).
+fn recorded(
+    kind: virl_scenes::SceneKind,
+    subject: usize,
+    seed: u64,
+    episodes: usize,
+) -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d");
+    let spec = virl_scenes::SceneSpec::defaults(kind);
+    let noise = virl_env::perception::NoiseModel::default();
+    let subject = &virl_env::expert::subjects()[subject];
+    virl_env::demos::write_demos(
+        &spec,
+        subject,
+        seed,
+        episodes,
+        &out,
+        &noise,
+        virl_env::fsio::Existing::Refuse,
+        |_| {},
+        |_, _| Ok(()),
+    )
+    .unwrap();
+    (dir, out)
+}
+
 #[test]
 fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     use virl_agents::rl::bc::{Baselines, Extras, Smoothing, evaluate as lba, grasp_offset, load_pairs};
@@ -182,23 +210,7 @@ fn the_tray_extra_counts_the_onions_lying_in_each_quadrant_as_perceived() {
     // On recorded onion episodes the perceived tray (last detections, the held onion left out)
     // agrees with the true one on most steps (measured: 95 % on 30 episodes; it lags the truth
     // for the few steps after a release, while the hand hides the onion), and onions do land.
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("d");
-    let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
-    let noise = virl_env::perception::NoiseModel::default();
-    let subject = &virl_env::expert::subjects()[0];
-    virl_env::demos::write_demos(
-        &spec,
-        subject,
-        40,
-        3,
-        &out,
-        &noise,
-        virl_env::fsio::Existing::Refuse,
-        |_| {},
-        |_, _| Ok(()),
-    )
-    .unwrap();
+    let (_dir, out) = recorded(virl_scenes::SceneKind::Onion, 0, 40, 3);
     let episodes = load_pairs(&out, [0.0; 3], Smoothing::NONE).unwrap();
     let (mut same, mut n, mut landed) = (0usize, 0usize, 0.0f64);
     for p in &episodes {
@@ -216,15 +228,8 @@ fn the_tray_extra_counts_the_onions_lying_in_each_quadrant_as_perceived() {
 #[test]
 fn the_hand_is_calibrated_to_the_grasp_point_from_perception_alone() {
     use virl_agents::rl::bc::{grasp_offset, savitzky_golay};
-    use virl_env::demos::{read_demo, validate_dir, write_demos};
-    use virl_env::fsio::Existing;
-    use virl_scenes::{SceneKind, SceneSpec};
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("d");
-    let spec = SceneSpec::defaults(SceneKind::Onion);
-    let noise = virl_env::perception::NoiseModel::default();
-    let subject = &virl_env::expert::subjects()[0];
-    write_demos(&spec, subject, 3, 4, &out, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    use virl_env::demos::{read_demo, validate_dir};
+    let (_dir, out) = recorded(virl_scenes::SceneKind::Onion, 0, 3, 4);
     let offset = grasp_offset(&out).unwrap().expect("closed grips in view");
     // The truth: where the TCP is relative to the perceived hand, on average.
     let (mut sum, mut n) = ([0.0; 3], 0.0);
@@ -259,16 +264,9 @@ fn the_hand_is_calibrated_to_the_grasp_point_from_perception_alone() {
 #[test]
 fn the_fill_extra_sees_each_pour_once_and_the_held_bottle_places_the_hand() {
     use virl_agents::rl::bc::{Extras, Smoothing, held_object_ee, pairs_of, perceived_fill, read_folder};
-    use virl_env::demos::write_demos;
     use virl_env::expert::ExpertPhase;
-    use virl_env::fsio::Existing;
-    use virl_scenes::{SceneKind, SceneSpec};
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("d");
-    let spec = SceneSpec::defaults(SceneKind::Pour);
-    let noise = virl_env::perception::NoiseModel::default();
-    let subject = &virl_env::expert::subjects()[0];
-    write_demos(&spec, subject, 70, 3, &out, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    use virl_scenes::SceneKind;
+    let (_dir, out) = recorded(SceneKind::Pour, 0, 70, 3);
     let (_, demos) = read_folder(&out).unwrap();
     for d in &demos {
         let fill = perceived_fill(d);
@@ -290,12 +288,8 @@ fn the_fill_extra_sees_each_pour_once_and_the_held_bottle_places_the_hand() {
         }
     }
     // Onion episodes have no fill to see.
-    let (_, onions) = {
-        let o = dir.path().join("o");
-        let spec = SceneSpec::defaults(SceneKind::Onion);
-        write_demos(&spec, subject, 0, 1, &o, &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
-        read_folder(&o).unwrap()
-    };
+    let (_onion_dir, o) = recorded(SceneKind::Onion, 0, 0, 1);
+    let (_, onions) = read_folder(&o).unwrap();
     assert!(perceived_fill(&onions[0]).iter().all(|v| *v == 1.0));
     // While the bottle is held, it places the end effector closer to the truth than the
     // calibrated hand (the hand turns about what it holds: measured 13 against 27 mm median).
