@@ -270,7 +270,7 @@ pub fn perceived_fill(d: &Demonstration) -> Vec<f64> {
         |a: &[f64; 3], b: &[f64; 3]| (0..3).map(|j| (a[j] - b[j]).powi(2)).sum::<f64>() < POUR_STILL_RADIUS.powi(2);
     // Per grasp: the spot of the pause, once seen, and whether the hand has left it.
     let (mut pause, mut poured): (Option<[f64; 3]>, bool) = (None, false);
-    for f in 0..d.steps.len() {
+    for (f, slot) in fill.iter_mut().enumerate() {
         if d.steps[f].s.held != Some(true) {
             (pause, poured) = (None, false);
             continue;
@@ -290,7 +290,7 @@ pub fn perceived_fill(d: &Demonstration) -> Vec<f64> {
             poured = true;
         }
         if poured {
-            fill[f] = 0.0;
+            *slot = 0.0;
         }
     }
     fill
