@@ -409,14 +409,7 @@ fn airl_with_a_trpo_generator_keeps_each_step_within_the_kl_bound() {
 #[test]
 fn behaviour_cloning_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
     use virl_agents::rl::bc::{BcCheckpoint, BcConfig, Smoothing, grasp_offset, load_pairs, train_bc, train_bc_with};
-    use virl_env::demos::write_demos;
-    use virl_env::fsio::Existing;
-    let dir = tempfile::tempdir().unwrap();
-    let demos = dir.path().join("d");
-    let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
-    let noise = virl_env::perception::NoiseModel::default();
-    write_demos(&spec, &virl_env::expert::subjects()[0], 3, 4, &demos, &noise, Existing::Refuse, |_| {}, |_, _| Ok(()))
-        .unwrap();
+    let (dir, demos) = recorded(virl_scenes::SceneKind::Onion, 0, 3, 4);
     let episodes = load_pairs(&demos, grasp_offset(&demos).unwrap().unwrap(), Smoothing::NONE).unwrap();
     let cfg = BcConfig { max_epochs: 6, patience: 100, held: true, previous_action: true, ..BcConfig::default() };
     let dev = device(0);
@@ -458,14 +451,7 @@ fn a_cloned_ensemble_acts_by_its_networks_mean_and_saves_resumes_and_loads_whole
         Baselines, BcCheckpoint, BcConfig, BcFile, MemberFile, Smoothing, grasp_offset, load, load_pairs, save,
         train_bc, train_bc_with,
     };
-    use virl_env::demos::write_demos;
-    use virl_env::fsio::Existing;
-    let dir = tempfile::tempdir().unwrap();
-    let demos = dir.path().join("d");
-    let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
-    let noise = virl_env::perception::NoiseModel::default();
-    write_demos(&spec, &virl_env::expert::subjects()[0], 3, 4, &demos, &noise, Existing::Refuse, |_| {}, |_, _| Ok(()))
-        .unwrap();
+    let (dir, demos) = recorded(virl_scenes::SceneKind::Onion, 0, 3, 4);
     let episodes = load_pairs(&demos, grasp_offset(&demos).unwrap().unwrap(), Smoothing::NONE).unwrap();
     let one = BcConfig { max_epochs: 4, patience: 100, held: true, previous_action: true, ..BcConfig::default() };
     let three = BcConfig { ensemble: 3, ..one.clone() };
