@@ -103,11 +103,13 @@ fn main() -> Result<()> {
                 );
                 let snap = env.task_snapshot().expect("a task");
                 let names: Vec<String> = env.scene().expect("scene").objects().iter().map(|o| o.name.clone()).collect();
-                for (o, name) in snap.objects.iter().zip(&names) {
+                let scene = env.scene().expect("scene");
+                for (i, (o, name)) in snap.objects.iter().zip(&names).enumerate() {
                     let l = o.liquid;
+                    let at = scene.object_pose(i).translation.vector;
                     println!(
-                        "  {name:<10} {:?} in {:?}: right {} wrong {} spilt {} in bottle {} of {}",
-                        o.label, o.region, l.in_right, l.in_wrong, l.spilt, l.in_bottle, l.initial
+                        "  {name:<10} {:?} in {:?} at {:.3},{:.3},{:.3}: right {} wrong {} spilt {} in bottle {} of {}",
+                        o.label, o.region, at.x, at.y, at.z, l.in_right, l.in_wrong, l.spilt, l.in_bottle, l.initial
                     );
                 }
                 break;

@@ -92,6 +92,7 @@ const COMMON: &[Param] = &[
     p("physics.dt", 0.001, 1.0 / 30.0),
     int("physics.solver_iterations", 1.0, 32.0),
     p("grasp.radius", 0.01, 0.2),
+    int("grasp.held_collides", 0.0, 1.0),
     p("arm.stiffness", 10.0, 1e6),
     p("arm.damping", 0.0, 1e4),
     p("arm.base_x", -2.0, 2.0),
@@ -375,6 +376,12 @@ impl SceneSpec {
     /// Radius of the grasp assist, m.
     pub fn grasp_radius(&self) -> f64 {
         self.value("grasp.radius")
+    }
+
+    /// Whether a held object stops at the fixtures and the other objects instead of passing
+    /// through them (`grasp.held_collides` = 1).
+    pub fn held_collides(&self) -> bool {
+        self.value("grasp.held_collides") > 0.5
     }
 
     /// Number of objects (onions or bottles).

@@ -164,6 +164,46 @@ fn onion_released_above_the_bin_ends_in_the_bin() {
     assert_eq!(s.region_of(1), Region::Belt);
 }
 
+/// A held onion pressed into the tray stops at its floor and at an onion lying there (it does
+/// not pass through them, nor shove the lying onion), and, released, stays in the tray.
+#[test]
+fn a_held_onion_stops_at_the_tray_floor_and_at_an_onion_lying_there() {
+    let mut s = scene(SceneKind::Onion, 5, EffectorMode::Hand, &["conveyor.speed=0", "objects.count=2"]);
+    let tray = *s.region_box(Region::GoodZone).unwrap();
+    let c = tray.center();
+    let half_height = s.objects()[0].half_extents[2];
+    // The tray's region starts 1 cm below its floor's top.
+    let floor = tray.min.z + 0.01;
+    let carry = |s: &mut Scene, onion: usize, to: Vector3<f64>| {
+        let p = s.object_pose(onion).translation.vector;
+        move_hand(s, Isometry3::from_parts(Translation3::from(p + Vector3::new(0.0, 0.0, 0.1)), down()), 1.0);
+        move_hand(s, Isometry3::from_parts(Translation3::from(p), down()), 0.5);
+        assert_eq!(s.grasp(), Some(onion));
+        move_hand(s, Isometry3::from_parts(Translation3::from(p + Vector3::new(0.0, 0.0, 0.25)), down()), 1.0);
+        move_hand(s, Isometry3::from_parts(Translation3::from(to + Vector3::new(0.0, 0.0, 0.2)), down()), 1.5);
+        // Down to 4 cm below where the onion would rest on the floor.
+        move_hand(s, Isometry3::from_parts(Translation3::from(to), down()), 1.0);
+    };
+    let resting = floor + half_height;
+    carry(&mut s, 0, Vector3::new(c.x, c.y, resting - 0.04));
+    let z = s.object_pose(0).translation.z;
+    assert!(
+        (z - resting).abs() < 0.004,
+        "the held onion's centre is at z {z:.4}: it rests on the floor at {resting:.4}, the hand is 4 cm lower"
+    );
+    assert_eq!(s.release(), Some(0));
+    s.run_for(1.0).unwrap();
+    let lying = s.object_pose(0).translation.vector;
+    assert_eq!(s.region_of(0), Region::GoodZone, "onion 0 at {lying:?}");
+    assert!(s.object_velocity(0).norm() < 0.05, "onion 0 moves at {:?} after its release", s.object_velocity(0));
+    // The second onion is pressed onto the first: it stops on top of it and does not shove it.
+    carry(&mut s, 1, Vector3::new(lying.x, lying.y, resting));
+    let on_top = s.object_pose(1).translation.z;
+    assert!(on_top > lying.z + 1.5 * half_height, "onion 1 at z {on_top:.3} went into onion 0 at {:.3}", lying.z);
+    let moved = (s.object_pose(0).translation.vector - lying).norm();
+    assert!(moved < 0.01, "the onion lying in the tray was pushed {moved:.3} m");
+}
+
 #[test]
 fn a_tilted_bottle_pours_into_the_container() {
     let mut s = scene(SceneKind::Pour, 2, EffectorMode::Hand, &["objects.count=1", "bottles.red_fraction=0"]);

@@ -8,6 +8,7 @@ use build::{check_onion_layout, look_at};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
+use rapier3d::parry::query::ShapeCastOptions;
 use rapier3d::prelude::*;
 use virl_robots::Builtin;
 
@@ -182,6 +183,7 @@ impl Scene {
         let tcp = self.tcp_pose();
         if let Some(held) = &self.held {
             let target = tcp * held.holder_from_object;
+            let target = if self.spec.held_collides() { self.held_motion(held.object, &target) } else { target };
             let body = self.objects[held.object].body;
             self.world.bodies[body].set_next_kinematic_position(to_pose(&target));
         }
@@ -201,6 +203,72 @@ impl Scene {
             return Err(Error::Diverged { time: self.time, bodies: names });
         }
         Ok(())
+    }
+
+    /// Where a held object goes this step when the grip takes it towards `target`: it turns as
+    /// the grip does, but its translation stops at the fixtures and the other objects it would
+    /// run into, sliding along their surfaces (up to three contacts per step). A held object
+    /// is a kinematic body (the grasp assist), which the solver would otherwise push through
+    /// the tray's floor or into an onion lying there, and which, released while overlapping,
+    /// the solver throws out; held this way it lags the grip while blocked (a compliant
+    /// grip) and follows again once the grip moves away. Particles and the arm do not block it.
+    fn held_motion(&self, object: usize, target: &Isometry3<f64>) -> Isometry3<f64> {
+        let o = &self.objects[object];
+        let body = &self.world.bodies[o.body];
+        let collider = &self.world.colliders[o.collider];
+        let from = to_iso(body.position());
+        let body_from_collider = from.inverse() * to_iso(collider.position());
+        let filter = QueryFilter {
+            groups: Some(InteractionGroups::new(
+                OBJECT_GROUP,
+                FIXTURE_GROUP.union(OBJECT_GROUP),
+                InteractionTestMode::And,
+            )),
+            exclude_collider: Some(o.collider),
+            exclude_rigid_body: Some(o.body),
+            ..QueryFilter::default()
+        };
+        let queries = self.world.query_pipeline_with_filter(filter);
+        let mut at = from.translation.vector;
+        let mut remaining = target.translation.vector - at;
+        let mut blocked = false;
+        for _ in 0..3 {
+            let length = remaining.norm();
+            if length < 1e-7 {
+                break;
+            }
+            let dir = remaining / length;
+            let pose = Isometry3::from_parts(Translation3::from(at), target.rotation) * body_from_collider;
+            let options = ShapeCastOptions {
+                max_time_of_impact: length as f32,
+                target_distance: 0.0,
+                stop_at_penetration: false,
+                compute_impact_geometry_on_penetration: true,
+            };
+            match queries.cast_shape(&to_pose(&pose), to_vector(&dir), collider.shape(), options) {
+                None => {
+                    at += remaining;
+                    break;
+                }
+                Some((_, hit)) => {
+                    blocked = true;
+                    let toi = (hit.time_of_impact as f64).clamp(0.0, length);
+                    at += dir * toi;
+                    remaining -= dir * toi;
+                    // Keep only the part of the rest that does not go into the surface hit.
+                    let normal = to_vec3(hit.normal1);
+                    let into = remaining.dot(&normal);
+                    if into < 0.0 {
+                        remaining -= normal * into;
+                    }
+                }
+            }
+        }
+        if !blocked {
+            // Unobstructed: exactly where the grip takes it.
+            return *target;
+        }
+        Isometry3::from_parts(Translation3::from(at), target.rotation)
     }
 
     /// Steps until `seconds` more of simulated time have passed.
@@ -331,7 +399,11 @@ impl Scene {
     ///
     /// **Grasp assist.** The attached object becomes a kinematic body that follows the TCP with
     /// the relative pose it had at the grasp (one physics step behind), and stops colliding with
-    /// the arm; it is a dynamic body again on [`Scene::release`].
+    /// the arm; it is a dynamic body again on [`Scene::release`]. With `grasp.held_collides`
+    /// (the onion line's default) it does not pass through the fixtures or the other objects:
+    /// pressed against them it stops (sliding along their surfaces) and lags the TCP until the
+    /// TCP moves away, as in a compliant grip; without it (the pouring table's default) it
+    /// passes through them.
     pub fn grasp(&mut self) -> Option<usize> {
         if self.held.is_some() {
             return self.held();
