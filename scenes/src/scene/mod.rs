@@ -18,6 +18,9 @@ use crate::spec::{SceneKind, SceneSpec};
 use crate::world::{EffectorMode, Fixture, Object, ObjectKind, Particle, Region, RegionBox};
 use crate::{Error, Result};
 
+/// How much faster than the TCP a held object that lagged behind it may move to catch up, m/s.
+const CATCH_UP_SPEED: f64 = 0.5;
+
 #[derive(Clone, Debug)]
 struct Held {
     object: usize,
@@ -183,7 +186,14 @@ impl Scene {
         let tcp = self.tcp_pose();
         if let Some(held) = &self.held {
             let target = tcp * held.holder_from_object;
-            let target = if self.spec.held_collides() { self.held_motion(held.object, &target) } else { target };
+            let target = if self.spec.held_collides() {
+                // A held object that lagged catches up at most this much faster than the TCP
+                // moves, so it does not strike what it meets at the speed of a jump.
+                let travel = (tcp.translation.vector - self.prev_tcp.translation.vector).norm() + CATCH_UP_SPEED * dt;
+                self.held_motion(held.object, &target, travel)
+            } else {
+                target
+            };
             let body = self.objects[held.object].body;
             self.world.bodies[body].set_next_kinematic_position(to_pose(&target));
         }
@@ -211,8 +221,9 @@ impl Scene {
     /// is a kinematic body (the grasp assist), which the solver would otherwise push through
     /// the tray's floor or into an onion lying there, and which, released while overlapping,
     /// the solver throws out; held this way it lags the grip while blocked (a compliant
-    /// grip) and follows again once the grip moves away. Particles and the arm do not block it.
-    fn held_motion(&self, object: usize, target: &Isometry3<f64>) -> Isometry3<f64> {
+    /// grip) and follows again once the grip moves away, moving at most `travel` this step.
+    /// Particles and the arm do not block it.
+    fn held_motion(&self, object: usize, target: &Isometry3<f64>, travel: f64) -> Isometry3<f64> {
         let o = &self.objects[object];
         let body = &self.world.bodies[o.body];
         let collider = &self.world.colliders[o.collider];
@@ -231,7 +242,10 @@ impl Scene {
         let queries = self.world.query_pipeline_with_filter(filter);
         let mut at = from.translation.vector;
         let mut remaining = target.translation.vector - at;
-        let mut blocked = false;
+        let mut blocked = remaining.norm() > travel;
+        if blocked {
+            remaining *= travel / remaining.norm();
+        }
         for _ in 0..3 {
             let length = remaining.norm();
             if length < 1e-7 {
