@@ -18,7 +18,8 @@ use crate::spec::{SceneKind, SceneSpec};
 use crate::world::{EffectorMode, Fixture, Object, ObjectKind, Particle, Region, RegionBox};
 use crate::{Error, Result};
 
-/// How much faster than the TCP a held object that lagged behind it may move to catch up, m/s.
+/// How much faster than the grip carries it a held object that lagged behind may move to catch
+/// up, m/s.
 const CATCH_UP_SPEED: f64 = 0.5;
 
 #[derive(Clone, Debug)]
@@ -187,9 +188,10 @@ impl Scene {
         if let Some(held) = &self.held {
             let target = tcp * held.holder_from_object;
             let target = if self.spec.held_collides() {
-                // A held object that lagged catches up at most this much faster than the TCP
-                // moves, so it does not strike what it meets at the speed of a jump.
-                let travel = (tcp.translation.vector - self.prev_tcp.translation.vector).norm() + CATCH_UP_SPEED * dt;
+                // A held object that lagged catches up at most this much faster than the grip
+                // carries it, so it does not strike what it meets at the speed of a jump.
+                let carried = (self.prev_tcp * held.holder_from_object).translation.vector;
+                let travel = (target.translation.vector - carried).norm() + CATCH_UP_SPEED * dt;
                 self.held_motion(held.object, &target, travel)
             } else {
                 target
