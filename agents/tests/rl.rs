@@ -134,7 +134,7 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     assert_eq!(r0, reward_again.at(&[0.1; 14]));
     assert_eq!(
         policy.extras,
-        Extras { previous_action: true, held: true, tray: false, fill: false, held_object: false }
+        Extras { previous_action: true, held: true, ..Extras::default() }
     );
 }
 
@@ -149,7 +149,7 @@ fn a_generator_doing_what_the_demonstrator_did_is_seen_as_the_demonstrator_was()
     let (spec, train, _) = onion_folders(dir.path());
     let (_, demos) = read_folder(&train).unwrap();
     let offset = grasp_offset(&train).unwrap().expect("closed grips in view");
-    let extras = Extras { previous_action: true, held: true, tray: false, fill: false, held_object: false };
+    let extras = Extras { previous_action: true, held: true, ..Extras::default() };
     let camera = GeneratorCamera::of_folder(&train, &demos, offset, Smoothing::NONE, &device(0)).unwrap();
     assert!(camera.infill.is_none(), "a recording: nothing to fill");
     // Standardisation that changes nothing, so the observed inputs are the perceived ones.
@@ -223,6 +223,32 @@ fn the_tray_extra_counts_the_onions_lying_in_each_quadrant_as_perceived() {
     }
     assert!(same as f64 >= 0.85 * n as f64, "{same} of {n}");
     assert!(landed >= 1.0, "no onion in the tray at any episode's end");
+}
+
+#[test]
+fn the_tray_extra_is_given_only_while_an_onion_seen_unblemished_is_held_when_asked() {
+    use virl_agents::rl::bc::{Extras, STATE_DIM, perceived_features};
+    let tray = [1.0, 0.0, 2.0, 1.0];
+    let input = |extras: Extras, label: u8, held: f64| {
+        let state: [f64; STATE_DIM] = perceived_features([0.3, -0.4, 1.1], Some([0.3, -0.4, 1.08]), label);
+        let x = extras.input(&state, held, 0.0, &tray, &[0.01, 0.0, -0.02]);
+        assert_eq!(x.len(), extras.dim());
+        // The state, `held`, the four quadrants, then the previous action.
+        x[STATE_DIM + 1..STATE_DIM + 5].to_vec()
+    };
+    let all = Extras { previous_action: true, held: true, tray: true, ..Extras::default() };
+    let good_only = Extras { tray_unblemished: true, ..all };
+    // Onion labels: 0 unknown, 1 blemished, 2 unblemished.
+    assert_eq!(input(all, 1, 1.0), tray.to_vec());
+    assert_eq!(input(all, 2, 0.0), vec![0.0; 4]);
+    assert_eq!(input(good_only, 2, 1.0), tray.to_vec());
+    for label in [0, 1] {
+        assert_eq!(input(good_only, label, 1.0), vec![0.0; 4], "label {label}");
+    }
+    assert_eq!(input(good_only, 2, 0.0), vec![0.0; 4]);
+    // The setting needs the tray extra.
+    let cfg = virl_agents::rl::bc::BcConfig { tray_unblemished: true, ..Default::default() };
+    assert!(cfg.validate().unwrap_err().to_string().contains("tray_unblemished"));
 }
 
 #[test]

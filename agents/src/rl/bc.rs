@@ -27,6 +27,9 @@ use crate::{Error, Result};
 /// State features.
 pub const STATE_DIM: usize = 10;
 
+/// The state feature that says the object's label is the second one (an onion seen unblemished).
+const UNBLEMISHED: usize = 9;
+
 /// The features of a perceived state.
 pub fn perceived_features(ee: [f64; 3], object: Option<[f64; 3]>, label: u8) -> [f64; STATE_DIM] {
     let o = object.unwrap_or([0.0; 3]);
@@ -101,6 +104,9 @@ pub struct Extras {
     /// perceived in the demonstrations, the scene's when acting), given while the hand holds an
     /// object (`held`), zeros otherwise. Onions only.
     pub tray: bool,
+    /// With `tray`: the quadrants only while the held onion is seen unblemished (it goes to the
+    /// tray), zeros otherwise. No number of its own.
+    pub tray_unblemished: bool,
     /// Whether the held (or next) bottle still holds its liquid (1 number, 0/1: perceived as
     /// [`perceived_fill`] says, the environment's `fill` above the tilt rule's `empty_fill` when
     /// acting). Pouring only: an emptied bottle looks like a full one.
@@ -139,7 +145,8 @@ impl Extras {
             x.push(fill);
         }
         if self.tray {
-            x.extend(tray.map(|v| v * held));
+            let gate = if self.tray_unblemished { held * state[UNBLEMISHED] } else { held };
+            x.extend(tray.map(|v| v * gate));
         }
         if self.previous_action {
             x.extend(previous);
@@ -592,6 +599,9 @@ pub struct BcConfig {
     /// tray while the hand holds an onion ([`Extras::tray`]; onions only). Off by default (it
     /// lowers the cloned policy's completion; README).
     pub tray: bool,
+    /// With `tray`: the tray's quadrants only while the held onion is seen unblemished
+    /// ([`Extras::tray_unblemished`]). Off by default.
+    pub tray_unblemished: bool,
     /// A Markov extra beyond the paper's state: whether the held (or next) bottle still holds
     /// its liquid, perceived from the pour's pause ([`perceived_fill`]; pouring only). Off by
     /// default.
@@ -626,6 +636,7 @@ impl BcConfig {
             previous_action: self.previous_action,
             held: self.held,
             tray: self.tray,
+            tray_unblemished: self.tray_unblemished,
             fill: self.fill,
             held_object: self.held_object,
         }
@@ -637,6 +648,9 @@ impl BcConfig {
             && !(l > 0.0 && l <= 0.1)
         {
             return Err(Error::invalid("config", format!("denoise = {l}: the weight must be in (0, 0.1] m, or null")));
+        }
+        if self.tray_unblemished && !self.tray {
+            return Err(Error::invalid("config", "tray_unblemished = true needs tray = true"));
         }
         if !(1..=16).contains(&self.ensemble) {
             return Err(Error::invalid("config", format!("ensemble = {}: must be in 1..=16", self.ensemble)));
@@ -685,6 +699,7 @@ impl Default for BcConfig {
             previous_action: false,
             held: false,
             tray: false,
+            tray_unblemished: false,
             fill: false,
             calibrate: true,
             held_object: false,

@@ -243,7 +243,7 @@ impl Grid {
     }
 
     fn extras(&self) -> Extras {
-        Extras { previous_action: false, held: self.held, tray: false, fill: false, held_object: false }
+        Extras { held: self.held, ..Extras::default() }
     }
 
     /// The cell key of a policy input (the state features, then `held` when the grid has it).

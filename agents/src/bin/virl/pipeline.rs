@@ -270,8 +270,9 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
 
     // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
     // hand calibrated to the grasp point; on onions the actions learnt denoised by 1 mm of total
-    // variation, measured ahead on LBA and completion (on pouring it loses bottles), and an
-    // ensemble of networks; on pouring the perceived fill as a third extra and the held bottle
+    // variation, measured ahead on LBA and completion (on pouring it loses bottles), an
+    // ensemble of networks, and the good tray's quadrants while an unblemished onion is held;
+    // on pouring the perceived fill as a third extra and the held bottle
     // as the end effector while held), LBA held out.
     let bc_config = d("models/bc_config.json");
     std::fs::create_dir_all(d("models")).with_context(|| format!("{}: cannot create", d("models").display()))?;
@@ -280,6 +281,8 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         bc_settings["denoise"] = json!(ONION_DENOISE_M);
         bc_settings["denoise_targets_only"] = json!(true);
         bc_settings["ensemble"] = json!(ONION_ENSEMBLE);
+        bc_settings["tray"] = json!(true);
+        bc_settings["tray_unblemished"] = json!(true);
     } else {
         bc_settings["fill"] = json!(true);
         bc_settings["held_object"] = json!(true);
@@ -511,7 +514,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     r += "The imitation stage is behaviour cloning with the previous action and the perceived grip as Markov extras, the perceived hand calibrated to the grasp point";
     if task == "onion" {
         r += &format!(
-            ", the actions learnt denoised by a total variation of λ {} mm, the inputs as perceived, {} networks (seeds S to S + {}) acting by their mean action",
+            ", the actions learnt denoised by a total variation of λ {} mm, the inputs as perceived, the onions perceived in each quadrant of the good tray as an extra while an onion seen unblemished is held, {} networks (seeds S to S + {}) acting by their mean action",
             ONION_DENOISE_M * 1e3,
             ONION_ENSEMBLE,
             ONION_ENSEMBLE - 1
