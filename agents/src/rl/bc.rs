@@ -27,7 +27,8 @@ use crate::{Error, Result};
 /// State features.
 pub const STATE_DIM: usize = 10;
 
-/// The state feature that says the object's label is the second one (an onion seen unblemished).
+/// The state feature that is 1 while the object is seen unblemished (the onion labels' third
+/// one-hot entry: unknown, blemished, unblemished).
 const UNBLEMISHED: usize = 9;
 
 /// The features of a perceived state.
@@ -596,8 +597,9 @@ pub struct BcConfig {
     /// the grip's aperture). Off by default.
     pub held: bool,
     /// A Markov extra beyond the paper's state: the onions lying in each quadrant of the good
-    /// tray while the hand holds an onion ([`Extras::tray`]; onions only). Off by default (it
-    /// lowers the cloned policy's completion; README).
+    /// tray while the hand holds an onion ([`Extras::tray`]; onions only). Off by default (alone
+    /// it lowers the cloned policy's completion; the onion pipeline gives it with
+    /// `tray_unblemished`; README).
     pub tray: bool,
     /// With `tray`: the tray's quadrants only while the held onion is seen unblemished
     /// ([`Extras::tray_unblemished`]). Off by default.
