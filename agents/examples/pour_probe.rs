@@ -5,7 +5,8 @@
 //! right container, the wrong one, spilt, left in the bottle) and where it ended; beside it, the
 //! TCP where the demonstrator's tilts began in the same scene. `PROBE_TRACE=1` prints every
 //! step; `PROBE_ARM=1` runs arm mode with the environment's DLS IK instead of hand mode, `PROBE_FK=DIR`
-//! arm mode through the mapper with that FK network.
+//! arm mode through the mapper with that FK network; `PROBE_FLING=1` prints every object
+//! moving faster than 1.5 m/s above the floor.
 //!
 //! ```text
 //! cargo run --release -p virl-agents --example pour_probe -- HELD_OUT_DIR MODEL_DIR [EPISODES]
@@ -36,6 +37,7 @@ fn main() -> Result<()> {
     let fk = std::env::var_os("PROBE_FK").map(PathBuf::from);
     let arm = std::env::var_os("PROBE_ARM").is_some() || fk.is_some();
     let sent = std::env::var_os("PROBE_SENT").is_some();
+    let fling = std::env::var_os("PROBE_FLING").is_some();
     for f in summary.files.iter().take(limit) {
         let demo = read_demo(f)?;
         let kind = virl_scenes::SceneKind::from_name(&demo.task)?;
@@ -91,6 +93,20 @@ fn main() -> Result<()> {
                     x[11.min(x.len() - 1)],
                     step.info.routine
                 );
+            }
+            // PROBE_FLING=1: every object moving faster than 1.5 m/s, with the TCP.
+            if fling {
+                let scene = env.scene().expect("reset");
+                for (i, o) in scene.objects().iter().enumerate() {
+                    let v = scene.object_velocity(i);
+                    let at = scene.object_pose(i).translation.vector;
+                    if v.norm() > 1.5 && at.z > 0.5 {
+                        println!(
+                            "  step {k:3}: {} at {:.3},{:.3},{:.3} moves at {:.1} m/s, tcp {:.3},{:.3},{:.3}",
+                            o.name, at.x, at.y, at.z, v.norm(), step.obs[0], step.obs[1], step.obs[2]
+                        );
+                    }
+                }
             }
             for e in &step.info.events {
                 println!("  step {k:3}: {e:<28} tcp {:.3},{:.3},{:.3}", step.obs[0], step.obs[1], step.obs[2]);
