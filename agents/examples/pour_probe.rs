@@ -5,7 +5,8 @@
 //! right container, the wrong one, spilt, left in the bottle) and where it ended; beside it, the
 //! TCP where the demonstrator's tilts began in the same scene. `PROBE_TRACE=1` prints every
 //! step; `PROBE_ARM=1` runs arm mode with the environment's DLS IK instead of hand mode, `PROBE_FK=DIR`
-//! arm mode through the mapper with that FK network; `PROBE_FLING=1` prints every object
+//! arm mode through the mapper with that FK network (`PROBE_SETTLE=N`: each step waits up to N
+//! more control periods for the arm); `PROBE_FLING=1` prints every object
 //! moving faster than 1.5 m/s above the floor.
 //!
 //! ```text
@@ -59,8 +60,13 @@ fn main() -> Result<()> {
             last = phase;
         }
         println!("== {} (seed {}): demonstrator tilts at {}", f.display(), demo.seed, tilts.join(" | "));
-        let config =
-            TaskConfig { horizon: virl_env::demos::DEMO_HORIZON, early_termination: true, ..TaskConfig::default() };
+        let arm_settle = std::env::var("PROBE_SETTLE").ok().map(|s| s.parse()).transpose()?.unwrap_or(0);
+        let config = TaskConfig {
+            horizon: virl_env::demos::DEMO_HORIZON,
+            early_termination: true,
+            arm_settle,
+            ..TaskConfig::default()
+        };
         let mode = if arm { virl_scenes::EffectorMode::Arm } else { virl_scenes::EffectorMode::Hand };
         let mut env = TaskEnv::new(spec, mode, config)?;
         if let Some(fk) = &fk {
@@ -83,10 +89,13 @@ fn main() -> Result<()> {
             let step = env.step(&a)?;
             if trace {
                 println!(
-                    "    {k:3} tcp {:.3},{:.3},{:.3} a {:+.3},{:+.3},{:+.3} fill {:.2} {:?}",
+                    "    {k:3} tcp {:.3},{:.3},{:.3} obj {:.3},{:.3},{:.3} a {:+.3},{:+.3},{:+.3} fill {:.2} {:?}",
                     step.obs[0],
                     step.obs[1],
                     step.obs[2],
+                    step.obs[virl_env::Observation::OBJ.start],
+                    step.obs[virl_env::Observation::OBJ.start + 1],
+                    step.obs[virl_env::Observation::OBJ.start + 2],
                     a[0],
                     a[1],
                     a[2],
@@ -103,7 +112,14 @@ fn main() -> Result<()> {
                     if v.norm() > 1.5 && at.z > 0.5 {
                         println!(
                             "  step {k:3}: {} at {:.3},{:.3},{:.3} moves at {:.1} m/s, tcp {:.3},{:.3},{:.3}",
-                            o.name, at.x, at.y, at.z, v.norm(), step.obs[0], step.obs[1], step.obs[2]
+                            o.name,
+                            at.x,
+                            at.y,
+                            at.z,
+                            v.norm(),
+                            step.obs[0],
+                            step.obs[1],
+                            step.obs[2]
                         );
                     }
                 }

@@ -132,10 +132,7 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     let (r0, r1) = (reward.at(&[0.1; 14]), reward.at(&[0.5; 14]));
     assert!(r0.is_finite() && r1.is_finite() && r0 != r1, "{r0} {r1}");
     assert_eq!(r0, reward_again.at(&[0.1; 14]));
-    assert_eq!(
-        policy.extras,
-        Extras { previous_action: true, held: true, ..Extras::default() }
-    );
+    assert_eq!(policy.extras, Extras { previous_action: true, held: true, ..Extras::default() });
 }
 
 #[test]

@@ -60,6 +60,9 @@ use crate::{Env, EnvError, ResetInfo, Step, StepInfo};
 
 /// The control period of every task (one env step, 10 Hz), s.
 pub const CONTROL_PERIOD: f64 = 0.1;
+/// [`TaskConfig::arm_settle`]: a waiting step ends once the TCP is this close to its target, m
+/// (the mapper's IK tolerance).
+pub const SETTLE_TOLERANCE: f64 = 0.01;
 /// The default episode length of the environments, steps (30 s).
 pub const DEFAULT_HORIZON: usize = 300;
 
@@ -76,6 +79,15 @@ pub struct TaskConfig {
     pub early_termination: bool,
     /// The rules' radii, heights, times and thresholds.
     pub rules: TaskRules,
+    /// Arm mode: a step lasts on, physics step by physics step, at most this many control
+    /// periods more, while the arm is not yet where it was sent (its motion towards the command
+    /// not done, as a joint's velocity limit holds it back, or done with the TCP more than
+    /// [`SETTLE_TOLERANCE`] from the target, when the controller is asked again), so that the arm
+    /// carries out each commanded displacement before the actor's next decision, as a robot
+    /// executing one motion command at a time; the world (the belt, a falling object) goes on
+    /// meanwhile, and `info.sim_time` and [`TaskEnv::last_step_samples`] show the time taken.
+    /// Not during the routines (inspecting, pouring). 0 (the default): one period per step.
+    pub arm_settle: usize,
 }
 
 impl Default for TaskConfig {
@@ -86,6 +98,7 @@ impl Default for TaskConfig {
             horizon: DEFAULT_HORIZON,
             early_termination: false,
             rules: TaskRules::default(),
+            arm_settle: 0,
         }
     }
 }
@@ -133,6 +146,11 @@ pub struct TaskEnv {
     episode_seed: u64,
     /// Length of the last action (the hand is still when it is small).
     last_action_norm: f64,
+    /// The arm's joints and the TCP at each point of the episode's control-period grid the last
+    /// step passed.
+    samples: Vec<(Vec<f64>, Vector3<f64>)>,
+    /// The scene's physics step count at the episode's start (the grid's origin).
+    grid_origin: u64,
     /// Sign of the last joint that tilts a held bottle like the hand does (arm mode).
     tilt_sign: f64,
     /// The object just let go of: not grasped again until the TCP is twice the grasp radius away.
@@ -201,6 +219,12 @@ impl TaskEnv {
                 config.control_period, config.max_step, config.horizon
             )));
         }
+        if config.arm_settle > 100 {
+            return Err(EnvError::BadConfig(format!(
+                "arm_settle {}: must be at most 100 control periods",
+                config.arm_settle
+            )));
+        }
         config.rules.validate().map_err(EnvError::BadConfig)?;
         let kind = spec.kind;
         let m = config.max_step;
@@ -227,6 +251,8 @@ impl TaskEnv {
             done: false,
             episode_seed: 0,
             last_action_norm: 0.0,
+            samples: Vec::new(),
+            grid_origin: 0,
             tilt_sign: 1.0,
             released: None,
             pour_frame: None,
@@ -265,6 +291,14 @@ impl TaskEnv {
     /// `max_step` per axis).
     pub fn setpoint(&self) -> Vector3<f64> {
         self.setpoint
+    }
+
+    /// The arm's joint positions (empty in hand mode) and the TCP at each point of the
+    /// episode's control-period grid (every 100 ms of simulated time from its start) that the
+    /// last step passed: one per step, none or several when a step waited for the arm
+    /// ([`TaskConfig::arm_settle`]). Empty before the first step of an episode.
+    pub fn last_step_samples(&self) -> &[(Vec<f64>, Vector3<f64>)] {
+        &self.samples
     }
 
     /// The arm controller in use.
@@ -618,6 +652,8 @@ impl Env for TaskEnv {
         self.pour_frame = None;
         self.steps = 0;
         self.done = false;
+        self.samples.clear();
+        self.grid_origin = scene.steps();
         self.controller.reset();
         self.last_action_norm = 0.0;
         // Arm mode: turn the last joint the way that turns the tool like the hand's tilt (about +x).
@@ -702,6 +738,7 @@ impl Env for TaskEnv {
                         break;
                     }
                 }
+                self.samples = vec![(Vec::new(), scene.tcp_pose().translation.vector)];
                 r
             }
             EffectorMode::Arm => {
@@ -733,7 +770,44 @@ impl Env for TaskEnv {
                 self.command =
                     self.controller.joint_command(&robot, tcp_link, &world_from_root, &self.command, &target)?;
                 scene.set_arm_command(&self.command)?;
-                scene.run_for(substeps as f64 * scene.dt())
+                // One control period, then (arm_settle) physics steps until the arm is where it
+                // was sent, at most arm_settle periods more; sampled on the episode's 100 ms grid.
+                let extra = if self.routine == Routine::Free { self.config.arm_settle * substeps } else { 0 };
+                self.samples.clear();
+                let mut r = Ok(());
+                for k in 0..substeps + extra {
+                    if k >= substeps && scene.arm_command_reached() != Some(false) {
+                        // The motion commanded is done: the step ends with the TCP within
+                        // SETTLE_TOLERANCE of its target, or when the controller, asked again,
+                        // has nothing more to command towards it (a planner goes on along its
+                        // path, an IK that stopped short takes another step).
+                        if (scene.tcp_pose().translation.vector - target.position).norm() <= SETTLE_TOLERANCE {
+                            break;
+                        }
+                        let next = self.controller.joint_command(
+                            &robot,
+                            tcp_link,
+                            &world_from_root,
+                            &self.command,
+                            &target,
+                        )?;
+                        let moved = next.iter().zip(&self.command).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                        if moved < 1e-4 {
+                            break;
+                        }
+                        self.command = next;
+                        scene.set_arm_command(&self.command)?;
+                    }
+                    r = scene.step();
+                    if (scene.steps() - self.grid_origin).is_multiple_of(substeps as u64) {
+                        self.samples
+                            .push((scene.arm_joints().unwrap_or_default(), scene.tcp_pose().translation.vector));
+                    }
+                    if r.is_err() {
+                        break;
+                    }
+                }
+                r
             }
         };
         let failure = match result {

@@ -108,3 +108,62 @@ fn fixed_horizon_truncates_at_the_horizon() {
     }
     assert!(matches!(e.step(&[0.0; 3]), Err(virl_env::EnvError::EpisodeEnded)));
 }
+
+#[test]
+fn arm_settle_makes_a_step_last_until_the_arm_has_done_the_motion_commanded() {
+    let arm = |settle: usize| {
+        let config = TaskConfig { arm_settle: settle, ..TaskConfig::default() };
+        let mut e = TaskEnv::new(SceneSpec::defaults(SceneKind::Onion), EffectorMode::Arm, config).unwrap();
+        e.reset(Some(0)).unwrap();
+        e
+    };
+    let (mut plain, mut settled) = (arm(0), arm(10));
+    // A still arm: one period either way.
+    for e in [&mut plain, &mut settled] {
+        let s = e.step(&[0.0, 0.0, 0.0]).unwrap();
+        assert_eq!(e.last_step_samples().len(), 1);
+        assert!((s.info.sim_time - 0.1).abs() < 1e-6, "a still arm's step lasts one period: {}", s.info.sim_time);
+    }
+    // 14 cm in one step is more than the joints' velocity limits allow in 100 ms.
+    let a = [0.1, -0.1, 0.0];
+    let (p, s) = (plain.step(&a).unwrap(), settled.step(&a).unwrap());
+    assert_eq!(plain.last_step_samples().len(), 1);
+    assert!((p.info.sim_time - 0.2).abs() < 1e-6);
+    let n = settled.last_step_samples().len();
+    let waited = s.info.sim_time - 0.2;
+    assert!(waited > 0.005 && waited <= 1.0 + 1e-6, "the settled step waited for the arm: {waited:.3} s more");
+    // Sampled on the 100 ms grid from the episode's start: two steps of 0.1 s and the wait.
+    assert_eq!(n, ((s.info.sim_time + 1e-6) / 0.1).floor() as usize - 1, "samples after {} s", s.info.sim_time);
+    let off = |e: &TaskEnv| (e.setpoint() - e.scene().unwrap().tcp_pose().translation.vector).norm();
+    assert!(off(&settled) < 0.02, "the settled arm is at its set-point: {:.3} m off", off(&settled));
+    assert!(
+        off(&plain) > off(&settled) + 0.02,
+        "the plain arm lags: {:.3} against {:.3} m",
+        off(&plain),
+        off(&settled)
+    );
+    assert_eq!(settled.scene().unwrap().arm_command_reached(), Some(true));
+    // The next step starts off the grid and samples where it crosses it.
+    settled.step(&[0.0, 0.0, 0.0]).unwrap();
+    let t = settled.scene().unwrap().time();
+    let crossed = ((t + 1e-6) / 0.1).floor() as usize - ((s.info.sim_time + 1e-6) / 0.1).floor() as usize;
+    assert_eq!(settled.last_step_samples().len(), crossed);
+    // Hand mode never waits, and a setting beyond 100 periods is refused.
+    let mut hand = TaskEnv::new(
+        SceneSpec::defaults(SceneKind::Onion),
+        EffectorMode::Hand,
+        TaskConfig { arm_settle: 10, ..TaskConfig::default() },
+    )
+    .unwrap();
+    hand.reset(Some(0)).unwrap();
+    hand.step(&a).unwrap();
+    assert_eq!(hand.last_step_samples().len(), 1);
+    let err = TaskEnv::new(
+        SceneSpec::defaults(SceneKind::Onion),
+        EffectorMode::Arm,
+        TaskConfig { arm_settle: 101, ..TaskConfig::default() },
+    )
+    .err()
+    .expect("refused");
+    assert!(err.to_string().contains("arm_settle 101"), "{err}");
+}

@@ -168,6 +168,12 @@ impl Arm {
         &self.command
     }
 
+    /// Whether the motor targets have reached the command: the velocity-limited motion towards
+    /// it is done (the joints then follow the targets within the motors' lag).
+    pub fn command_reached(&self) -> bool {
+        self.command.iter().zip(&self.motor_target).all(|(c, t)| (c - t).abs() <= 1e-9)
+    }
+
     /// Moves the motor targets towards the command, and writes them to the motors. Called once
     /// per physics step, before the step.
     ///

@@ -144,7 +144,7 @@ pub fn rollout(
     seed: u64,
     progress: impl FnMut(usize),
 ) -> Result<ControllerMetrics> {
-    rollout_with(spec, controller, &Actor::Expert, episodes, seed, None, progress)
+    rollout_with(spec, controller, &Actor::Expert, episodes, seed, None, 0, progress)
 }
 
 /// [`rollout`], also writing the first episode to the Rerun recording `record` (the scene at
@@ -157,11 +157,14 @@ pub fn rollout_recorded(
     record: Option<&std::path::Path>,
     progress: impl FnMut(usize),
 ) -> Result<ControllerMetrics> {
-    rollout_with(spec, controller, &Actor::Expert, episodes, seed, record.map(|p| (p, None)), progress)
+    rollout_with(spec, controller, &Actor::Expert, episodes, seed, record.map(|p| (p, None)), 0, progress)
 }
 
 /// [`rollout_recorded`] with `actor` acting; the recording's scene placed as `record` says
-/// ([`crate::record::SceneRecorder::create_placed`]).
+/// ([`crate::record::SceneRecorder::create_placed`]); each step lasting up to `settle` more
+/// control periods while the arm has not finished the motion commanded
+/// ([`TaskConfig::arm_settle`]; the metrics count every period).
+#[allow(clippy::too_many_arguments)]
 pub fn rollout_with(
     spec: &SceneSpec,
     controller: Box<dyn ArmController + Send>,
@@ -169,15 +172,20 @@ pub fn rollout_with(
     episodes: usize,
     seed: u64,
     record: Option<(&std::path::Path, Option<&crate::record::Placement>)>,
+    settle: usize,
     mut progress: impl FnMut(usize),
 ) -> Result<ControllerMetrics> {
     if episodes == 0 || episodes > 10_000 {
         return Err(Error::invalid("--episodes", format!("{episodes}: must be in 1..=10000")));
     }
+    if settle > 100 {
+        return Err(Error::invalid("--arm-settle", format!("{settle}: must be at most 100 control periods")));
+    }
     let config = TaskConfig { early_termination: true, ..TaskConfig::default() };
+    let arm_config = TaskConfig { arm_settle: settle, ..config.clone() };
     let mut hand = TaskEnv::new(spec.clone(), EffectorMode::Hand, config.clone())?;
     let dt = config.control_period;
-    let mut env = TaskEnv::new(spec.clone(), EffectorMode::Arm, config)?.with_controller(controller);
+    let mut env = TaskEnv::new(spec.clone(), EffectorMode::Arm, arm_config)?.with_controller(controller);
     let (mut times, mut jerks, mut paths) = (vec![], vec![], vec![]);
     let (mut sparcs, mut ldljs, mut dtws) = (vec![], vec![], vec![]);
     let (mut objects, mut total, mut successes) = (0usize, 0usize, 0usize);
@@ -238,17 +246,19 @@ pub fn rollout_with(
                     r.event(scene, ev)?;
                 }
             }
-            let q = scene.arm_joints().unwrap_or_default();
-            let p = scene.tcp_pose().translation.vector;
-            clock += env.config().control_period;
-            if e == 0 {
-                first.push((clock, q.clone()));
+            // One sample per control period of the step (more than one when it waited for the arm).
+            for (q, p) in env.last_step_samples() {
+                clock += dt;
+                if e == 0 {
+                    first.push((clock, q.clone()));
+                }
+                jerk += q.iter().zip(&last_q).map(|(a, b)| (a - b).abs().to_degrees()).sum::<f64>();
+                path += (p - last_p).norm();
+                t += dt;
+                (last_q, last_p) = (q.clone(), *p);
+                seg.push([p.x, p.y, p.z]);
             }
-            jerk += q.iter().zip(&last_q).map(|(a, b)| (a - b).abs().to_degrees()).sum::<f64>();
-            path += (p - last_p).norm();
-            t += env.config().control_period;
-            (last_q, last_p) = (q, p);
-            seg.push([p.x, p.y, p.z]);
+            let p = last_p;
             if step.info.dealt_with > dealt {
                 // Objects placed in the same step share its segment.
                 let k = (step.info.dealt_with - dealt) as f64;

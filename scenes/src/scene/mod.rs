@@ -365,6 +365,12 @@ impl Scene {
         }
     }
 
+    /// Whether the arm's motion towards its command is done (arm mode; see
+    /// [`crate::arm::Arm::command_reached`]); `None` in hand mode.
+    pub fn arm_command_reached(&self) -> Option<bool> {
+        self.arm.as_ref().map(|a| a.command_reached())
+    }
+
     /// The simulated arm joint positions (arm mode).
     pub fn arm_joints(&self) -> Option<Vec<f64>> {
         self.arm.as_ref().map(|a| a.joint_positions(&self.world))

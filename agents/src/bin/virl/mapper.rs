@@ -362,6 +362,11 @@ pub struct RolloutArgs {
     /// Where the policy sees the tool: where the arm has it, or where it was sent.
     #[arg(long, value_enum, default_value_t = PolicySees::Tool)]
     policy_sees: PolicySees,
+    /// A step lasts up to this many more control periods (100 ms) while the arm has not
+    /// finished the motion commanded, so the arm carries out each displacement before the next
+    /// action (the belt goes on meanwhile; the metrics count the time). 0: every step 100 ms.
+    #[arg(long, default_value_t = 0)]
+    arm_settle: usize,
     /// Write each controller's first episode to a Rerun recording: FILE itself for one
     /// controller, FILE's stem + `-<controller>.rrd` beside it for several, each scene then
     /// under `world/<stem>-<controller>`, the controllers 2 m apart along x (a learned policy's
@@ -489,6 +494,7 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
             args.episodes,
             args.seed,
             record.as_deref().map(|r| (r, placement.as_ref())),
+            args.arm_settle,
             |d| pb.set_position(d as u64),
         )?;
         if let Some(r) = &record {

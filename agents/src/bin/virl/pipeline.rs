@@ -28,6 +28,13 @@ const ONION_DENOISE_M: f64 = 0.001;
 /// The onion pipeline's cloned networks, acting by their mean action (README, `ensemble`: one
 /// network's completion depends on its seed from 13 % to 70 %).
 const ONION_ENSEMBLE: usize = 10;
+/// The cloned onion policy's arm rollouts: a step lasts up to this many control periods more
+/// while the arm has not finished the motion commanded (`virl rollout --arm-settle`): the
+/// policy, cloned from a hand that went where it was sent, decides again only once the arm got
+/// there (README: with it the mapper completes 53 % of 30 episodes instead of none). Not on
+/// pouring, where it lowers the mapper's (5 → 0 of 10 episodes), nor for the expert, a feedback
+/// controller that redoes what the arm did not do.
+const ONION_POLICY_ARM_SETTLE: usize = 3;
 
 /// `virl pipeline`.
 #[derive(Args, Debug)]
@@ -402,6 +409,9 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         ]);
         if actor == "policy" {
             l.extend(["--policy".to_string(), s(&d("models/policy"))]);
+            if task == "onion" {
+                l.extend(["--arm-settle".to_string(), num(ONION_POLICY_ARM_SETTLE)]);
+            }
         }
         l
     };
@@ -546,7 +556,13 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
         if task == "onion" { 5 } else { 6 }
     );
     r += &rollout_table(&m["controllers"]);
-    r += "\nJoint angles of the first episode, per controller, beside the human's arm angles: `figures/joints_expert.png`.\n\n![joint angles](figures/joints_expert.png)\n\nThe cloned policy's actions (`figures/joints_policy.png`):\n\n";
+    r += "\nJoint angles of the first episode, per controller, beside the human's arm angles: `figures/joints_expert.png`.\n\n![joint angles](figures/joints_expert.png)\n\nThe cloned policy's actions";
+    if task == "onion" {
+        r += &format!(
+            ", each step lasting up to {ONION_POLICY_ARM_SETTLE} control periods more while the arm has not finished the motion commanded"
+        );
+    }
+    r += " (`figures/joints_policy.png`):\n\n";
     r += &rollout_table(&m["policy_controllers"]);
     r += "\nThe paper's numbers (real robots, MoveIt baselines planned per sub-task):\n\n| controller | time / object (s) | jerkiness / object (°) | displacement / object (m) |\n| --- | --- | --- | --- |\n";
     for (c, t, j, d) in paper_rows(task) {
