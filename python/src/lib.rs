@@ -2,8 +2,9 @@
 //! wraps these in Gymnasium's classes; every physics step, rule and reward runs here, in
 //! `virl_env`.
 //!
-//! - `Env(task, mode, settings, horizon, early_termination)`: one environment (`onion` or `pour`
-//!   in `hand` or `arm` mode, or `pendulum`). `step` releases the GIL while it simulates.
+//! - `Env(task, mode, settings, horizon, early_termination, arm_settle)`: one environment
+//!   (`onion` or `pour` in `hand` or `arm` mode, or `pendulum`; `arm_settle`, arm mode only, is
+//!   `TaskConfig::arm_settle`). `step` releases the GIL while it simulates.
 //! - `VecEnv(…, num_envs, threads)`: `num_envs` copies stepped together by
 //!   `virl_env::vector::VecEnv` (Gymnasium's next-step autoreset, copy `i` seeded `seed + i`),
 //!   over `threads` threads, without the GIL.
@@ -94,6 +95,7 @@ fn build(
     settings: &BTreeMap<String, f64>,
     horizon: Option<usize>,
     early_termination: bool,
+    arm_settle: usize,
 ) -> PyResult<AnyEnv> {
     let kind = match task {
         "onion" => SceneKind::Onion,
@@ -103,9 +105,9 @@ fn build(
                 let keys: Vec<&str> = settings.keys().map(String::as_str).collect();
                 return Err(value_error(format!("task 'pendulum' has no scene settings (got {})", keys.join(", "))));
             }
-            if horizon.is_some_and(|h| h != 200) || early_termination {
+            if horizon.is_some_and(|h| h != 200) || early_termination || arm_settle != 0 {
                 return Err(value_error(
-                    "task 'pendulum' has Gymnasium's fixed 200-step limit: horizon and early_termination do not apply",
+                    "task 'pendulum' has Gymnasium's fixed 200-step limit and no arm: horizon, early_termination and arm_settle do not apply",
                 ));
             }
             return Ok(AnyEnv::Pendulum(Box::new(Pendulum::new())));
@@ -121,7 +123,12 @@ fn build(
     for (key, value) in settings {
         spec.set(key, *value, "the settings passed from Python").map_err(value_error)?;
     }
-    let mut config = TaskConfig { early_termination, ..TaskConfig::default() };
+    if arm_settle != 0 && mode != EffectorMode::Arm {
+        return Err(value_error(format!(
+            "arm_settle {arm_settle}: applies to mode 'arm' only (the hand goes where it is sent)"
+        )));
+    }
+    let mut config = TaskConfig { early_termination, arm_settle, ..TaskConfig::default() };
     if let Some(h) = horizon {
         if h == 0 || h > 1_000_000 {
             return Err(value_error(format!("horizon {h} is out of range (1 to 1000000 steps)")));
@@ -190,15 +197,16 @@ impl PyEnv {
 #[pymethods]
 impl PyEnv {
     #[new]
-    #[pyo3(signature = (task, mode = "hand", settings = None, horizon = None, early_termination = false))]
+    #[pyo3(signature = (task, mode = "hand", settings = None, horizon = None, early_termination = false, arm_settle = 0))]
     fn new(
         task: &str,
         mode: &str,
         settings: Option<BTreeMap<String, f64>>,
         horizon: Option<usize>,
         early_termination: bool,
+        arm_settle: usize,
     ) -> PyResult<PyEnv> {
-        let env = build(task, mode, &settings.unwrap_or_default(), horizon, early_termination)?;
+        let env = build(task, mode, &settings.unwrap_or_default(), horizon, early_termination, arm_settle)?;
         Ok(PyEnv { env: Mutex::new(env) })
     }
 
@@ -284,7 +292,8 @@ fn rows(py: Python<'_>, rows: Vec<Vec<f64>>, width: usize) -> PyResult<Bound<'_,
 #[pymethods]
 impl PyVecEnv {
     #[new]
-    #[pyo3(signature = (task, num_envs, mode = "hand", settings = None, horizon = None, early_termination = false, threads = 1))]
+    #[pyo3(signature = (task, num_envs, mode = "hand", settings = None, horizon = None, early_termination = false, threads = 1, arm_settle = 0))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         task: &str,
         num_envs: usize,
@@ -293,6 +302,7 @@ impl PyVecEnv {
         horizon: Option<usize>,
         early_termination: bool,
         threads: usize,
+        arm_settle: usize,
     ) -> PyResult<PyVecEnv> {
         if num_envs == 0 || num_envs > 4096 {
             return Err(value_error(format!("num_envs {num_envs} is out of range (1 to 4096)")));
@@ -302,7 +312,7 @@ impl PyVecEnv {
         }
         let settings = settings.unwrap_or_default();
         let envs = (0..num_envs)
-            .map(|_| build(task, mode, &settings, horizon, early_termination))
+            .map(|_| build(task, mode, &settings, horizon, early_termination, arm_settle))
             .collect::<PyResult<Vec<_>>>()?;
         let dims = (envs[0].observation_space().dim(), envs[0].action_space().dim());
         Ok(PyVecEnv { envs: Mutex::new(RustVecEnv::new(envs, threads)), dims })
@@ -383,7 +393,7 @@ fn bench_rust_steps(
     mode: &str,
     seed: u64,
 ) -> PyResult<(f64, u64)> {
-    let mut env = build(task, mode, &BTreeMap::new(), None, false)?;
+    let mut env = build(task, mode, &BTreeMap::new(), None, false, 0)?;
     let actions: Vec<Vec<f64>> = actions.as_array().rows().into_iter().map(|r| r.to_vec()).collect();
     py.detach(|| {
         env.reset(Some(seed))?;
@@ -419,7 +429,7 @@ fn bench_rust_vector_steps(
     }
     let rounds: Vec<Vec<Vec<f64>>> =
         a.outer_iter().map(|round| round.rows().into_iter().map(|r| r.to_vec()).collect()).collect();
-    let envs = (0..num_envs).map(|_| build(task, mode, &BTreeMap::new(), None, false)).collect::<PyResult<Vec<_>>>()?;
+    let envs = (0..num_envs).map(|_| build(task, mode, &BTreeMap::new(), None, false, 0)).collect::<PyResult<Vec<_>>>()?;
     let mut vec = RustVecEnv::new(envs, threads);
     py.detach(|| {
         vec.reset(Some(seed))?;

@@ -112,6 +112,25 @@ def test_bad_settings_raise_value_error_naming_them(kwargs, words):
         assert w in str(e.value)
 
 
+def test_arm_settle_makes_an_arm_step_last_until_the_arm_got_there():
+    plain = virl.VirlEnv("onion", mode="arm")
+    settled = virl.VirlEnv("onion", mode="arm", arm_settle=10)
+    for e in (plain, settled):
+        e.reset(seed=0)
+    # 14 cm in one step is more than the Sawyer's joints do in 100 ms.
+    _, _, _, _, p = plain.step(np.array([0.1, -0.1, 0.0]))
+    _, _, _, _, s = settled.step(np.array([0.1, -0.1, 0.0]))
+    assert abs(p["sim_time"] - 0.1) < 1e-6
+    assert 0.105 < s["sim_time"] <= 1.1 + 1e-6
+    with pytest.raises(ValueError, match="arm_settle 3: applies to mode 'arm' only"):
+        virl.VirlEnv("onion", mode="hand", arm_settle=3)
+    with pytest.raises(ValueError, match="arm_settle 101: must be at most 100"):
+        virl.VirlEnv("onion", mode="arm", arm_settle=101)
+    vec = virl.VirlVectorEnv("onion", 2, mode="arm", arm_settle=10)
+    vec.reset(seed=0)
+    vec.step(np.array([[0.1, -0.1, 0.0], [0.0, 0.0, 0.0]]))
+
+
 def test_an_unknown_task_lists_the_tasks():
     with pytest.raises(ValueError, match="unknown task 'juggle' \\(tasks: onion, pour, pendulum\\)"):
         virl.VirlEnv("juggle")

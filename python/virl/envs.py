@@ -73,7 +73,9 @@ class VirlEnv(gym.Env):
     `observation_names` and `action_names` give each component's name, as in the Rust spaces.
     `info` after `reset` has `episode_seed` and `state_hash` (`numpy.uint64`); after `step`,
     everything of the Rust `StepInfo` (`success`, `events`, `state_hash`, `regions`,
-    `routine` and `routine_steps`, …)."""
+    `routine` and `routine_steps`, …). `arm_settle` (arm mode): a step lasts up to that many
+    control periods more while the arm is not yet where it was sent (`info["sim_time"]` shows
+    the time taken)."""
 
     metadata = {"render_modes": []}
 
@@ -84,6 +86,7 @@ class VirlEnv(gym.Env):
         horizon: int | None = None,
         early_termination: bool = False,
         render_mode: str | None = None,
+        arm_settle: int = 0,
         **settings: Any,
     ):
         if render_mode is not None:
@@ -94,7 +97,7 @@ class VirlEnv(gym.Env):
             )
         self.task = task
         self.mode = mode
-        self._env = _virl.Env(task, mode, scene_settings(settings), horizon, early_termination)
+        self._env = _virl.Env(task, mode, scene_settings(settings), horizon, early_termination, arm_settle)
         self.observation_space, self.observation_names = _box(self._env.observation_space())
         self.action_space, self.action_names = _box(self._env.action_space())
         self.spec_horizon = self._env.horizon()
@@ -133,6 +136,7 @@ class VirlVectorEnv(VectorEnv):
         early_termination: bool = False,
         threads: int = 1,
         render_mode: str | None = None,
+        arm_settle: int = 0,
         **settings: Any,
     ):
         if render_mode is not None:
@@ -140,7 +144,9 @@ class VirlVectorEnv(VectorEnv):
         self.task = task
         self.mode = mode
         self.num_envs = int(num_envs)
-        self._envs = _virl.VecEnv(task, self.num_envs, mode, scene_settings(settings), horizon, early_termination, threads)
+        self._envs = _virl.VecEnv(
+            task, self.num_envs, mode, scene_settings(settings), horizon, early_termination, threads, arm_settle
+        )
         self.single_observation_space, self.observation_names = _box(self._envs.observation_space())
         self.single_action_space, self.action_names = _box(self._envs.action_space())
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)

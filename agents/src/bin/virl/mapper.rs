@@ -557,7 +557,7 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         virl_agents::plot::panels(&tmp, &charts, "time (s)", "joint angle (°)", 640)?;
         std::fs::rename(&tmp, p).map_err(|e| anyhow::anyhow!("--plot: {}: {e}", p.display()))?;
     }
-    let value = json!({"task": kind.name(), "plot": args.plot.as_ref().map(|p| p.display().to_string()), "policy": args.policy.as_ref().map_or("expert".to_string(), |p| p.display().to_string()), "episodes": args.episodes, "seed": args.seed, "controllers": out, "recordings": recordings});
+    let value = json!({"task": kind.name(), "plot": args.plot.as_ref().map(|p| p.display().to_string()), "policy": args.policy.as_ref().map_or("expert".to_string(), |p| p.display().to_string()), "episodes": args.episodes, "seed": args.seed, "arm_settle": args.arm_settle, "controllers": out, "recordings": recordings});
     Ok(Report::new(value, |v: &Value| {
         let mut s = format!(
             "{} in arm mode, {} acting, {} episodes from seed {}:\n",
