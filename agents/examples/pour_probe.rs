@@ -7,7 +7,7 @@
 //! step; `PROBE_ARM=1` runs arm mode with the environment's DLS IK instead of hand mode, `PROBE_FK=DIR`
 //! arm mode through the mapper with that FK network (`PROBE_SETTLE=N`: each step waits up to N
 //! more control periods for the arm); `PROBE_FLING=1` prints every object
-//! moving faster than 1.5 m/s above the floor.
+//! moving faster than 1.5 m/s above the floor; `PROBE_INPUT=1` prints the policy's input every step.
 //!
 //! ```text
 //! cargo run --release -p virl-agents --example pour_probe -- HELD_OUT_DIR MODEL_DIR [EPISODES]
@@ -86,7 +86,13 @@ fn main() -> Result<()> {
             }
             let x = policy.input_from_obs(&env, &obs, &previous).expect("the task's observation");
             let a = policy.act(&x);
+            if std::env::var_os("PROBE_INPUT").is_some() {
+                let xs: Vec<String> = x.iter().map(|v| format!("{v:.3}")).collect();
+                println!("    {k:3} input {}", xs.join(" "));
+            }
+            let sent = env.setpoint();
             let step = env.step(&a)?;
+            let sent = env.setpoint() - sent;
             if trace {
                 println!(
                     "    {k:3} tcp {:.3},{:.3},{:.3} obj {:.3},{:.3},{:.3} a {:+.3},{:+.3},{:+.3} fill {:.2} {:?}",
@@ -127,7 +133,14 @@ fn main() -> Result<()> {
             for e in &step.info.events {
                 println!("  step {k:3}: {e:<28} tcp {:.3},{:.3},{:.3}", step.obs[0], step.obs[1], step.obs[2]);
             }
-            (obs, previous) = (step.obs, a);
+            previous = virl_agents::rl::bc::previous_action(
+                env.kind(),
+                policy.extras(),
+                &obs,
+                &step.obs,
+                [sent.x, sent.y, sent.z],
+            );
+            obs = step.obs;
             if step.terminated || step.truncated {
                 println!(
                     "  end at step {k}: success {}, dealt with {} / {}",

@@ -634,11 +634,20 @@ pub fn record_learned(
             .input_from_obs(&env, &obs, &previous)
             .ok_or_else(|| Error::invalid("record", "the observation is not the task's"))?;
         let a = learned.policy.act(&x);
+        let sent = env.setpoint();
         let step = env.step(&a)?;
+        let sent = env.setpoint() - sent;
         for e in &step.info.events {
             recorder.event(env.scene().expect("reset"), e)?;
         }
-        (obs, previous) = (step.obs, a);
+        previous = crate::rl::bc::previous_action(
+            env.kind(),
+            learned.policy.extras(),
+            &obs,
+            &step.obs,
+            [sent.x, sent.y, sent.z],
+        );
+        obs = step.obs;
         if step.terminated || step.truncated {
             recorder.log(env.scene().expect("reset"))?;
             break;

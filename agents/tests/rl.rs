@@ -617,3 +617,48 @@ fn airl_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
         assert!(e.to_string().contains("state.json missing"), "{e}");
     }
 }
+
+#[test]
+fn the_previous_action_when_acting_is_the_sent_motion_plus_the_held_bottles_own() {
+    use virl_agents::rl::bc::{Extras, previous_action};
+    use virl_env::Observation;
+    use virl_scenes::SceneKind;
+    let obs = |ee: [f64; 3], obj: [f64; 3], held: bool| {
+        let mut o = vec![0.0; Observation::DIM];
+        o[Observation::EE].copy_from_slice(&ee);
+        o[Observation::OBJ_PRESENT] = 1.0;
+        o[Observation::OBJ].copy_from_slice(&obj);
+        o[Observation::LABEL.start + 1] = 1.0;
+        o[Observation::HELD] = f64::from(u8::from(held));
+        o
+    };
+    let with = Extras {
+        previous_action: true,
+        held: true,
+        tray: false,
+        tray_unblemished: false,
+        fill: true,
+        held_object: true,
+    };
+    let without = Extras { held_object: false, ..with };
+    // A held bottle tilting: the TCP sent 5 cm along x, the bottle's centre also 2 cm along y
+    // relative to the TCP.
+    let before = obs([0.4, 0.0, 1.1], [0.4, 0.0, 1.0], true);
+    let after = obs([0.45, 0.0, 1.1], [0.45, 0.02, 1.0], true);
+    let sent = [0.05, 0.0, 0.0];
+    let close = |a: [f64; 3], b: [f64; 3]| a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-12);
+    let p = previous_action(SceneKind::Pour, with, &before, &after, sent);
+    assert!(close(p, [0.05, 0.02, 0.0]), "the held bottle's own motion is added: {p:?}");
+    // The TCP lagging (the arm did 3 cm of the 5 sent) does not show.
+    let lagging = obs([0.43, 0.0, 1.1], [0.43, 0.02, 1.0], true);
+    let p = previous_action(SceneKind::Pour, with, &before, &lagging, sent);
+    assert!(close(p, [0.05, 0.02, 0.0]), "the arm's lag is left out: {p:?}");
+    // Without `held_object`, or with nothing held, it is the set-point's motion; a routine
+    // that ignored the action sent nothing.
+    assert!(close(previous_action(SceneKind::Pour, without, &before, &after, sent), sent));
+    let (b, a) = (obs([0.4, 0.0, 1.1], [0.6, 0.0, 1.0], false), obs([0.45, 0.0, 1.1], [0.6, 0.0, 1.0], false));
+    assert!(close(previous_action(SceneKind::Pour, with, &b, &a, sent), sent));
+    assert!(close(previous_action(SceneKind::Pour, with, &before, &before, [0.0; 3]), [0.0; 3]));
+    // An observation that is not the task's gives zeros.
+    assert!(close(previous_action(SceneKind::Pour, with, &before, &[0.0; 3], sent), [0.0; 3]));
+}

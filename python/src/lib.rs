@@ -429,7 +429,8 @@ fn bench_rust_vector_steps(
     }
     let rounds: Vec<Vec<Vec<f64>>> =
         a.outer_iter().map(|round| round.rows().into_iter().map(|r| r.to_vec()).collect()).collect();
-    let envs = (0..num_envs).map(|_| build(task, mode, &BTreeMap::new(), None, false, 0)).collect::<PyResult<Vec<_>>>()?;
+    let envs =
+        (0..num_envs).map(|_| build(task, mode, &BTreeMap::new(), None, false, 0)).collect::<PyResult<Vec<_>>>()?;
     let mut vec = RustVecEnv::new(envs, threads);
     py.detach(|| {
         vec.reset(Some(seed))?;

@@ -236,8 +236,22 @@ pub fn rollout_with(
                 Actor::Policy(_) | Actor::PolicySent(_) => None,
             };
             env.set_goal(goal);
+            let before = match actor {
+                Actor::PolicySent(_) => as_sent(&env, &obs),
+                _ => obs.clone(),
+            };
+            let sent = env.setpoint();
             let step = env.step(&a)?;
-            previous = a;
+            let sent = env.setpoint() - sent;
+            // What a policy that takes its previous action is given (`bc::previous_action`).
+            if let Actor::Policy(p) | Actor::PolicySent(p) = actor {
+                let after = match actor {
+                    Actor::PolicySent(_) => as_sent(&env, &step.obs),
+                    _ => step.obs.clone(),
+                };
+                previous =
+                    crate::rl::bc::previous_action(env.kind(), p.extras(), &before, &after, [sent.x, sent.y, sent.z]);
+            }
             obs = step.obs.clone();
             let scene = env.scene().expect("reset");
             if let Some(r) = recorder.as_mut() {

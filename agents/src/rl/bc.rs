@@ -165,6 +165,44 @@ pub fn held_object_ee(x: &mut [f64; STATE_DIM], held: bool) {
     }
 }
 
+/// The end effector of an environment observation as a policy with `extras` sees it: the TCP,
+/// or with `held_object` the held object's position while one is held. `None` when `obs` is
+/// not one of the task's.
+pub fn observed_ee(kind: virl_scenes::SceneKind, extras: Extras, obs: &[f64]) -> Option<[f64; 3]> {
+    let mut f = observation_features(kind, obs)?;
+    if extras.held_object {
+        held_object_ee(&mut f, obs.get(virl_env::Observation::HELD).copied()? > 0.5);
+    }
+    Some([f[0], f[1], f[2]])
+}
+
+/// The previous action a policy that takes one is given when it acts: how the end effector it
+/// sees ([`observed_ee`]) moved over the last step, with the TCP taken where it was sent: the
+/// set-point's displacement `sent` (the action as the environment took it: clipped, kept in the
+/// workspace, none while a routine ignores the actions) plus the change of the seen end
+/// effector's offset from the TCP, from observation `before` to `after` (a held bottle's own
+/// motion as it tilts, with `held_object`). In hand mode the TCP is the set-point, so this is the
+/// seen end effector's motion, as the training pairs hold the perceived one's; in arm mode it
+/// leaves out the arm's lag, which no demonstration had. Zeros when either observation is not
+/// the task's.
+pub fn previous_action(
+    kind: virl_scenes::SceneKind,
+    extras: Extras,
+    before: &[f64],
+    after: &[f64],
+    sent: [f64; 3],
+) -> [f64; 3] {
+    let offset = |obs: &[f64]| {
+        let ee = observed_ee(kind, extras, obs)?;
+        let tcp = virl_env::Observation::from_slice(kind, obs)?.ee;
+        Some([ee[0] - tcp.x, ee[1] - tcp.y, ee[2] - tcp.z])
+    };
+    match (offset(before), offset(after)) {
+        (Some(a), Some(b)) => [0, 1, 2].map(|j| sent[j] + b[j] - a[j]),
+        _ => [0.0; 3],
+    }
+}
+
 /// A perceived object within this of the held object of interest is taken for it, m.
 const HELD_RADIUS: f64 = 0.05;
 
@@ -1245,8 +1283,11 @@ pub fn task_outcome<P: StatePolicy + ?Sized>(policy: &P, dir: &Path) -> Result<O
                 .input_from_obs(&env, &obs, &previous)
                 .ok_or_else(|| Error::invalid("task success", "the observation is not the task's"))?;
             let a = policy.act(&x);
+            let sent = env.setpoint();
             let step = env.step(&a)?;
-            (obs, previous) = (step.obs, a);
+            let sent = env.setpoint() - sent;
+            previous = previous_action(kind, policy.extras(), &obs, &step.obs, [sent.x, sent.y, sent.z]);
+            obs = step.obs;
             if step.terminated || step.truncated {
                 runs += 1;
                 successes += usize::from(step.info.success);

@@ -148,6 +148,8 @@ pub struct PolicyEnv {
     output: Normalizer,
     extras: Extras,
     previous: [f64; 3],
+    /// The last observation (its end effector's motion is the next previous action).
+    last_obs: Vec<f64>,
     obs_space: BoxSpace,
     act_space: BoxSpace,
     watch: Option<Watch>,
@@ -271,7 +273,18 @@ impl PolicyEnv {
         let act_space = BoxSpace::new(low, high, a.names.clone());
         let names: Vec<String> = (0..dim).map(|i| format!("feature_{i}")).collect();
         let obs_space = BoxSpace::new(vec![-1e6; dim], vec![1e6; dim], names);
-        Ok(PolicyEnv { env, kind, input, output, extras, previous: [0.0; 3], obs_space, act_space, watch: None })
+        Ok(PolicyEnv {
+            env,
+            kind,
+            input,
+            output,
+            extras,
+            previous: [0.0; 3],
+            last_obs: Vec::new(),
+            obs_space,
+            act_space,
+            watch: None,
+        })
     }
 
     /// The generator's episodes seen by `camera` from the next reset on ([`Observed`]).
@@ -366,6 +379,7 @@ impl Env for PolicyEnv {
     fn reset(&mut self, seed: Option<u64>) -> std::result::Result<(Vec<f64>, ResetInfo), EnvError> {
         let (obs, info) = self.env.reset(seed)?;
         self.previous = [0.0; 3];
+        self.last_obs = obs.clone();
         let x = self.features(&obs)?;
         if let Some(w) = self.watch.as_mut() {
             let frames = std::mem::take(&mut w.frames);
@@ -395,8 +409,12 @@ impl Env for PolicyEnv {
         let mut a: Vec<f32> = action.iter().map(|v| *v as f32).collect();
         self.output.invert(&mut a);
         let a = [a[0] as f64, a[1] as f64, a[2] as f64];
+        let (before, sent) = (self.last_obs.clone(), self.env.setpoint());
         let mut step = self.env.step(&a)?;
-        self.previous = a;
+        let sent = self.env.setpoint() - sent;
+        self.previous =
+            super::bc::previous_action(self.kind, self.extras, &before, &step.obs, [sent.x, sent.y, sent.z]);
+        self.last_obs = step.obs.clone();
         step.obs = self.features(&step.obs)?;
         if self.watch.is_some() {
             self.see(&step.obs);

@@ -31,9 +31,9 @@ const ONION_ENSEMBLE: usize = 10;
 /// The cloned onion policy's arm rollouts: a step lasts up to this many control periods more
 /// while the arm has not finished the motion commanded (`virl rollout --arm-settle`): the
 /// policy, cloned from a hand that went where it was sent, decides again only once the arm got
-/// there (README: with it the mapper completes 53 % of 30 episodes instead of none). Not on
-/// pouring, where it lowers the mapper's (5 → 0 of 10 episodes), nor for the expert, a feedback
-/// controller that redoes what the arm did not do.
+/// there (README: with it the mapper completes 53–67 % of two sets of 30 episodes instead of
+/// none). Not on pouring, where it lowers the mapper's (4 → 0 of 10 episodes), nor for the
+/// expert, a feedback controller that redoes what the arm did not do.
 const ONION_POLICY_ARM_SETTLE: usize = 3;
 
 /// `virl pipeline`.
