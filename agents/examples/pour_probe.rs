@@ -90,9 +90,7 @@ fn main() -> Result<()> {
                 let xs: Vec<String> = x.iter().map(|v| format!("{v:.3}")).collect();
                 println!("    {k:3} input {}", xs.join(" "));
             }
-            let sent = env.setpoint();
-            let step = env.step(&a)?;
-            let sent = env.setpoint() - sent;
+            let (step, next) = virl_agents::rl::bc::step_acting(&mut env, policy.extras(), &obs, &a)?;
             if trace {
                 println!(
                     "    {k:3} tcp {:.3},{:.3},{:.3} obj {:.3},{:.3},{:.3} a {:+.3},{:+.3},{:+.3} fill {:.2} {:?}",
@@ -133,14 +131,7 @@ fn main() -> Result<()> {
             for e in &step.info.events {
                 println!("  step {k:3}: {e:<28} tcp {:.3},{:.3},{:.3}", step.obs[0], step.obs[1], step.obs[2]);
             }
-            previous = virl_agents::rl::bc::previous_action(
-                env.kind(),
-                policy.extras(),
-                &obs,
-                &step.obs,
-                [sent.x, sent.y, sent.z],
-            );
-            obs = step.obs;
+            (obs, previous) = (step.obs, next);
             if step.terminated || step.truncated {
                 println!(
                     "  end at step {k}: success {}, dealt with {} / {}",

@@ -634,20 +634,11 @@ pub fn record_learned(
             .input_from_obs(&env, &obs, &previous)
             .ok_or_else(|| Error::invalid("record", "the observation is not the task's"))?;
         let a = learned.policy.act(&x);
-        let sent = env.setpoint();
-        let step = env.step(&a)?;
-        let sent = env.setpoint() - sent;
+        let (step, next) = crate::rl::bc::step_acting(&mut env, learned.policy.extras(), &obs, &a)?;
         for e in &step.info.events {
             recorder.event(env.scene().expect("reset"), e)?;
         }
-        previous = crate::rl::bc::previous_action(
-            env.kind(),
-            learned.policy.extras(),
-            &obs,
-            &step.obs,
-            [sent.x, sent.y, sent.z],
-        );
-        obs = step.obs;
+        (obs, previous) = (step.obs, next);
         if step.terminated || step.truncated {
             recorder.log(env.scene().expect("reset"))?;
             break;

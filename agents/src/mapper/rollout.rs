@@ -236,22 +236,16 @@ pub fn rollout_with(
                 Actor::Policy(_) | Actor::PolicySent(_) => None,
             };
             env.set_goal(goal);
-            let before = match actor {
-                Actor::PolicySent(_) => as_sent(&env, &obs),
-                _ => obs.clone(),
+            // A policy is given its previous action as `bc::previous_action` says (the same with
+            // `PolicySent`: moving the tool and a held object together leaves their offset).
+            let step = match actor {
+                Actor::Expert => env.step(&a)?,
+                Actor::Policy(p) | Actor::PolicySent(p) => {
+                    let (step, next) = crate::rl::bc::step_acting(&mut env, p.extras(), &obs, &a)?;
+                    previous = next;
+                    step
+                }
             };
-            let sent = env.setpoint();
-            let step = env.step(&a)?;
-            let sent = env.setpoint() - sent;
-            // What a policy that takes its previous action is given (`bc::previous_action`).
-            if let Actor::Policy(p) | Actor::PolicySent(p) = actor {
-                let after = match actor {
-                    Actor::PolicySent(_) => as_sent(&env, &step.obs),
-                    _ => step.obs.clone(),
-                };
-                previous =
-                    crate::rl::bc::previous_action(env.kind(), p.extras(), &before, &after, [sent.x, sent.y, sent.z]);
-            }
             obs = step.obs.clone();
             let scene = env.scene().expect("reset");
             if let Some(r) = recorder.as_mut() {

@@ -203,6 +203,22 @@ pub fn previous_action(
     }
 }
 
+/// Steps `env` with a policy's action `a`, taken at observation `obs`; returns the step and the
+/// previous action to give the policy at the next one ([`previous_action`]).
+pub fn step_acting(
+    env: &mut virl_env::TaskEnv,
+    extras: Extras,
+    obs: &[f64],
+    a: &[f64; 3],
+) -> std::result::Result<(virl_env::Step, [f64; 3]), virl_env::EnvError> {
+    use virl_env::Env;
+    let from = env.setpoint();
+    let step = env.step(a)?;
+    let sent = env.setpoint() - from;
+    let previous = previous_action(env.kind(), extras, obs, &step.obs, [sent.x, sent.y, sent.z]);
+    Ok((step, previous))
+}
+
 /// A perceived object within this of the held object of interest is taken for it, m.
 const HELD_RADIUS: f64 = 0.05;
 
@@ -1283,11 +1299,8 @@ pub fn task_outcome<P: StatePolicy + ?Sized>(policy: &P, dir: &Path) -> Result<O
                 .input_from_obs(&env, &obs, &previous)
                 .ok_or_else(|| Error::invalid("task success", "the observation is not the task's"))?;
             let a = policy.act(&x);
-            let sent = env.setpoint();
-            let step = env.step(&a)?;
-            let sent = env.setpoint() - sent;
-            previous = previous_action(kind, policy.extras(), &obs, &step.obs, [sent.x, sent.y, sent.z]);
-            obs = step.obs;
+            let (step, next) = step_acting(&mut env, policy.extras(), &obs, &a)?;
+            (obs, previous) = (step.obs, next);
             if step.terminated || step.truncated {
                 runs += 1;
                 successes += usize::from(step.info.success);

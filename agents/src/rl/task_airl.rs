@@ -409,11 +409,8 @@ impl Env for PolicyEnv {
         let mut a: Vec<f32> = action.iter().map(|v| *v as f32).collect();
         self.output.invert(&mut a);
         let a = [a[0] as f64, a[1] as f64, a[2] as f64];
-        let (before, sent) = (self.last_obs.clone(), self.env.setpoint());
-        let mut step = self.env.step(&a)?;
-        let sent = self.env.setpoint() - sent;
-        self.previous =
-            super::bc::previous_action(self.kind, self.extras, &before, &step.obs, [sent.x, sent.y, sent.z]);
+        let (mut step, previous) = super::bc::step_acting(&mut self.env, self.extras, &self.last_obs, &a)?;
+        self.previous = previous;
         self.last_obs = step.obs.clone();
         step.obs = self.features(&step.obs)?;
         if self.watch.is_some() {
