@@ -7,7 +7,8 @@
 //! step; `PROBE_ARM=1` runs arm mode with the environment's DLS IK instead of hand mode, `PROBE_FK=DIR`
 //! arm mode through the mapper with that FK network (`PROBE_SETTLE=N`: each step waits up to N
 //! more control periods for the arm); `PROBE_FLING=1` prints every object
-//! moving faster than 1.5 m/s above the floor; `PROBE_INPUT=1` prints the policy's input every step.
+//! moving faster than 1.5 m/s above the floor; `PROBE_INPUT=1` prints the policy's input every step; `PROBE_OBJ=K` object K's position, speed
+//! and region every step.
 //!
 //! ```text
 //! cargo run --release -p virl-agents --example pour_probe -- HELD_OUT_DIR MODEL_DIR [EPISODES]
@@ -105,6 +106,19 @@ fn main() -> Result<()> {
                     a[2],
                     x[11.min(x.len() - 1)],
                     step.info.routine
+                );
+            }
+            // PROBE_OBJ=K: object K's position and speed every step.
+            if let Some(i) = std::env::var("PROBE_OBJ").ok().and_then(|v| v.parse::<usize>().ok()) {
+                let scene = env.scene().expect("reset");
+                let at = scene.object_pose(i).translation.vector;
+                println!(
+                    "    {k:3} object {i} at {:.3},{:.3},{:.3} {:.2} m/s {:?}",
+                    at.x,
+                    at.y,
+                    at.z,
+                    scene.object_velocity(i).norm(),
+                    scene.region_of(i)
                 );
             }
             // PROBE_FLING=1: every object moving faster than 1.5 m/s, with the TCP.

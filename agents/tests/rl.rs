@@ -434,7 +434,15 @@ fn behaviour_cloning_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
     use virl_agents::rl::bc::{BcCheckpoint, BcConfig, Smoothing, grasp_offset, load_pairs, train_bc, train_bc_with};
     let (dir, demos) = recorded(virl_scenes::SceneKind::Onion, 0, 3, 4);
     let episodes = load_pairs(&demos, grasp_offset(&demos).unwrap().unwrap(), Smoothing::NONE).unwrap();
-    let cfg = BcConfig { max_epochs: 6, patience: 100, held: true, previous_action: true, ..BcConfig::default() };
+    // With the corrective noise, whose draws a resumed run must also replay.
+    let cfg = BcConfig {
+        max_epochs: 6,
+        patience: 100,
+        held: true,
+        previous_action: true,
+        corrective_noise: 0.003,
+        ..BcConfig::default()
+    };
     let dev = device(0);
     let probe = [0.2; 14];
     let (full, curve) = train_bc(&episodes, &cfg, 0, &dev).unwrap();

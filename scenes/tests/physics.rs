@@ -290,3 +290,54 @@ fn nan_commands_are_rejected() {
     assert!(h.set_hand_target(bad).is_err());
     assert!(h.set_arm_command(&[0.0; 7]).is_err(), "no arm in hand mode");
 }
+
+/// The arm's gripper lets go of an onion it pressed onto the tray's floor, where the onion
+/// stopped and the fingers went on around it (the grasp assist holds an onion where it was
+/// caught, inside the fingers' shapes): the onion stays in the tray as the arm leaves at once,
+/// and collides with the arm again once it is clear of it.
+#[test]
+fn an_onion_the_arm_lets_go_in_the_tray_stays_there_as_the_arm_leaves() {
+    use virl_robots::{IkOptions, IkTarget, Orientation};
+    let mut s = scene(SceneKind::Onion, 5, EffectorMode::Arm, &["conveyor.speed=0", "objects.count=1"]);
+    let robot = s.arm().unwrap().robot.clone();
+    let tcp = robot.link_index(virl_robots::Builtin::Sawyer.tcp_link()).unwrap();
+    let root_from_world = robot_root_pose(&s.spec).inverse();
+    let go = |s: &mut Scene, world: Vector3<f64>, seconds: f64| {
+        let target = IkTarget {
+            link: tcp,
+            point_in_link: nalgebra::Point3::origin(),
+            position: (root_from_world * nalgebra::Point3::from(world)).coords,
+            orientation: Orientation::Axis { local: Vector3::z(), world: -Vector3::z() },
+        };
+        let q0 = s.arm_joints().unwrap();
+        let sol = robot.solve_ik(&target, &q0, &IkOptions { max_iters: 300, ..IkOptions::default() }).unwrap();
+        assert!(sol.converged, "IK to {world:?}: {sol:?}");
+        s.set_arm_command(&sol.q).unwrap();
+        s.run_for(seconds).unwrap();
+    };
+    let onion = s.object_pose(0).translation.vector;
+    go(&mut s, onion + Vector3::new(0.0, 0.0, 0.12), 2.0);
+    go(&mut s, onion, 1.0);
+    assert_eq!(s.grasp(), Some(0), "tcp at {:?}, onion at {onion:?}", s.tcp_pose().translation);
+    let tray = *s.region_box(Region::GoodZone).unwrap();
+    let c = tray.center();
+    let half_height = s.objects()[0].half_extents[2];
+    let resting = tray.min.z + 0.01 + half_height;
+    go(&mut s, onion + Vector3::new(0.0, 0.0, 0.2), 1.5);
+    go(&mut s, Vector3::new(c.x, c.y, resting + 0.15), 2.0);
+    // Pressed 3 cm below where it rests: the onion stops on the floor, the fingers go lower.
+    go(&mut s, Vector3::new(c.x, c.y, resting - 0.03), 1.5);
+    assert!(s.tcp_pose().translation.z < s.object_pose(0).translation.z - 0.01, "the fingers went round the onion");
+    assert_eq!(s.release(), Some(0));
+    assert_eq!(s.clearing(), &[0], "released inside the gripper, it goes through the arm");
+    let let_go = s.object_pose(0).translation.vector;
+    // As the cloned policy did: on along the floor towards the belt, then away over the wall.
+    go(&mut s, Vector3::new(c.x + 0.04, c.y, resting - 0.03), 1.0);
+    go(&mut s, Vector3::new(c.x + 0.25, c.y + 0.1, resting + 0.05), 1.5);
+    let now = s.object_pose(0).translation.vector;
+    assert_eq!(s.region_of(0), Region::GoodZone, "the onion let go in the tray is at {now:?}");
+    let moved = (now - let_go).norm();
+    assert!(moved < 0.003, "the onion let go at {let_go:?} was pushed {moved:.4} m, to {now:?}");
+    assert!(s.object_velocity(0).norm() < 0.05, "it still moves: {:?}", s.object_velocity(0));
+    assert!(s.clearing().is_empty(), "clear of the arm, it collides with it again");
+}

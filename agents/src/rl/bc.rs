@@ -683,6 +683,14 @@ pub struct BcConfig {
     /// Networks cloned, each from its own seed (the run's seed, + 1, …; each with its own
     /// validation split), acting by their mean action (1: one network, the default).
     pub ensemble: usize,
+    /// Corrective noise, injected offline as DART (Laskey et al. 2017) injects it into the
+    /// demonstrator's motion: in every training minibatch each pair's last step went δ further
+    /// (δ Gaussian, this standard deviation in m per axis, drawn afresh each epoch), so its
+    /// previous action is a′ + δ, its end effector (and a held object) is δ off the
+    /// demonstrated path, and its target is the same next position: the action a − δ (0: none,
+    /// the default). A policy acting in closed loop leaves the demonstrations' states; this
+    /// shows it the way back.
+    pub corrective_noise: f64,
 }
 
 impl BcConfig {
@@ -710,6 +718,13 @@ impl BcConfig {
         }
         if !(1..=16).contains(&self.ensemble) {
             return Err(Error::invalid("config", format!("ensemble = {}: must be in 1..=16", self.ensemble)));
+        }
+        let c = self.corrective_noise;
+        if !(0.0..=0.1).contains(&c) {
+            return Err(Error::invalid(
+                "config",
+                format!("corrective_noise = {c}: the standard deviation must be in [0, 0.1] m"),
+            ));
         }
         Ok(())
     }
@@ -763,6 +778,7 @@ impl Default for BcConfig {
             denoise: None,
             denoise_targets_only: false,
             ensemble: 1,
+            corrective_noise: 0.0,
         }
     }
 }
@@ -1013,8 +1029,20 @@ fn train_one(
             return Err(crate::nn::train::interrupted(&format!("{} epochs", state.epochs), checkpoint.map(|c| c.dir)));
         }
         idx.shuffle(&mut shuffle);
+        // The corrective noise: its own generator per epoch, so a resumed run draws the
+        // uninterrupted run's.
+        let mut noise = StdRng::seed_from_u64(seed ^ 0x9a0e ^ ((state.epochs as u64) << 20));
         for chunk in idx.chunks(cfg.batch_size.max(1)) {
-            let loss = (net.mean(rows(&xt, chunk, dim)) - rows(&yt, chunk, 3)).powi_scalar(2).mean();
+            let (x, y) = if cfg.corrective_noise > 0.0 {
+                let (x, y) = augment(&xt, &yt, chunk, dim, &train, &input, &output, cfg, &mut noise);
+                (
+                    Tensor::from_data(TensorData::new(x, [chunk.len(), dim]), device),
+                    Tensor::from_data(TensorData::new(y, [chunk.len(), 3]), device),
+                )
+            } else {
+                (rows(&xt, chunk, dim), rows(&yt, chunk, 3))
+            };
+            let loss = (net.mean(x) - y).powi_scalar(2).mean();
             let grads = GradientsParams::from_grads(loss.backward(), &net);
             net = optim.step(cfg.learning_rate, net, grads);
         }
@@ -1035,6 +1063,43 @@ fn train_one(
     }
     let snapshot = best.snapshot()?;
     Ok((BcPolicy { net: best, snapshot, input, output, extras, members: Vec::new() }, state.curve))
+}
+
+/// One minibatch's normalised inputs and targets with the corrective noise
+/// ([`BcConfig::corrective_noise`]).
+#[allow(clippy::too_many_arguments)]
+fn augment(
+    xt: &[f32],
+    yt: &[f32],
+    chunk: &[usize],
+    dim: usize,
+    train: &Pairs,
+    input: &Normalizer,
+    output: &Normalizer,
+    cfg: &BcConfig,
+    noise: &mut StdRng,
+) -> (Vec<f32>, Vec<f32>) {
+    let mut x: Vec<f32> = chunk.iter().flat_map(|&i| xt[i * dim..(i + 1) * dim].iter().copied()).collect();
+    let mut y: Vec<f32> = chunk.iter().flat_map(|&i| yt[i * 3..(i + 1) * 3].iter().copied()).collect();
+    for (r, &i) in chunk.iter().enumerate() {
+        let (row, target) = (&mut x[r * dim..(r + 1) * dim], &mut y[r * 3..(r + 1) * 3]);
+        // The last step went δ further than it did (the previous action a′ + δ), so the end
+        // effector is off its path by δ, a held object with it; the target is the same next
+        // position, so the action is a − δ.
+        let held = train.held[i] > 0.5 && train.states[i][6] > 0.5;
+        for j in 0..3 {
+            let d = cfg.corrective_noise * crate::rl::rollout::normal(noise);
+            row[j] += (d / input.std[j]) as f32;
+            if held {
+                row[3 + j] += (d / input.std[3 + j]) as f32;
+            }
+            if cfg.previous_action {
+                row[dim - 3 + j] += (d / input.std[dim - 3 + j]) as f32;
+            }
+            target[j] -= (d / output.std[j]) as f32;
+        }
+    }
+    (x, y)
 }
 
 fn save_checkpoint(
@@ -1315,4 +1380,58 @@ pub fn task_outcome<P: StatePolicy + ?Sized>(policy: &P, dir: &Path) -> Result<O
         objects_dealt_with: dealt as f64 / objects.max(1) as f64,
         episodes: runs,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn corrective_noise_puts_the_last_step_delta_further_and_the_target_back_by_it() {
+        // Two pairs: the hand empty, then holding the object of interest.
+        let mut p = Pairs::default();
+        for held in [0.0, 1.0] {
+            p.states.push([0.4, 0.1, 1.1, 0.5, 0.2, 1.0, 1.0, 0.0, 1.0, 0.0]);
+            p.actions.push([0.01, -0.02, 0.0]);
+            p.prev_actions.push([0.02, 0.0, -0.01]);
+            p.held.push(held);
+            p.tray.push([0.0; TRAY_DIM]);
+            p.fill.push(1.0);
+        }
+        let cfg = BcConfig { held: true, previous_action: true, corrective_noise: 0.01, ..BcConfig::default() };
+        let extras = cfg.extras();
+        let dim = extras.dim();
+        let input = Normalizer { mean: vec![0.1; dim], std: (0..dim).map(|c| 0.5 + 0.1 * c as f64).collect() };
+        let output = Normalizer { mean: vec![0.0; 3], std: vec![0.03, 0.04, 0.05] };
+        let mut xt: Vec<f32> = (0..2).flat_map(|i| p.input(i, extras)).map(|v| v as f32).collect();
+        let mut yt: Vec<f32> = p.actions.iter().flatten().map(|v| *v as f32).collect();
+        input.apply(&mut xt);
+        output.apply(&mut yt);
+        let draw = |seed| augment(&xt, &yt, &[0, 1], dim, &p, &input, &output, &cfg, &mut StdRng::seed_from_u64(seed));
+        let (x, y) = draw(3);
+        // Back in metres: the offsets of the end effector, the previous action and the target.
+        let moved = |r: usize, c: usize| (x[r * dim + c] - xt[r * dim + c]) as f64 * input.std[c];
+        for r in 0..2 {
+            for j in 0..3 {
+                let d = moved(r, j);
+                assert!(d.abs() > 1e-6 && d.abs() < 0.05, "row {r} axis {j}: {d}");
+                assert!((moved(r, dim - 3 + j) - d).abs() < 1e-6, "the previous action went δ further");
+                let back = (y[r * 3 + j] - yt[r * 3 + j]) as f64 * output.std[j];
+                assert!((back + d).abs() < 1e-6, "the target is a − δ: {back} against {d}");
+                // The object moves with the hand only while it is held.
+                let obj = moved(r, 3 + j);
+                if r == 0 { assert_eq!(obj, 0.0) } else { assert!((obj - d).abs() < 1e-6) }
+            }
+            // The label, the presence and the grip are not touched.
+            for c in 6..STATE_DIM + 1 {
+                assert_eq!(x[r * dim + c], xt[r * dim + c]);
+            }
+        }
+        // Same generator state, same draws; another, others.
+        assert_eq!(draw(3), (x.clone(), y.clone()));
+        assert_ne!(draw(4).0, x);
+        // Out of range is an error naming the setting.
+        let e = BcConfig { corrective_noise: 0.2, ..BcConfig::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("corrective_noise"), "{e}");
+    }
 }

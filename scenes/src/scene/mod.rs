@@ -8,7 +8,7 @@ use build::{check_onion_layout, look_at};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use rapier3d::parry::query::ShapeCastOptions;
+use rapier3d::parry::query::{self, ShapeCastOptions};
 use rapier3d::prelude::*;
 use virl_robots::Builtin;
 
@@ -21,6 +21,12 @@ use crate::{Error, Result};
 /// How much faster than the grip carries it a held object that lagged behind may move to catch
 /// up, m/s.
 const CATCH_UP_SPEED: f64 = 0.5;
+
+/// An object released by the arm's gripper goes through the arm until no arm collider is within
+/// this distance of it, m (the grasp assist holds an object where it was caught, inside the
+/// fingers' shapes; released there, the solver would leave it pinned in the gripper, which then
+/// dragged it along).
+pub const RELEASE_CLEARANCE: f64 = 0.005;
 
 #[derive(Clone, Debug)]
 struct Held {
@@ -70,6 +76,7 @@ pub struct Snapshot {
     hand_pose: Isometry3<f64>,
     hand_target: Isometry3<f64>,
     held: Option<Held>,
+    clearing: Vec<usize>,
     time: f64,
     steps: u64,
 }
@@ -92,6 +99,8 @@ pub struct Scene {
     fixtures: Vec<Fixture>,
     regions: Vec<RegionBox>,
     held: Option<Held>,
+    /// Objects released by the arm that do not collide with it yet ([`RELEASE_CLEARANCE`]).
+    clearing: Vec<usize>,
     /// The free hand (hand mode): current and target pose of the TCP, world.
     hand_pose: Isometry3<f64>,
     hand_target: Isometry3<f64>,
@@ -136,6 +145,7 @@ impl Scene {
             fixtures: Vec::new(),
             regions: Vec::new(),
             held: None,
+            clearing: Vec::new(),
             hand_pose: Isometry3::identity(),
             hand_target: Isometry3::identity(),
             camera: Isometry3::identity(),
@@ -203,6 +213,7 @@ impl Scene {
         self.world.step_with_events(&self.hooks, &());
         self.time += dt;
         self.steps += 1;
+        self.update_clearing();
         let q = self.world.quarantine();
         if !q.is_empty() {
             let names: Vec<String> = q
@@ -215,6 +226,32 @@ impl Scene {
             return Err(Error::Diverged { time: self.time, bodies: names });
         }
         Ok(())
+    }
+
+    /// Gives the arm's collisions back to the released objects now clear of it.
+    fn update_clearing(&mut self) {
+        if self.clearing.is_empty() {
+            return;
+        }
+        let filter = QueryFilter {
+            groups: Some(InteractionGroups::new(OBJECT_GROUP, ARM_GROUP, InteractionTestMode::And)),
+            ..QueryFilter::default()
+        };
+        let queries = self.world.query_pipeline_with_filter(filter);
+        let m = RELEASE_CLEARANCE as f32;
+        let near = |i: usize| {
+            let c = &self.world.colliders[self.objects[i].collider];
+            let aabb = c.compute_aabb().loosened(m);
+            queries.intersect_aabb_conservative(aabb).any(|(_, arm)| {
+                query::distance(c.position(), c.shape(), arm.position(), arm.shape()).map_or(true, |d| d.distance < m)
+            })
+        };
+        let clear: Vec<usize> = self.clearing.iter().copied().filter(|&i| !near(i)).collect();
+        for i in clear {
+            let collider = self.objects[i].collider;
+            self.world.colliders[collider].set_collision_groups(object_groups());
+            self.clearing.retain(|&k| k != i);
+        }
     }
 
     /// Where a held object goes this step when the grip takes it towards `target`: it turns as
@@ -460,6 +497,7 @@ impl Scene {
             InteractionTestMode::And,
         ));
         self.held = Some(Held { object, holder_from_object: tcp.inverse() * pose });
+        self.clearing.retain(|&k| k != object);
         Some(object)
     }
 
@@ -473,8 +511,19 @@ impl Scene {
         self.world.bodies[body].set_body_type(RigidBodyType::Dynamic, true);
         self.world.bodies[body].set_linvel(vel, true);
         self.world.bodies[body].set_angvel(angvel, true);
-        self.world.colliders[collider].set_collision_groups(object_groups());
+        if self.arm.is_some() {
+            // Out of the arm's collisions (as while held) until it is clear of the gripper.
+            self.clearing.push(held.object);
+        } else {
+            self.world.colliders[collider].set_collision_groups(object_groups());
+        }
         Some(held.object)
+    }
+
+    /// The objects the arm released that still go through it: until no arm collider is within
+    /// [`RELEASE_CLEARANCE`] of them.
+    pub fn clearing(&self) -> &[usize] {
+        &self.clearing
     }
 
     /// Which region an object's centre is in ([`Region::Held`] while held).
@@ -543,6 +592,7 @@ impl Scene {
             hand_pose: self.hand_pose,
             hand_target: self.hand_target,
             held: self.held.clone(),
+            clearing: self.clearing.clone(),
             time: self.time,
             steps: self.steps,
         }
@@ -564,6 +614,7 @@ impl Scene {
         self.hand_pose = s.hand_pose;
         self.hand_target = s.hand_target;
         self.held = s.held.clone();
+        self.clearing = s.clearing.clone();
         self.time = s.time;
         self.steps = s.steps;
         self.prev_tcp = self.tcp_pose();

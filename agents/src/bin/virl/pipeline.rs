@@ -25,6 +25,11 @@ use crate::Report;
 /// The total-variation weight of the onion pipeline's cloned actions, m (README, `denoise`).
 const ONION_DENOISE_M: f64 = 0.001;
 
+/// The corrective noise of the onion pipeline's cloning, m (README, `corrective_noise`: across
+/// four sets of ten networks it completes 88 % of the held-out episodes in hand mode against
+/// 80 %, at 5 points less LBA on new seeds and 10 on the other subject).
+const ONION_CORRECTIVE_NOISE_M: f64 = 0.003;
+
 /// The onion pipeline's cloned networks, acting by their mean action (README, `ensemble`: one
 /// network's completion depends on its seed from 13 % to 70 %).
 const ONION_ENSEMBLE: usize = 10;
@@ -278,7 +283,8 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
     // hand calibrated to the grasp point; on onions the actions learnt denoised by 1 mm of total
     // variation, measured ahead on LBA and completion (on pouring it loses bottles), an
-    // ensemble of networks, and the good tray's quadrants while an unblemished onion is held;
+    // ensemble of networks, the good tray's quadrants while an unblemished onion is held, and
+    // corrective noise;
     // on pouring the perceived fill as a third extra and the held bottle
     // as the end effector while held), LBA held out.
     let bc_config = d("models/bc_config.json");
@@ -290,6 +296,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         bc_settings["ensemble"] = json!(ONION_ENSEMBLE);
         bc_settings["tray"] = json!(true);
         bc_settings["tray_unblemished"] = json!(true);
+        bc_settings["corrective_noise"] = json!(ONION_CORRECTIVE_NOISE_M);
     } else {
         bc_settings["fill"] = json!(true);
         bc_settings["held_object"] = json!(true);
@@ -524,8 +531,9 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     r += "The imitation stage is behaviour cloning with the previous action and the perceived grip as Markov extras, the perceived hand calibrated to the grasp point";
     if task == "onion" {
         r += &format!(
-            ", the actions learnt denoised by a total variation of λ {} mm, the inputs as perceived, the onions perceived in each quadrant of the good tray as an extra while an onion seen unblemished is held, {} networks (seeds S to S + {}) acting by their mean action",
+            ", the actions learnt denoised by a total variation of λ {} mm, the inputs as perceived, the onions perceived in each quadrant of the good tray as an extra while an onion seen unblemished is held, corrective noise of {} mm (each pair's last step δ further, its action a − δ), {} networks (seeds S to S + {}) acting by their mean action",
             ONION_DENOISE_M * 1e3,
+            ONION_CORRECTIVE_NOISE_M * 1e3,
             ONION_ENSEMBLE,
             ONION_ENSEMBLE - 1
         );
