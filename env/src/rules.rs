@@ -16,8 +16,8 @@ pub struct TaskRules {
     /// A held object is released above the bin when the TCP is in its footprint and at most this
     /// high above its rim, m (0.3).
     pub bin_release_height: f64,
-    /// A held onion is released in the good tray when the TCP is in its footprint and at most
-    /// this high above its floor, m (0.12).
+    /// A held onion is released in the good tray when the TCP and the onion are in its
+    /// footprint and the TCP at most this high above its floor, m (0.12).
     pub tray_release_height: f64,
     /// A held object is released (in the bin or the tray) only while it moves slower than this,
     /// m/s (0.25): it is placed or dropped, not thrown (a bin 26 cm wide does not keep an object
