@@ -23,9 +23,9 @@ use crate::{Error, Result};
 const CATCH_UP_SPEED: f64 = 0.5;
 
 /// An object released by the arm's gripper goes through the arm until no arm collider is within
-/// this distance of it, m (the grasp assist holds an object where it was caught, inside the
-/// fingers' shapes; released there, the solver would leave it pinned in the gripper, which then
-/// dragged it along).
+/// this distance of it, m (the grasp assist holds an object where it was caught, and a held
+/// object lagging the TCP sits partly inside the gripper's shapes; released there, the solver
+/// left it pinned in the gripper, which then dragged it along).
 pub const RELEASE_CLEARANCE: f64 = 0.005;
 
 #[derive(Clone, Debug)]
