@@ -1009,10 +1009,11 @@ fn train_one(
             optim.load(&optim_path).map_err(|e| Error::file(&optim_path, format!("not an optimiser state: {e:?}")))?;
         state = saved;
     }
-    let rows = |x: &[f32], idx: &[usize], d: usize| -> Tensor<2> {
-        let v: Vec<f32> = idx.iter().flat_map(|&i| x[i * d..(i + 1) * d].iter().copied()).collect();
-        Tensor::from_data(TensorData::new(v, [idx.len(), d]), device)
+    let tensor = |v: Vec<f32>, d: usize| -> Tensor<2> {
+        let n = v.len() / d;
+        Tensor::from_data(TensorData::new(v, [n, d]), device)
     };
+    let rows = |x: &[f32], idx: &[usize], d: usize| tensor(gather(x, idx, d), d);
     let val_idx: Vec<usize> = (0..val.len()).collect();
     let mut shuffle = StdRng::seed_from_u64(seed ^ 0xbc);
     let mut idx: Vec<usize> = (0..train.len()).collect();
@@ -1033,15 +1034,11 @@ fn train_one(
         // uninterrupted run's.
         let mut noise = StdRng::seed_from_u64(seed ^ 0x9a0e ^ ((state.epochs as u64) << 20));
         for chunk in idx.chunks(cfg.batch_size.max(1)) {
-            let (x, y) = if cfg.corrective_noise > 0.0 {
-                let (x, y) = augment(&xt, &yt, chunk, dim, &train, &input, &output, cfg, &mut noise);
-                (
-                    Tensor::from_data(TensorData::new(x, [chunk.len(), dim]), device),
-                    Tensor::from_data(TensorData::new(y, [chunk.len(), 3]), device),
-                )
-            } else {
-                (rows(&xt, chunk, dim), rows(&yt, chunk, 3))
-            };
+            let (mut x, mut y) = (gather(&xt, chunk, dim), gather(&yt, chunk, 3));
+            if cfg.corrective_noise > 0.0 {
+                augment(&mut x, &mut y, chunk, dim, &train, &input, &output, cfg, &mut noise);
+            }
+            let (x, y) = (tensor(x, dim), tensor(y, 3));
             let loss = (net.mean(x) - y).powi_scalar(2).mean();
             let grads = GradientsParams::from_grads(loss.backward(), &net);
             net = optim.step(cfg.learning_rate, net, grads);
@@ -1065,12 +1062,17 @@ fn train_one(
     Ok((BcPolicy { net: best, snapshot, input, output, extras, members: Vec::new() }, state.curve))
 }
 
-/// One minibatch's normalised inputs and targets with the corrective noise
-/// ([`BcConfig::corrective_noise`]).
+/// Rows `idx` of `x` (rows of `d` features), in that order.
+fn gather(x: &[f32], idx: &[usize], d: usize) -> Vec<f32> {
+    idx.iter().flat_map(|&i| x[i * d..(i + 1) * d].iter().copied()).collect()
+}
+
+/// Adds the corrective noise ([`BcConfig::corrective_noise`]) to one minibatch's normalised
+/// inputs `x` and targets `y`, rows of the training pairs `chunk`.
 #[allow(clippy::too_many_arguments)]
 fn augment(
-    xt: &[f32],
-    yt: &[f32],
+    x: &mut [f32],
+    y: &mut [f32],
     chunk: &[usize],
     dim: usize,
     train: &Pairs,
@@ -1078,9 +1080,7 @@ fn augment(
     output: &Normalizer,
     cfg: &BcConfig,
     noise: &mut StdRng,
-) -> (Vec<f32>, Vec<f32>) {
-    let mut x: Vec<f32> = chunk.iter().flat_map(|&i| xt[i * dim..(i + 1) * dim].iter().copied()).collect();
-    let mut y: Vec<f32> = chunk.iter().flat_map(|&i| yt[i * 3..(i + 1) * 3].iter().copied()).collect();
+) {
     for (r, &i) in chunk.iter().enumerate() {
         let (row, target) = (&mut x[r * dim..(r + 1) * dim], &mut y[r * 3..(r + 1) * 3]);
         // The last step went δ further than it did (the previous action a′ + δ), so the end
@@ -1099,7 +1099,6 @@ fn augment(
             target[j] -= (d / output.std[j]) as f32;
         }
     }
-    (x, y)
 }
 
 fn save_checkpoint(
@@ -1407,7 +1406,11 @@ mod tests {
         let mut yt: Vec<f32> = p.actions.iter().flatten().map(|v| *v as f32).collect();
         input.apply(&mut xt);
         output.apply(&mut yt);
-        let draw = |seed| augment(&xt, &yt, &[0, 1], dim, &p, &input, &output, &cfg, &mut StdRng::seed_from_u64(seed));
+        let draw = |seed| {
+            let (mut x, mut y) = (xt.clone(), yt.clone());
+            augment(&mut x, &mut y, &[0, 1], dim, &p, &input, &output, &cfg, &mut StdRng::seed_from_u64(seed));
+            (x, y)
+        };
         let (x, y) = draw(3);
         // Back in metres: the offsets of the end effector, the previous action and the target.
         let moved = |r: usize, c: usize| (x[r * dim + c] - xt[r * dim + c]) as f64 * input.std[c];

@@ -247,11 +247,11 @@ impl Scene {
             })
         };
         let clear: Vec<usize> = self.clearing.iter().copied().filter(|&i| !near(i)).collect();
-        for i in clear {
+        for &i in &clear {
             let collider = self.objects[i].collider;
             self.world.colliders[collider].set_collision_groups(object_groups());
-            self.clearing.retain(|&k| k != i);
         }
+        self.clearing.retain(|k| !clear.contains(k));
     }
 
     /// Where a held object goes this step when the grip takes it towards `target`: it turns as
