@@ -51,17 +51,26 @@ pub fn keep_freed_memory() {
     }
 }
 
+/// A feature whose standard deviation is below this is constant to [`Normalizer::fit`].
+pub const CONSTANT_STD: f64 = 1e-6;
+
 /// Per-feature mean and standard deviation, saved beside a model.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Normalizer {
     /// Mean of each feature.
     pub mean: Vec<f64>,
-    /// Standard deviation of each feature (at least 1e-6).
+    /// Standard deviation of each feature; 1 for a feature constant in the data fitted to
+    /// ([`Normalizer::fit`]).
     pub std: Vec<f64>,
 }
 
 impl Normalizer {
-    /// Fits to rows of `dim` features (`data.len()` a multiple of `dim`).
+    /// Fits to rows of `dim` features (`data.len()` a multiple of `dim`). A feature whose
+    /// deviation is below [`CONSTANT_STD`] is constant in the data and is only centred (scale 1,
+    /// as scikit-learn's `StandardScaler` does): dividing by its near-zero deviation made any
+    /// value it takes later, unseen in training, a million standard deviations out, which
+    /// saturated a network's first layer (a cloned onion policy seeing an onion in a quadrant of
+    /// the tray where the demonstrator never put one carried its onion off in a straight line).
     pub fn fit(data: &[f32], dim: usize) -> Normalizer {
         let n = (data.len() / dim.max(1)).max(1) as f64;
         let mut mean = vec![0.0; dim];
@@ -76,7 +85,8 @@ impl Normalizer {
                 *s += (*v as f64 - m).powi(2) / n;
             }
         }
-        Normalizer { mean, std: var.into_iter().map(|v| v.sqrt().max(1e-6)).collect() }
+        let std = var.into_iter().map(f64::sqrt).map(|s| if s < CONSTANT_STD { 1.0 } else { s }).collect();
+        Normalizer { mean, std }
     }
 
     /// Whether it has `dim` features with finite means and finite, positive deviations (a
@@ -432,5 +442,25 @@ impl Mlp {
             let h = layer.forward(h);
             if i < last { self.relu.forward(h) } else { h }
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_feature_constant_in_the_data_is_centred_but_not_scaled() {
+        // Two features: one varying, one always 0 (a tray quadrant the demonstrator never used).
+        let data = [1.0f32, 0.0, 3.0, 0.0, 5.0, 0.0];
+        let n = Normalizer::fit(&data, 2);
+        assert_eq!(n.mean, vec![3.0, 0.0]);
+        assert!((n.std[0] - (8.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert_eq!(n.std[1], 1.0);
+        assert!(n.fits(2));
+        // A value the constant feature never took stays at its own scale.
+        let mut row = [3.0f32, 1.0];
+        n.apply(&mut row);
+        assert_eq!(row, [0.0, 1.0]);
     }
 }

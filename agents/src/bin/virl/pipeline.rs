@@ -30,6 +30,15 @@ const ONION_DENOISE_M: f64 = 0.001;
 /// 80 %, at 5 points less LBA on new seeds and 10 on the other subject).
 const ONION_CORRECTIVE_NOISE_M: f64 = 0.003;
 
+/// The onion pipeline's training demonstrations also hold half as many episodes again with the
+/// belt at this speed, m/s (the scene's default is 0.05), seeds from S + [`ONION_FAST_SEED`]
+/// (README, the pipeline: the arm, slower than the hand, reaches the last onion further down
+/// the belt than the demonstrator did; with these episodes the cloned policy completes 77–93 %
+/// of the episodes in arm mode instead of 43–83 %).
+const ONION_FAST_BELT_MPS: f64 = 0.055;
+/// The seed offset of the onion pipeline's faster-belt training episodes.
+const ONION_FAST_SEED: u64 = 300;
+
 /// The onion pipeline's cloned networks, acting by their mean action (README, `ensemble`: one
 /// network's completion depends on its seed from 13 % to 70 %).
 const ONION_ENSEMBLE: usize = 10;
@@ -165,57 +174,70 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     let num = |v: usize| v.to_string();
     let seed_plus = |k: u64| seed.wrapping_add(k).to_string();
 
-    // 1. Demonstrations: subject 1 for training; new seeds of subject 1 and subject 2 held out.
-    let demos = stage(
-        &out,
-        "demos",
-        1,
-        n,
-        &[
-            line(&[
-                "demos",
-                "--task",
-                task,
-                "--episodes",
-                &num(b.train_episodes),
-                "--seed",
-                &seed_plus(0),
-                "--out",
-                &s(&d("demos/train")),
-                "--force",
-                "--json",
-            ]),
-            line(&[
-                "demos",
-                "--task",
-                task,
-                "--episodes",
-                &num(b.test_episodes),
-                "--seed",
-                &seed_plus(10_000),
-                "--out",
-                &s(&d("demos/test")),
-                "--force",
-                "--json",
-            ]),
-            line(&[
-                "demos",
-                "--task",
-                task,
-                "--episodes",
-                &num(b.test_episodes),
-                "--seed",
-                &seed_plus(20_000),
-                "--subject",
-                "2",
-                "--out",
-                &s(&d("demos/subject2")),
-                "--force",
-                "--json",
-            ]),
-        ],
-        &mut walls,
-    )?;
+    // 1. Demonstrations: subject 1 for training (on onions also on a faster belt); new seeds
+    // of subject 1 and subject 2 held out.
+    let fast_belt = format!("conveyor.speed={ONION_FAST_BELT_MPS}");
+    let mut demo_lines = vec![
+        line(&[
+            "demos",
+            "--task",
+            task,
+            "--episodes",
+            &num(b.train_episodes),
+            "--seed",
+            &seed_plus(0),
+            "--out",
+            &s(&d("demos/train")),
+            "--force",
+            "--json",
+        ]),
+        line(&[
+            "demos",
+            "--task",
+            task,
+            "--episodes",
+            &num(b.test_episodes),
+            "--seed",
+            &seed_plus(10_000),
+            "--out",
+            &s(&d("demos/test")),
+            "--force",
+            "--json",
+        ]),
+        line(&[
+            "demos",
+            "--task",
+            task,
+            "--episodes",
+            &num(b.test_episodes),
+            "--seed",
+            &seed_plus(20_000),
+            "--subject",
+            "2",
+            "--out",
+            &s(&d("demos/subject2")),
+            "--force",
+            "--json",
+        ]),
+    ];
+    if kind == virl_scenes::SceneKind::Onion {
+        demo_lines.push(line(&[
+            "demos",
+            "--task",
+            task,
+            "--episodes",
+            &num(b.train_episodes / 2),
+            "--seed",
+            &seed_plus(ONION_FAST_SEED),
+            "--set",
+            &fast_belt,
+            "--out",
+            &s(&d("demos/train")),
+            "--append",
+            "--json",
+        ]));
+    }
+    let demos = stage(&out, "demos", 1, n, &demo_lines, &mut walls)?;
 
     // 2. In-fill: train on the training episodes, fill every folder.
     let mut train_infill = line(&[
@@ -445,7 +467,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         "lba": lba,
         "infill": infill[0],
         "mapper": mapper[1],
-        "demos": {"train": demos[0], "test": demos[1], "subject2": demos[2]},
+        "demos": {"train": demos[0], "test": demos[1], "subject2": demos[2], "train_fast_belt": demos.get(3)},
         "stages": stages,
         "wall_s": start.elapsed().as_secs_f64(),
     });
@@ -509,10 +531,20 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     let mut r =
         format!("# virl pipeline: {task}{}\n\n", if m["quick"].as_bool() == Some(true) { " (quick)" } else { "" });
     r += &format!(
-        "Seed {}. Demonstrations: {} training episodes of subject 1 (seeds from {}), {} held-out episodes of subject 1 on new seeds and {} of subject 2. FK network: {} samples, at most {} epochs. Rollouts: {} episodes per controller on seeds from {}. Baseline: {baseline}. Wall time {:.0} s.\n\n",
+        "Seed {}. Demonstrations: {} training episodes of subject 1 (seeds from {}){}, {} held-out episodes of subject 1 on new seeds and {} of subject 2. FK network: {} samples, at most {} epochs. Rollouts: {} episodes per controller on seeds from {}. Baseline: {baseline}. Wall time {:.0} s.\n\n",
         m["seed"],
         b.train_episodes,
         m["seed"],
+        if task == "onion" {
+            format!(
+                " and {} more with the belt at {} cm/s (seeds from {} + {ONION_FAST_SEED})",
+                b.train_episodes / 2,
+                100.0 * ONION_FAST_BELT_MPS,
+                m["seed"]
+            )
+        } else {
+            String::new()
+        },
         b.test_episodes,
         b.test_episodes,
         b.fk_samples,
