@@ -176,66 +176,27 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
 
     // 1. Demonstrations: subject 1 for training (on onions also on a faster belt); new seeds
     // of subject 1 and subject 2 held out.
-    let fast_belt = format!("conveyor.speed={ONION_FAST_BELT_MPS}");
+    // `virl demos` of `episodes` from seed S + `from` into `folder`, with `extra` options.
+    let record = |episodes: usize, from: u64, folder: &str, extra: &[&str]| {
+        let (episodes, from, folder) = (num(episodes), seed_plus(from), s(&d(folder)));
+        let mut l = line(&["demos", "--task", task, "--episodes", &episodes, "--seed", &from, "--out", &folder]);
+        l.extend(extra.iter().map(|e| e.to_string()));
+        l.push("--json".to_string());
+        l
+    };
     let mut demo_lines = vec![
-        line(&[
-            "demos",
-            "--task",
-            task,
-            "--episodes",
-            &num(b.train_episodes),
-            "--seed",
-            &seed_plus(0),
-            "--out",
-            &s(&d("demos/train")),
-            "--force",
-            "--json",
-        ]),
-        line(&[
-            "demos",
-            "--task",
-            task,
-            "--episodes",
-            &num(b.test_episodes),
-            "--seed",
-            &seed_plus(10_000),
-            "--out",
-            &s(&d("demos/test")),
-            "--force",
-            "--json",
-        ]),
-        line(&[
-            "demos",
-            "--task",
-            task,
-            "--episodes",
-            &num(b.test_episodes),
-            "--seed",
-            &seed_plus(20_000),
-            "--subject",
-            "2",
-            "--out",
-            &s(&d("demos/subject2")),
-            "--force",
-            "--json",
-        ]),
+        record(b.train_episodes, 0, "demos/train", &["--force"]),
+        record(b.test_episodes, 10_000, "demos/test", &["--force"]),
+        record(b.test_episodes, 20_000, "demos/subject2", &["--subject", "2", "--force"]),
     ];
     if kind == virl_scenes::SceneKind::Onion {
-        demo_lines.push(line(&[
-            "demos",
-            "--task",
-            task,
-            "--episodes",
-            &num(b.train_episodes / 2),
-            "--seed",
-            &seed_plus(ONION_FAST_SEED),
-            "--set",
-            &fast_belt,
-            "--out",
-            &s(&d("demos/train")),
-            "--append",
-            "--json",
-        ]));
+        let fast_belt = format!("conveyor.speed={ONION_FAST_BELT_MPS}");
+        demo_lines.push(record(
+            b.train_episodes / 2,
+            ONION_FAST_SEED,
+            "demos/train",
+            &["--set", &fast_belt, "--append"],
+        ));
     }
     let demos = stage(&out, "demos", 1, n, &demo_lines, &mut walls)?;
 
