@@ -110,7 +110,9 @@ fn s(p: &Path) -> String {
 }
 
 /// One stage: runs `commands` (each a `virl` command line, without `virl`) unless its marker
-/// exists; returns the reports, one per command.
+/// exists, for as many commands, and is no older than the previous stage's (a stage run again,
+/// say with other commands, makes the ones after it run again too, as `make` would); returns
+/// the reports, one per command.
 fn stage(
     out: &Path,
     name: &str,
@@ -120,7 +122,13 @@ fn stage(
     walls: &mut Vec<(String, f64)>,
 ) -> Result<Vec<Value>> {
     let marker = out.join("stages").join(format!("{name}.json"));
-    if let Ok(text) = std::fs::read_to_string(&marker)
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    let after_previous = walls.last().is_none_or(|(previous, _)| {
+        let previous = out.join("stages").join(format!("{previous}.json"));
+        matches!((modified(&marker), modified(&previous)), (Some(a), Some(b)) if a >= b)
+    });
+    if after_previous
+        && let Ok(text) = std::fs::read_to_string(&marker)
         && let Ok(v) = serde_json::from_str::<Value>(&text)
         && let (Some(reports), Some(wall)) = (v["reports"].as_array(), v["wall_s"].as_f64())
         && reports.len() == commands.len()
@@ -175,8 +183,8 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     let seed_plus = |k: u64| seed.wrapping_add(k).to_string();
 
     // 1. Demonstrations: subject 1 for training (on onions also on a faster belt); new seeds
-    // of subject 1 and subject 2 held out.
-    // `virl demos` of `episodes` from seed S + `from` into `folder`, with `extra` options.
+    // of subject 1 and subject 2 held out. `record`: `virl demos` of `episodes` from seed
+    // S + `from` into `folder`, with `extra` options.
     let record = |episodes: usize, from: u64, folder: &str, extra: &[&str]| {
         let (episodes, from, folder) = (num(episodes), seed_plus(from), s(&d(folder)));
         let mut l = line(&["demos", "--task", task, "--episodes", &episodes, "--seed", &from, "--out", &folder]);
@@ -496,7 +504,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
         m["seed"],
         b.train_episodes,
         m["seed"],
-        if task == "onion" {
+        if !m["demos"]["train_fast_belt"].is_null() {
             format!(
                 " and {} more with the belt at {} cm/s (seeds from {} + {ONION_FAST_SEED})",
                 b.train_episodes / 2,
@@ -554,7 +562,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     }
     r += &format!(
         "\n## Arm rollouts (the paper's Table {}), per object, mean ± std\n\nThe simulated expert's actions, the same for every controller:\n\n",
-        if task == "onion" { 5 } else { 6 }
+        if !m["demos"]["train_fast_belt"].is_null() { 5 } else { 6 }
     );
     r += &rollout_table(&m["controllers"]);
     r += "\nJoint angles of the first episode, per controller, beside the human's arm angles: `figures/joints_expert.png`.\n\n![joint angles](figures/joints_expert.png)\n\nThe cloned policy's actions";
