@@ -52,6 +52,7 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
         "models/policy/bc.json",
         "models/birl/birl.json",
         "stages/rollouts.json",
+        "figures/infill_sweep/sweep.png",
     ] {
         assert!(out.join(f).is_file(), "missing {f}");
     }
@@ -73,8 +74,16 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
     assert!(birl["lba"].as_f64().unwrap() > birl["majority_lba"].as_f64().unwrap() + 0.1, "{birl}");
     assert_eq!(birl["algo"], "birl", "{birl}");
     let stages = m["stages"].as_object().unwrap();
-    for s in ["demos", "infill", "imitation", "mapper", "rollouts", "report"] {
+    for s in ["demos", "infill", "imitation", "mapper", "rollouts", "sweep", "report"] {
         assert!(stages.contains_key(s), "{stages:?}");
+    }
+    // The in-fill sweep: every grid point scored, the LSTMs' errors finite and positive once
+    // frames are missed.
+    let points = m["infill_sweep"]["points"].as_array().unwrap();
+    assert_eq!(points.len(), 6 * 3 * 5, "{points:?}");
+    for p in points.iter().filter(|p| p["rate"].as_f64().unwrap() > 0.0 && p["method"] == "lstm_offline") {
+        let e = p["rmse"].as_f64().unwrap_or(f64::NAN);
+        assert!(e > 0.0 && e < 0.5, "{p}");
     }
     // Each controller's recording has its scene under its own root, to be played side by side.
     for c in ["mapper", "rrt"] {
@@ -97,12 +106,14 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
     }
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("Table 2") && report.contains("Table 5") && report.contains("30.87"), "{report}");
-    // Interrupted after the mapper stage: the rerun skips the first four and redoes the rollouts,
-    // to the same numbers.
+    // Interrupted after the mapper stage: the rerun skips the first four and redoes the rollouts
+    // (and the sweep after them), to the same numbers.
     std::fs::remove_file(out.join("stages/rollouts.json")).unwrap();
     let stderr = pipeline("onion", &out);
     assert_eq!(stderr.matches("done before").count(), 4, "{stderr}");
-    assert_eq!(metrics(&out)["controllers"], m["controllers"]);
+    let again = metrics(&out);
+    assert_eq!(again["controllers"], m["controllers"]);
+    assert_eq!(again["infill_sweep"]["points"], m["infill_sweep"]["points"]);
 }
 
 #[test]

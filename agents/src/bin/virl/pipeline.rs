@@ -33,9 +33,10 @@ const ONION_CORRECTIVE_NOISE_M: f64 = 0.003;
 /// The onion pipeline's training demonstrations also hold half as many episodes again with the
 /// belt at this speed, m/s (the scene's default is 0.05), seeds from S + [`ONION_FAST_SEED`]
 /// (README, the pipeline: the arm, slower than the hand, reaches the last onion further down
-/// the belt than the demonstrator did; with these episodes the cloned policy completes 77–93 %
-/// of the episodes in arm mode instead of 43–83 %).
-const ONION_FAST_BELT_MPS: f64 = 0.055;
+/// the belt than the demonstrator did; with these episodes the cloned policy of the seed-0 run
+/// from scratch completes 80–97 % of five sets of 30 arm-mode episodes, 86.7 % in all, against
+/// 43–83 % for networks cloned without them).
+const ONION_FAST_BELT_MPS: f64 = 0.06;
 /// The seed offset of the onion pipeline's faster-belt training episodes.
 const ONION_FAST_SEED: u64 = 300;
 
@@ -177,7 +178,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         virl_scenes::SceneKind::Pour => ("lbr_iisy", "rrt-connect"),
     };
     let d = |p: &str| out.join(p);
-    let n = 6;
+    let n = 7;
     let mut walls = Vec::new();
     let num = |v: usize| v.to_string();
     let seed_plus = |k: u64| seed.wrapping_add(k).to_string();
@@ -415,8 +416,33 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     };
     let rollouts = stage(&out, "rollouts", 5, n, &[rollout("expert"), rollout("policy")], &mut walls)?;
 
-    // 6. The report.
-    eprintln!("stage 6/{n} report");
+    // 6. The in-fill sweep: the keypoint in-fill's error against the detector's miss rate and
+    // burst length, on the in-fill's test episodes of the training folder (held out of its
+    // training), through the trained networks.
+    let sweep = stage(
+        &out,
+        "sweep",
+        6,
+        n,
+        &[line(&[
+            "infill",
+            "sweep",
+            "--demos",
+            &s(&d("demos/train")),
+            "--model",
+            &s(&d("models/infill")),
+            "--out",
+            &s(&d("figures/infill_sweep")),
+            "--seed",
+            &seed_plus(0),
+            "--force",
+            "--json",
+        ])],
+        &mut walls,
+    )?;
+
+    // 7. The report.
+    eprintln!("stage 7/{n} report");
     let t = Instant::now();
     let tables = std::fs::read_to_string(d("models/infill/tables.md")).unwrap_or_else(|_| "(no tables)".into());
     let at = |i: usize| imitation.get(i).cloned().unwrap_or(Value::Null);
@@ -435,6 +461,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         "policy_controllers": rollouts[1]["controllers"],
         "lba": lba,
         "infill": infill[0],
+        "infill_sweep": sweep[0],
         "mapper": mapper[1],
         "demos": {"train": demos[0], "test": demos[1], "subject2": demos[2], "train_fast_belt": demos.get(3)},
         "stages": stages,
@@ -523,11 +550,12 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
         m["wall_s"].as_f64().unwrap_or(0.0),
     );
     r += "## Stages\n\n| stage | wall time (s) |\n| --- | --- |\n";
-    for k in ["demos", "infill", "imitation", "mapper", "rollouts", "report"] {
+    for k in ["demos", "infill", "imitation", "mapper", "rollouts", "sweep", "report"] {
         r += &format!("| {k} | {:.1} |\n", m["stages"][k].as_f64().unwrap_or(0.0));
     }
     r += "\n## In-fill (the paper's Tables 2 and 4)\n\n";
     r += infill_tables.trim();
+    r += &sweep_markdown(&m["infill_sweep"]);
     r += "\n\n## Imitation: LBA (the paper: Visual IRL 90.4 %, MAP-BIRL 83.3 %)\n\n";
     r += "The imitation stage is behaviour cloning with the previous action and the perceived grip as Markov extras, the perceived hand calibrated to the grasp point";
     if task == "onion" {
@@ -579,6 +607,51 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     }
     r += "\nHere the baselines plan every 100 ms towards the policy's next target and take the straight joint motion when it is free; see the README (arm rollouts) for what that means for the comparison.\n\n";
     r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), the FK network (`fk/`, with its loss curve `fk_loss.png`).
-- `figures/`: the joint angles over time of each controller's first rollout episode, beside the human's arm angles in the same episode (the paper's trajectory figure). Not drawn yet: the in-fill sweep.\n- `recordings/`: the first rollout episode of each controller (`expert-<controller>.rrd`, `policy-<controller>.rrd`) and the human demonstrating that episode (`expert-human.rrd`: the skeleton, the keypoints the camera saw and missed, the scene); open one with `rerun FILE`, or all together, `rerun recordings/*.rrd`, to play them side by side in one recording (the human 2 m before the first controller, the controllers 2 m apart, the cloned policy's row 2.5 m behind the expert's, the joint angles of all in one plot; align on the `sim_time` timeline).\n- `stages/`: each stage's commands and reports.\n";
+- `figures/`: the joint angles over time of each controller's first rollout episode, beside the human's arm angles in the same episode (the paper's trajectory figure); `infill_sweep/`: the in-fill sweep (`sweep.png`, `sweep.json`).\n- `recordings/`: the first rollout episode of each controller (`expert-<controller>.rrd`, `policy-<controller>.rrd`) and the human demonstrating that episode (`expert-human.rrd`: the skeleton, the keypoints the camera saw and missed, the scene); open one with `rerun FILE`, or all together, `rerun recordings/*.rrd`, to play them side by side in one recording (the human 2 m before the first controller, the controllers 2 m apart, the cloned policy's row 2.5 m behind the expert's, the joint angles of all in one plot; align on the `sim_time` timeline).\n- `stages/`: each stage's commands and reports.\n";
+    r
+}
+
+/// The in-fill sweep's part of the report: the figure and its points at 30 % missed.
+fn sweep_markdown(v: &Value) -> String {
+    let Some(points) = v["points"].as_array() else {
+        return String::new();
+    };
+    let noise = v["detector_noise_m"].as_array().map_or("–".to_string(), |n| {
+        n.iter().map(|x| x.as_f64().map_or("–".into(), |x| format!("{:.1}", 1e3 * x))).collect::<Vec<_>>().join(" / ")
+    });
+    let mut r = format!(
+        "\n\n### In-fill against the miss rate and burst length\n\nThe detector replaced by a controlled one on the in-fill's {} test episodes (each keypoint's true position plus Gaussian noise of the real detector's spread, {noise} mm per axis, missed in bursts of 1, 3 and 10 frames), every method scored on the missed frames, RMSE averaged over keypoints and axes (`figures/infill_sweep/sweep.png`, `sweep.json`):\n\n![in-fill sweep](figures/infill_sweep/sweep.png)\n\n",
+        v["test_episodes"]
+    );
+    let mut bursts: Vec<u64> = points.iter().filter_map(|p| p["burst"].as_u64()).collect();
+    bursts.dedup();
+    let mut methods: Vec<&str> = Vec::new();
+    for p in points {
+        if let Some(m) = p["method"].as_str()
+            && !methods.contains(&m)
+        {
+            methods.push(m);
+        }
+    }
+    r += "| method, 30 % missed |";
+    for b in &bursts {
+        r += &format!(" bursts of {b} (mm) |");
+    }
+    r += &format!("\n| --- |{}\n", " --- |".repeat(bursts.len()));
+    for m in methods {
+        r += &format!("| {m} |");
+        for b in &bursts {
+            let at = points.iter().find(|p| {
+                p["method"] == m
+                    && p["burst"].as_u64() == Some(*b)
+                    && p["rate"].as_f64().is_some_and(|x| (x - 0.3).abs() < 1e-9)
+            });
+            r += &match at.and_then(|p| p["rmse"].as_f64()) {
+                Some(e) => format!(" {:.1} |", 1e3 * e),
+                None => " – |".to_string(),
+            };
+        }
+        r += "\n";
+    }
     r
 }
