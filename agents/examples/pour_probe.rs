@@ -8,7 +8,8 @@
 //! arm mode through the mapper with that FK network (`PROBE_SETTLE=N`: each step waits up to N
 //! more control periods for the arm); `PROBE_FLING=1` prints every object
 //! moving faster than 1.5 m/s above the floor; `PROBE_INPUT=1` prints the policy's input every step; `PROBE_OBJ=K` object K's position, speed
-//! and region every step.
+//! and region every step; `PROBE_PREV_TOOL=1` gives the policy, as its previous action, how the end
+//! effector it sees moved (the tool's own motion, lag included) instead of `bc::previous_action`.
 //!
 //! ```text
 //! cargo run --release -p virl-agents --example pour_probe -- HELD_OUT_DIR MODEL_DIR [EPISODES]
@@ -40,6 +41,7 @@ fn main() -> Result<()> {
     let arm = std::env::var_os("PROBE_ARM").is_some() || fk.is_some();
     let sent = std::env::var_os("PROBE_SENT").is_some();
     let fling = std::env::var_os("PROBE_FLING").is_some();
+    let prev_tool = std::env::var_os("PROBE_PREV_TOOL").is_some();
     for f in summary.files.iter().take(limit) {
         let demo = read_demo(f)?;
         let kind = virl_scenes::SceneKind::from_name(&demo.task)?;
@@ -145,6 +147,15 @@ fn main() -> Result<()> {
             for e in &step.info.events {
                 println!("  step {k:3}: {e:<28} tcp {:.3},{:.3},{:.3}", step.obs[0], step.obs[1], step.obs[2]);
             }
+            let next = if prev_tool {
+                let seen = |o: &[f64]| virl_agents::rl::bc::observed_ee(kind, policy.extras(), o);
+                match (seen(&obs), seen(&step.obs)) {
+                    (Some(a), Some(b)) => [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
+                    _ => [0.0; 3],
+                }
+            } else {
+                next
+            };
             (obs, previous) = (step.obs, next);
             if step.terminated || step.truncated {
                 println!(
