@@ -471,14 +471,15 @@ pub fn bench_learn(
     }
     let mut out = std::collections::BTreeMap::new();
     use crate::nn::train::{autodiff_grads, minibatch_grads};
-    // The training loop's path (the LSTMs' direct kernel) and, for the LSTMs, burn's autodiff
-    // on the same network.
-    let nets: [(&str, usize); 5] = [
+    // The training loop's path (the networks' direct kernels) and burn's autodiff on the same
+    // network.
+    let nets: [(&str, usize); 6] = [
         ("infill_lstm", 64),
         ("infill_lstm_autodiff", 64),
         ("object_lstm", 64),
         ("object_lstm_autodiff", 64),
         ("fk_mlp", 256),
+        ("fk_mlp_autodiff", 256),
     ];
     for (name, batch) in nets {
         let mut runs = Vec::new();
@@ -502,7 +503,8 @@ pub fn bench_learn(
                 _ => {
                     let net = MlpConfig::new(4, vec![256, 64], 3).init_seeded(seed, &d);
                     params = net.num_params();
-                    time_training(net, &fk_pool, batch, cfg, seed, &d, minibatch_grads)?
+                    let f = if name == "fk_mlp" { minibatch_grads } else { autodiff_grads };
+                    time_training(net, &fk_pool, batch, cfg, seed, &d, f)?
                 }
             };
             runs.push(r.0);

@@ -272,6 +272,7 @@ fn bench_learn_reports_the_networks_and_their_loss_goes_down() {
         ("object_lstm", 64),
         ("object_lstm_autodiff", 64),
         ("fk_mlp", 256),
+        ("fk_mlp_autodiff", 256),
     ] {
         let n = &v[net];
         assert!(n["train_samples_per_second"].as_f64().unwrap() > 0.0, "{v}");

@@ -158,7 +158,8 @@ fn samples(name: &str, tracks: &[super::data::Track], cfg: &InfillConfig, seed: 
 
 /// Trains the three networks on `split` into `out`, and scores every method on the test split.
 /// `out` must not hold a finished model unless `existing` is [`Existing::Replace`]; `resume`
-/// continues from the checkpoints in `out`. `progress(network, epoch, of)` reports epochs.
+/// continues from the checkpoints in `out`. `progress(network, epoch, of)` reports epochs (from
+/// two threads at once when the thread pool has two: the networks train side by side).
 #[allow(clippy::too_many_arguments)]
 pub fn train_all(
     split: &Split,
@@ -168,7 +169,7 @@ pub fn train_all(
     existing: Existing,
     resume: bool,
     device: &Device,
-    mut progress: impl FnMut(&str, usize, usize),
+    progress: impl Fn(&str, usize, usize) + Sync,
 ) -> Result<InfillReport> {
     cfg.validate()?;
     let summary = out.join("infill.json");
@@ -182,10 +183,8 @@ pub fn train_all(
         return Err(Error::file(out, "--resume: no checkpoint here (checkpoints/keypoints/state.json missing)"));
     }
     std::fs::create_dir_all(out).map_err(|e| Error::file(out, format!("cannot create: {e}")))?;
-    let mut trained = BTreeMap::new();
-    let mut training = BTreeMap::new();
-    let mut train_s = 0.0;
-    for (i, name) in NETS.iter().enumerate() {
+    let train_net = |i: usize| -> Result<(TrainReport, Trained)> {
+        let name = NETS[i];
         let net = net_config(name);
         let mut train = samples(name, &split.train, &cfg.infill, seed.wrapping_add(i as u64));
         let mut val = samples(name, &split.validation, &cfg.infill, seed.wrapping_add(100 + i as u64));
@@ -197,7 +196,7 @@ pub fn train_all(
         }
         let checkpoint = Checkpoint::new(&out.join("checkpoints").join(name));
         let max = cfg.max_epochs;
-        let rounds = if *name == "keypoints" { cfg.infill.feedback_rounds } else { 0 };
+        let rounds = if name == "keypoints" { cfg.infill.feedback_rounds } else { 0 };
         let stage_epochs = (cfg.max_epochs / (rounds + 1)).max(1);
         let first_epochs = if rounds > 0 { stage_epochs } else { cfg.max_epochs };
         let (mut model, mut report) = fit(
@@ -252,10 +251,20 @@ pub fn train_all(
         if virl_env::fsio::interrupted() {
             return Err(Error::file(out, "interrupted: the checkpoints are kept, --resume continues the run"));
         }
-        train_s += report.seconds;
         save_net(out, name, &net, &model, &input, &output, &report)?;
+        Ok((report, Trained { net: model, config: net, input, output }))
+    };
+    // The networks are independent: the offline one (the longest) beside the other two when the
+    // thread pool has two threads, one after the other with one. Each is the same either way.
+    let ((keypoints, objects), offline) = rayon::join(|| (train_net(0), train_net(2)), || train_net(1));
+    let mut trained = BTreeMap::new();
+    let mut training = BTreeMap::new();
+    let mut train_s = 0.0;
+    for (name, result) in NETS.iter().zip([keypoints, offline, objects]) {
+        let (report, model) = result?;
+        train_s += report.seconds;
         training.insert(name.to_string(), report);
-        trained.insert(name.to_string(), Trained { net: model, config: net, input, output });
+        trained.insert(name.to_string(), model);
     }
     let keypoints = super::score_keypoints(
         &split.test,

@@ -244,7 +244,7 @@ impl SeqRegressor {
     }
 }
 
-fn dense_of(l: &Linear) -> Result<native::Dense> {
+pub(crate) fn dense_of(l: &Linear) -> Result<native::Dense> {
     let [d_in, d_out] = l.weight.shape().dims::<2>();
     let b = match &l.bias {
         Some(b) => native::read(b)?,
@@ -261,7 +261,7 @@ fn stack_of(s: &LstmStack) -> Result<native::Stack> {
     Ok(native::Stack { first: lstm_of(&s.first)?, second: lstm_of(&s.second)? })
 }
 
-fn put_dense(grads: &mut GradientsParams, l: &Linear, g: native::Dense, device: &Device) {
+pub(crate) fn put_dense(grads: &mut GradientsParams, l: &Linear, g: native::Dense, device: &Device) {
     native::register(grads, l.weight.id, g.w, [g.d_in, g.d_out], device);
     if let Some(b) = &l.bias {
         native::register(grads, b.id, g.b, [g.d_out], device);
@@ -432,6 +432,25 @@ impl Mlp {
     /// The layers, input first (ReLU between them).
     pub fn layers(&self) -> &[Linear] {
         &self.layers
+    }
+
+    /// The mean squared error of the outputs for `rows` inputs `x` (row-major) against `y`, and
+    /// its gradients as burn's optimisers take them (tensors on `grad_device`, the training
+    /// device without autodiff), computed directly by [`native`] instead of the autodiff graph.
+    pub fn native_loss_and_grads(
+        &self,
+        x: &[f32],
+        y: &[f32],
+        rows: usize,
+        grad_device: &Device,
+    ) -> Result<(f64, GradientsParams)> {
+        let layers = self.layers.iter().map(dense_of).collect::<Result<Vec<_>>>()?;
+        let (loss, g) = native::NativeMlp { layers, activation: native::Activation::Relu }.mse_and_grads(x, y, rows)?;
+        let mut grads = GradientsParams::new();
+        for (l, g) in self.layers.iter().zip(g) {
+            put_dense(&mut grads, l, g, grad_device);
+        }
+        Ok((loss, grads))
     }
 
     /// # Shapes

@@ -8,8 +8,9 @@
 //! layer is one matrix product for every time step's input projection, one per step for the
 //! recurrence, and in the backward pass one product each for the input and recurrent weights'
 //! gradients over all steps together; the gates' functions are evaluated in vectorised loops.
-//! The products are the `gemm` crate's (the kernel burn's CPU backend also uses), always on the
-//! calling thread, so the result does not depend on the thread count.
+//! The products are the `gemm` crate's (the kernel burn's CPU backend also uses), each on one
+//! thread; a two-directional network's directions run side by side on the thread pool, each
+//! computed whole on one thread, so the result does not depend on the thread count.
 //!
 //! The weights stay burn's: [`super::SeqRegressor`] reads them into this form for a step and the
 //! gradients go back as burn [`GradientsParams`], so Adam, its state, checkpoints and files are
@@ -436,9 +437,16 @@ impl SeqNet {
             Some(_) if window >= 2 => (window / 2, window - window / 2),
             Some(_) => return Err(Error::invalid("minibatch", "a two-directional window needs two frames or more")),
         };
-        let past_tape = self.past.forward(time_major(x, batch, window, d, 0, t_past), t_past, batch);
-        let future_tape =
-            self.future.as_ref().map(|f| f.forward(time_major(x, batch, window, d, t_past, t_future), t_future, batch));
+        // The two directions are independent until the head: each runs on a thread of its own
+        // when the pool has two (every product stays on its thread, so the result is the same).
+        let (past_tape, future_tape) = rayon::join(
+            || self.past.forward(time_major(x, batch, window, d, 0, t_past), t_past, batch),
+            || {
+                self.future
+                    .as_ref()
+                    .map(|f| f.forward(time_major(x, batch, window, d, t_past, t_future), t_future, batch))
+            },
+        );
         // The head's input: the last hidden states side by side.
         let h_past = self.past.second.h;
         let h_future = self.future.as_ref().map_or(0, |f| f.second.h);
@@ -494,12 +502,103 @@ impl SeqNet {
             d_past[b * h_past..(b + 1) * h_past].copy_from_slice(&row[..h_past]);
             d_future[b * h_future..(b + 1) * h_future].copy_from_slice(&row[h_past..]);
         }
-        let g_past = self.past.backward(&past_tape, &d_past, t_past, batch);
-        let g_future = match (&self.future, &future_tape) {
-            (Some(f), Some(tape)) => Some(f.backward(tape, &d_future, t_future, batch)),
-            _ => None,
-        };
+        let (g_past, g_future) = rayon::join(
+            || self.past.backward(&past_tape, &d_past, t_past, batch),
+            || match (&self.future, &future_tape) {
+                (Some(f), Some(tape)) => Some(f.backward(tape, &d_future, t_future, batch)),
+                _ => None,
+            },
+        );
         Ok((loss / n, SeqNet { past: g_past, future: g_future, fc1: g_fc1, fc2: g_fc2, out: g_out }))
+    }
+}
+
+/// tanh to about 1e-7 absolute error, from [`exp`] (vectorises, unlike `f32::tanh`).
+#[inline(always)]
+fn tanh(x: f32) -> f32 {
+    let e = exp(-2.0 * x.abs());
+    ((1.0 - e) / (1.0 + e)).copysign(x)
+}
+
+/// The function between an MLP's layers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Activation {
+    Tanh,
+    Relu,
+}
+
+/// An MLP: linear layers with an activation between them and a linear output (tanh: the policy
+/// mean network of [`crate::rl::policy::ActorCritic`]; ReLU: [`super::Mlp`]).
+#[derive(Clone, Debug)]
+pub(crate) struct NativeMlp {
+    pub layers: Vec<Dense>,
+    pub activation: Activation,
+}
+
+impl NativeMlp {
+    /// The mean squared error of the outputs for `rows` inputs `x` against `y` (the mean over
+    /// every element of `(f(x) − y)²`), and its gradient for every layer, in order.
+    pub fn mse_and_grads(&self, x: &[f32], y: &[f32], rows: usize) -> Result<(f64, Vec<Dense>)> {
+        let (Some(first), Some(last)) = (self.layers.first(), self.layers.last()) else {
+            return Err(Error::invalid("network", "no layers"));
+        };
+        if rows == 0 || x.len() != rows * first.d_in || y.len() != rows * last.d_out {
+            return Err(Error::invalid(
+                "minibatch",
+                format!(
+                    "{} inputs and {} targets for {rows} rows of {} → {}",
+                    x.len(),
+                    y.len(),
+                    first.d_in,
+                    last.d_out
+                ),
+            ));
+        }
+        let n_layers = self.layers.len();
+        // Each layer's input: x, then the tanh of each hidden layer.
+        let mut inputs: Vec<Vec<f32>> = Vec::with_capacity(n_layers);
+        let mut h = x.to_vec();
+        for (i, l) in self.layers.iter().enumerate() {
+            let mut z = l.forward(&h, rows);
+            if i + 1 < n_layers {
+                match self.activation {
+                    Activation::Tanh => z.iter_mut().for_each(|v| *v = tanh(*v)),
+                    Activation::Relu => z.iter_mut().for_each(|v| *v = v.max(0.0)),
+                }
+            }
+            inputs.push(std::mem::replace(&mut h, z));
+        }
+        let n = (rows * last.d_out) as f64;
+        let scale = 2.0 / n as f32;
+        let mut loss = 0.0f64;
+        let mut d: Vec<f32> = h
+            .iter()
+            .zip(y)
+            .map(|(p, t)| {
+                let e = p - t;
+                loss += (e as f64) * (e as f64);
+                scale * e
+            })
+            .collect();
+        let mut grads = Vec::with_capacity(n_layers);
+        for i in (0..n_layers).rev() {
+            let (g, dx) = self.layers[i].backward(&inputs[i], &d, rows, i > 0);
+            grads.push(g);
+            if let Some(mut dx) = dx {
+                // Through the activation that made this layer's input.
+                match self.activation {
+                    Activation::Tanh => dx.iter_mut().zip(&inputs[i]).for_each(|(g, a)| *g *= 1.0 - a * a),
+                    Activation::Relu => dx.iter_mut().zip(&inputs[i]).for_each(|(g, a)| {
+                        if *a <= 0.0 {
+                            *g = 0.0
+                        }
+                    }),
+                }
+                d = dx;
+            }
+        }
+        grads.reverse();
+        Ok((loss / n, grads))
     }
 }
 
@@ -572,6 +671,41 @@ mod tests {
             grads.get::<1>(id).map(|t| t.into_data())
         };
         t.expect("a gradient for every parameter").try_to_vec::<f32>().expect("f32")
+    }
+
+    /// The vectorisable tanh is within 2e-7 of the standard library's over the range that
+    /// matters, and saturates cleanly.
+    #[test]
+    fn tanh_matches_the_standard_library() {
+        for i in -4000..=4000 {
+            let x = i as f32 * 0.0025;
+            assert!((tanh(x) - x.tanh()).abs() <= 2e-7, "tanh({x}): {} against {}", tanh(x), x.tanh());
+        }
+        assert_eq!((tanh(100.0), tanh(-100.0), tanh(0.0)), (1.0, -1.0, 0.0));
+    }
+
+    /// The ReLU MLP's direct loss and gradients equal burn's autodiff (a window of two frames
+    /// side by side, as the trainer feeds it).
+    #[test]
+    fn mlp_gradients_match_autodiff() {
+        let dev = device(6);
+        let net = crate::nn::MlpConfig::new(6, vec![9, 7], 2).init_seeded(3, &dev);
+        let d = data(2, 3, 2, 13);
+        let idx: Vec<usize> = (0..13).rev().collect();
+        let (loss_a, grads_a) = autodiff_grads(&net, &d, &idx, &dev).expect("autodiff");
+        let (loss_n, grads_n) = minibatch_grads(&net, &d, &idx, &dev).expect("direct");
+        assert!((loss_a - loss_n).abs() <= 1e-5 * loss_a.abs().max(1e-3), "loss {loss_a} vs {loss_n}");
+        assert_eq!(grads_n.len(), 2 * net.layers().len());
+        for (k, l) in net.layers().iter().enumerate() {
+            let bias = l.bias.as_ref().expect("biased layers");
+            for (id, rank) in [(l.weight.id, 2), (bias.id, 1)] {
+                let (a, n) = (values(&grads_a, id, rank), values(&grads_n, id, rank));
+                let scale = a.iter().fold(1e-4f32, |m, v| m.max(v.abs()));
+                for (i, (x, y)) in a.iter().zip(&n).enumerate() {
+                    assert!((x - y).abs() <= 1e-4 * scale, "layer {k} rank {rank} [{i}]: autodiff {x}, direct {y}");
+                }
+            }
+        }
     }
 
     /// The loss and every gradient equal burn's autodiff through the same network, one- and

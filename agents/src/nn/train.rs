@@ -120,6 +120,12 @@ impl Regressor for Mlp {
         let [b, t, d] = x.dims();
         self.forward(x.reshape([b, t * d]))
     }
+
+    /// [`Mlp::native_loss_and_grads`], a window's frames side by side.
+    fn direct_grads(&self, data: &Samples, idx: &[usize], device: &Device) -> Option<Result<(f64, GradientsParams)>> {
+        let grad_device = device.clone().without_autodiff();
+        Some(self.native_loss_and_grads(&data.x_rows(idx), &data.y_rows(idx), idx.len(), &grad_device))
+    }
 }
 
 impl RegressorConfig for MlpConfig {

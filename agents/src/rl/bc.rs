@@ -11,7 +11,7 @@
 
 use std::path::Path;
 
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::AdamConfig;
 use burn::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -912,28 +912,44 @@ struct BcLoopState {
 /// epochs done are replayed); a resumed run may set another `max_epochs` (to train on). An interrupt (Ctrl-C, SIGTERM) stops after the epoch in progress
 /// with the checkpoint kept, and is an error that says so.
 ///
-/// With `ensemble` K > 1 the networks are trained one after the other, network k from seed
-/// `seed + k` with its checkpoint in `checkpoints/member-k` (network 0 in the folder itself);
-/// the curve returned is network 0's. `progress(epochs, most)` counts the epochs of all the
-/// networks (`most`: `max_epochs` each).
+/// With `ensemble` K > 1 network k is trained from seed `seed + k` with its checkpoint in
+/// `checkpoints/member-k` (network 0 in the folder itself), the networks side by side on the
+/// thread pool's threads (each network whole on one thread, so each is the same whatever the
+/// thread count); the curve returned is network 0's. `progress(epochs, most)` counts the epochs
+/// of all the networks (`most`: `max_epochs` each).
 pub fn train_bc_with(
     episodes: &[Pairs],
     cfg: &BcConfig,
     seed: u64,
     device: &Device,
     checkpoint: Option<BcCheckpoint<'_>>,
-    mut progress: impl FnMut(usize, usize),
+    progress: impl FnMut(usize, usize) + Send,
 ) -> Result<(BcPolicy, Vec<f64>)> {
+    use rayon::prelude::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
     cfg.validate()?;
     let most = cfg.max_epochs * cfg.ensemble;
-    let (mut first, curve) = train_one(episodes, cfg, seed, device, checkpoint, &mut |e: usize| progress(e, most))?;
-    for k in 1..cfg.ensemble {
-        let dir = checkpoint.map(|c| c.dir.join(format!("member-{k}")));
-        let at = checkpoint.zip(dir.as_deref()).map(|(c, d)| BcCheckpoint { dir: d, resume: c.resume });
-        let done = k * cfg.max_epochs;
-        let (p, _) = train_one(episodes, cfg, seed.wrapping_add(k as u64), device, at, &mut |e: usize| {
-            progress(done + e, most)
-        })?;
+    let epochs: Vec<AtomicUsize> = (0..cfg.ensemble).map(|_| AtomicUsize::new(0)).collect();
+    let progress = std::sync::Mutex::new(progress);
+    let results: Vec<Result<(BcPolicy, Vec<f64>)>> = (0..cfg.ensemble)
+        .into_par_iter()
+        .map(|k| {
+            let dir = checkpoint.filter(|_| k > 0).map(|c| c.dir.join(format!("member-{k}")));
+            let at = match (&dir, checkpoint) {
+                (Some(d), Some(c)) => Some(BcCheckpoint { dir: d, resume: c.resume }),
+                _ => checkpoint,
+            };
+            train_one(episodes, cfg, seed.wrapping_add(k as u64), device, at, &mut |e: usize| {
+                epochs[k].store(e, Ordering::Relaxed);
+                let done = epochs.iter().map(|n| n.load(Ordering::Relaxed)).sum();
+                (progress.lock().unwrap_or_else(|p| p.into_inner()))(done, most);
+            })
+        })
+        .collect();
+    let mut results = results.into_iter();
+    let (mut first, curve) = results.next().expect("at least one network")?;
+    for r in results {
+        let (p, _) = r?;
         first.members.push(Member { net: p.net, snapshot: p.snapshot, input: p.input, output: p.output });
     }
     Ok((first, curve))
@@ -1015,6 +1031,7 @@ fn train_one(
     };
     let rows = |x: &[f32], idx: &[usize], d: usize| tensor(gather(x, idx, d), d);
     let val_idx: Vec<usize> = (0..val.len()).collect();
+    let grad_device = device.clone().without_autodiff();
     let mut shuffle = StdRng::seed_from_u64(seed ^ 0xbc);
     let mut idx: Vec<usize> = (0..train.len()).collect();
     // A resumed run replays the shuffles of the epochs done, so its minibatches are the
@@ -1038,9 +1055,7 @@ fn train_one(
             if cfg.corrective_noise > 0.0 {
                 augment(&mut x, &mut y, chunk, dim, &train, &input, &output, cfg, &mut noise);
             }
-            let (x, y) = (tensor(x, dim), tensor(y, 3));
-            let loss = (net.mean(x) - y).powi_scalar(2).mean();
-            let grads = GradientsParams::from_grads(loss.backward(), &net);
+            let (_, grads) = net.mean_mse_and_grads(&x, &y, chunk.len(), &grad_device)?;
             net = optim.step(cfg.learning_rate, net, grads);
         }
         let v = (net.mean(rows(&xv, &val_idx, dim)) - rows(&yv, &val_idx, 3)).powi_scalar(2).mean();

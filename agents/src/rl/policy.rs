@@ -129,6 +129,30 @@ impl ActorCritic {
 }
 
 impl ActorCritic {
+    /// The mean squared error of the policy means for `rows` observations `x` (row-major) against
+    /// `y` (the mean over every element, as `(mean(x) − y)²`), and its gradients as burn's
+    /// optimisers take them (tensors on `grad_device`, the training device without autodiff),
+    /// computed directly ([`crate::nn::native`]) instead of through the autodiff graph: a
+    /// cloning step at these sizes is mostly the graph's bookkeeping.
+    pub fn mean_mse_and_grads(
+        &self,
+        x: &[f32],
+        y: &[f32],
+        rows: usize,
+        grad_device: &Device,
+    ) -> Result<(f64, burn::optim::GradientsParams)> {
+        let layers = self.actor.iter().map(crate::nn::dense_of).collect::<Result<Vec<_>>>()?;
+        let (loss, g) = crate::nn::native::NativeMlp { layers, activation: crate::nn::native::Activation::Tanh }
+            .mse_and_grads(x, y, rows)?;
+        let mut grads = burn::optim::GradientsParams::new();
+        for (l, g) in self.actor.iter().zip(g) {
+            crate::nn::put_dense(&mut grads, l, g, grad_device);
+        }
+        Ok((loss, grads))
+    }
+}
+
+impl ActorCritic {
     /// The policy (mean network and log σ) as TRPO's flat actor, the same function in f64.
     pub fn to_flat(&self) -> Result<super::actor::FlatActor> {
         let snap = self.snapshot()?;
@@ -251,5 +275,46 @@ impl super::rollout::GaussianPolicy for Snapshot {
 
     fn log_prob(&self, obs: &[f64], action: &[f64]) -> f64 {
         Snapshot::log_prob(self, obs, action)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::optim::GradientsParams;
+
+    /// The direct gradients of the cloning loss equal burn's autodiff through the same network.
+    #[test]
+    fn direct_mean_gradients_match_autodiff() {
+        let dev = crate::nn::device(3);
+        let net = ActorCriticConfig::new(5, 3).with_hidden(vec![7, 6]).init_seeded(9, &dev);
+        let rows = 11;
+        let x: Vec<f32> = (0..rows * 5).map(|i| ((i * 13) as f32 * 0.37).sin() * 2.0).collect();
+        let y: Vec<f32> = (0..rows * 3).map(|i| ((i * 7) as f32 * 0.21).cos()).collect();
+        let tensor = |v: &[f32], d: usize| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [v.len() / d, d]), &dev);
+        let loss = (net.mean(tensor(&x, 5)) - tensor(&y, 3)).powi_scalar(2).mean();
+        let loss_a = loss.clone().into_scalar::<f32>() as f64;
+        let grads_a = GradientsParams::from_grads(loss.backward(), &net);
+        let (loss_n, grads_n) = net.mean_mse_and_grads(&x, &y, rows, &dev.clone().without_autodiff()).unwrap();
+        assert!((loss_a - loss_n).abs() <= 1e-5 * loss_a, "loss {loss_a} vs {loss_n}");
+        assert_eq!(grads_n.len(), 2 * net.actor.len());
+        let values = |g: &GradientsParams, id, rank: usize| -> Vec<f32> {
+            let t =
+                if rank == 2 { g.get::<2>(id).map(|t| t.into_data()) } else { g.get::<1>(id).map(|t| t.into_data()) };
+            t.expect("a gradient").try_to_vec::<f32>().unwrap()
+        };
+        for (k, l) in net.actor.iter().enumerate() {
+            let bias = l.bias.as_ref().expect("biased layers");
+            for (id, rank, what) in [(l.weight.id, 2, "weight"), (bias.id, 1, "bias")] {
+                let (a, n) = (values(&grads_a, id, rank), values(&grads_n, id, rank));
+                assert_eq!(a.len(), n.len());
+                let scale = a.iter().fold(1e-4f32, |m, v| m.max(v.abs()));
+                for (i, (p, q)) in a.iter().zip(&n).enumerate() {
+                    assert!((p - q).abs() <= 1e-4 * scale, "layer {k} {what}[{i}]: autodiff {p}, direct {q}");
+                }
+            }
+        }
+        // A minibatch that does not fit the network is an error, not a panic.
+        assert!(net.mean_mse_and_grads(&x[1..], &y, rows, &dev).is_err());
     }
 }

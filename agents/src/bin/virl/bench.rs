@@ -67,7 +67,7 @@ pub fn bench(args: BenchArgs) -> Result<Report> {
         Some(BenchWhat::Learn { steps, runs, threads }) => {
             let threads = virl_agents::nn::set_threads(threads)?;
             let cfg = virl_agents::bench::LearnBenchConfig { steps, runs, ..Default::default() };
-            let pb = progress_bar(5 * runs as u64, "bench learn");
+            let pb = progress_bar(6 * runs as u64, "bench learn");
             let load_before = load_average();
             let nets = virl_agents::bench::bench_learn(&cfg, &pb)?;
             pb.finish_and_clear();
@@ -87,7 +87,9 @@ pub fn bench(args: BenchArgs) -> Result<Report> {
 
 fn learn_text(value: &Value) -> String {
     let mut out = String::new();
-    for net in ["infill_lstm", "infill_lstm_autodiff", "object_lstm", "object_lstm_autodiff", "fk_mlp"] {
+    for net in
+        ["infill_lstm", "infill_lstm_autodiff", "object_lstm", "object_lstm_autodiff", "fk_mlp", "fk_mlp_autodiff"]
+    {
         let v = &value[net];
         out.push_str(&format!(
             "{net:<20} {:>10.0} samples/s (batch {}, {} params, loss {:.4} -> {:.4})\n",

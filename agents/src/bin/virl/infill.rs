@@ -113,12 +113,10 @@ pub fn infill(args: InfillArgs) -> Result<Report> {
             let device = virl_agents::nn::device(seed);
             let total = 3 * cfg.max_epochs as u64;
             let pb = progress_bar(total, "infill");
-            let mut done = 0;
             let existing = if force { Existing::Replace } else { Existing::Refuse };
             let report = train_all(&split, &cfg, seed, &out, existing, resume, &device, |name, _, _| {
-                done += 1;
                 pb.set_message(name.to_string());
-                pb.set_position(done);
+                pb.inc(1);
             })?;
             pb.finish_and_clear();
             let value = serde_json::to_value(&report)?;
@@ -195,12 +193,10 @@ fn sweep(demos: PathBuf, out: PathBuf, model: Option<PathBuf>, seed: u64, quick:
             let split = split(tracks.clone(), &cfg.split, seed)?;
             let dir = out.join("model");
             let pb = progress_bar(3 * cfg.max_epochs as u64, "infill");
-            let mut done = 0;
             let existing = if force { Existing::Replace } else { Existing::Refuse };
             train_all(&split, &cfg, seed, &dir, existing, false, &device, |name, _, _| {
-                done += 1;
                 pb.set_message(name.to_string());
-                pb.set_position(done);
+                pb.inc(1);
             })?;
             pb.finish_and_clear();
             dir
