@@ -109,33 +109,55 @@ pub fn sweep(
     offline: &Trained,
     grid: &SweepConfig,
     device: &Device,
-    mut progress: impl FnMut(usize, usize),
+    mut progress: impl FnMut(usize, usize) + Send,
 ) -> Result<Vec<SweepPoint>> {
     if grid.rates.iter().any(|r| !(0.0..=0.9).contains(r)) || grid.bursts.iter().any(|b| !(1..=100).contains(b)) {
         return Err(Error::invalid("sweep", "rates must be in [0, 0.9] and bursts in 1..=100"));
     }
     let noise = detector_noise(test);
     let mut rng = StdRng::seed_from_u64(grid.seed);
-    let mut out = Vec::new();
     let total = grid.rates.len() * grid.bursts.len();
+    // Every grid point's detector is drawn first, in order, from the one generator; the points
+    // are then scored side by side on the thread pool (each whole on one thread), so the points
+    // are the same whatever the thread count.
+    let mut runs = Vec::with_capacity(total);
     for &burst in &grid.bursts {
         for &rate in &grid.rates {
             let tracks: Vec<Track> = test.iter().map(|t| controlled(t, rate, burst, noise, &mut rng)).collect();
-            let metrics = score_keypoints(&tracks, cfg, Some(causal), Some(offline), device)?;
-            for method in METHODS {
-                let (mut sum, mut count, mut frames) = (0.0, 0usize, 0usize);
-                for xyz in metrics.get(method).into_iter().flat_map(|m| m.values()) {
-                    for a in [xyz.x, xyz.y, xyz.z] {
-                        sum += a.rmse;
-                        count += 1;
-                    }
-                    frames += xyz.x.n;
-                }
-                let rmse = (count > 0).then(|| sum / count as f64);
-                out.push(SweepPoint { rate, burst, method: method.into(), rmse, frames });
-            }
-            progress(out.len() / 5, total);
+            runs.push((rate, burst, tracks));
         }
+    }
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let progress = std::sync::Mutex::new(&mut progress);
+    let scored: Vec<Result<Vec<SweepPoint>>> = {
+        use rayon::prelude::*;
+        runs.par_iter()
+            .map(|(rate, burst, tracks)| {
+                let metrics = score_keypoints(tracks, cfg, Some(causal), Some(offline), device)?;
+                let points = METHODS
+                    .iter()
+                    .map(|method| {
+                        let (mut sum, mut count, mut frames) = (0.0, 0usize, 0usize);
+                        for xyz in metrics.get(*method).into_iter().flat_map(|m| m.values()) {
+                            for a in [xyz.x, xyz.y, xyz.z] {
+                                sum += a.rmse;
+                                count += 1;
+                            }
+                            frames += xyz.x.n;
+                        }
+                        let rmse = (count > 0).then(|| sum / count as f64);
+                        SweepPoint { rate: *rate, burst: *burst, method: method.to_string(), rmse, frames }
+                    })
+                    .collect();
+                let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                (progress.lock().unwrap_or_else(|p| p.into_inner()))(n, total);
+                Ok(points)
+            })
+            .collect()
+    };
+    let mut out = Vec::with_capacity(total * METHODS.len());
+    for points in scored {
+        out.extend(points?);
     }
     Ok(out)
 }

@@ -655,9 +655,6 @@ pub fn write_demos(
     }
     let mut folder = Folder::open(out, spec.kind.name(), existing)?;
     for e in 0..episodes {
-        if crate::fsio::interrupted() {
-            return Err(DemoError::Interrupted(out.display().to_string()));
-        }
         let s = seed.wrapping_add(e as u64);
         if let Some(file) = folder.has_seed(subject.name, s) {
             return Err(DemoError::Exists {
@@ -668,11 +665,44 @@ pub fn write_demos(
                 ),
             });
         }
-        let demo = record_episode(spec, subject, s, noise, DEMO_HORIZON)?;
-        let path = folder.add(demo)?;
-        after_episode(&path, folder.last())
-            .map_err(|message| DemoError::Io { file: path.display().to_string(), message })?;
-        progress(e + 1);
+    }
+    // Episodes are recorded a few at a time, one per core, each whole on its own thread (an
+    // episode depends only on its seed), and added to the folder in seed order: the folder is
+    // the same whatever the number of cores.
+    let batch = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 8);
+    let mut e = 0;
+    while e < episodes {
+        if crate::fsio::interrupted() {
+            return Err(DemoError::Interrupted(out.display().to_string()));
+        }
+        let n = batch.min(episodes - e);
+        let recorded: Vec<Result<Demonstration, DemoError>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = (e..e + n)
+                .map(|k| {
+                    let s = seed.wrapping_add(k as u64);
+                    (s, scope.spawn(move || record_episode(spec, subject, s, noise, DEMO_HORIZON)))
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|(s, h)| {
+                    h.join().unwrap_or_else(|_| {
+                        Err(DemoError::Invalid {
+                            file: out.display().to_string(),
+                            field: format!("seed {s}"),
+                            message: "recording the episode failed (the simulation panicked)".into(),
+                        })
+                    })
+                })
+                .collect()
+        });
+        for demo in recorded {
+            let path = folder.add(demo?)?;
+            after_episode(&path, folder.last())
+                .map_err(|message| DemoError::Io { file: path.display().to_string(), message })?;
+            e += 1;
+            progress(e);
+        }
     }
     folder.commit()
 }

@@ -428,7 +428,11 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
     {
         bail!("--record: {}: already exists (pass --force to replace it)", h.display());
     }
-    let mut out = serde_json::Map::new();
+    // Every controller is set up first (any error before a rollout starts), then the
+    // controllers run their episodes side by side on the CPU's threads: each controller's
+    // episodes are its own, so the numbers are the same whatever the thread count.
+    let bars = indicatif::MultiProgress::new();
+    let mut runs = Vec::with_capacity(args.controller.len());
     for (k, c) in args.controller.iter().enumerate() {
         let (name, controller): (&str, Box<dyn virl_env::ArmController + Send>) = match c {
             ControllerName::Dls => ("dls", Box::new(virl_env::DlsIkController::default())),
@@ -466,7 +470,7 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
                 ("mapper", Box::new(MapperController::new(fk, human)))
             }
         };
-        let pb = progress_bar(args.episodes as u64, &format!("{name} rollouts"));
+        let pb = bars.add(progress_bar(args.episodes as u64, &format!("{name} rollouts")));
         let record = args.record.as_ref().map(|f| {
             if args.controller.len() == 1 {
                 f.clone()
@@ -487,16 +491,30 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
             let y = if args.policy.is_some() { -2.5 } else { 0.0 };
             virl_agents::record::Placement { name: format!("{stem}-{name}"), offset: [2.0 * k as f64, y, 0.0] }
         });
-        let m = rollout_with(
-            &spec,
-            controller,
-            &actor,
-            args.episodes,
-            args.seed,
-            record.as_deref().map(|r| (r, placement.as_ref())),
-            args.arm_settle,
-            |d| pb.set_position(d as u64),
-        )?;
+        runs.push((name, controller, pb, record, placement));
+    }
+    let results: Vec<Result<_>> = {
+        use rayon::prelude::*;
+        runs.into_par_iter()
+            .map(|(name, controller, pb, record, placement)| {
+                let m = rollout_with(
+                    &spec,
+                    controller,
+                    &actor,
+                    args.episodes,
+                    args.seed,
+                    record.as_deref().map(|r| (r, placement.as_ref())),
+                    args.arm_settle,
+                    |d| pb.set_position(d as u64),
+                )?;
+                pb.finish_and_clear();
+                Ok((name, record, m))
+            })
+            .collect()
+    };
+    let mut out = serde_json::Map::new();
+    for result in results {
+        let (name, record, m) = result?;
         if let Some(r) = &record {
             recordings.push(r.display().to_string());
         }
@@ -512,7 +530,6 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
                 .map(|(k, j)| (j.clone(), m.first_episode.iter().map(|(t, q)| (*t, q[k].to_degrees())).collect()))
                 .collect(),
         });
-        pb.finish_and_clear();
         out.insert(name.into(), serde_json::to_value(&m)?);
     }
     // The human demonstrating the first episode (subject 1, the scene and seed the arms replay).
