@@ -131,6 +131,19 @@ fn the_infill_run_trains_scores_and_saves_the_three_networks() {
     }
     let e = train_all(&split, &cfg, 0, &out, Existing::Refuse, false, &dev, |_, _, _| {}).unwrap_err().to_string();
     assert!(e.contains("--force"), "{e}");
+    // The networks train side by side on the thread pool; on one thread, one after the other,
+    // the same networks (every metric, and the offline network's predictions, to the bit).
+    let alone = root.path().join("model_one_thread");
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let again =
+        one.install(|| train_all(&split, &cfg, 0, &alone, Existing::Refuse, false, &dev, |_, _, _| {})).unwrap();
+    assert_eq!(serde_json::to_value(&again.keypoints).unwrap(), serde_json::to_value(&report.keypoints).unwrap());
+    assert_eq!(serde_json::to_value(&again.objects).unwrap(), serde_json::to_value(&report.objects).unwrap());
+    let probe = split.test.iter().chain(&split.train).cloned().collect::<Vec<_>>();
+    let samples = virl_agents::infill::offline_samples(&probe, &cfg.infill, 5);
+    let predict = |dir: &Path| load_net(dir, "keypoints_offline", &dev).unwrap().predict(&samples, &dev).unwrap();
+    assert!(!samples.x.is_empty());
+    assert_eq!(predict(&alone), predict(&out));
     for name in ["keypoints", "keypoints_offline", "objects"] {
         load_net(&out, name, &dev).unwrap();
     }

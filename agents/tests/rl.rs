@@ -492,6 +492,10 @@ fn a_cloned_ensemble_acts_by_its_networks_mean_and_saves_resumes_and_loads_whole
     let singles: Vec<[f64; 3]> = (7..10).map(|s| train_bc(&episodes, &one, s, &dev).unwrap().0.act(&probe)).collect();
     let (ens, curve) = train_bc(&episodes, &three, 7, &dev).unwrap();
     assert_eq!(ens.members.len(), 2);
+    // The networks train side by side on the thread pool; on one thread, the same ensemble.
+    let one_thread = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let (alone, alone_curve) = one_thread.install(|| train_bc(&episodes, &three, 7, &dev)).unwrap();
+    assert_eq!((alone.act(&probe), &alone_curve), (ens.act(&probe), &curve));
     assert_eq!(curve.len(), 4);
     let mean = [0, 1, 2].map(|j| (singles[0][j] + singles[1][j] + singles[2][j]) / 3.0);
     assert_eq!(ens.act(&probe), mean);
