@@ -407,6 +407,24 @@ impl Stack {
     }
 }
 
+/// The mean squared error of `pred` against `y` (the mean over every element) and its gradient
+/// with respect to `pred`.
+fn mse(pred: &[f32], y: &[f32]) -> (f64, Vec<f32>) {
+    let n = pred.len() as f64;
+    let scale = 2.0 / n as f32;
+    let mut loss = 0.0f64;
+    let d = pred
+        .iter()
+        .zip(y)
+        .map(|(p, t)| {
+            let e = p - t;
+            loss += (e as f64) * (e as f64);
+            scale * e
+        })
+        .collect();
+    (loss / n, d)
+}
+
 /// Time-major copy of frames `from..from + time` of batch-major windows `[batch, window, d]`.
 fn time_major(x: &[f32], batch: usize, window: usize, d: usize, from: usize, time: usize) -> Vec<f32> {
     let mut out = vec![0.0f32; time * batch * d];
@@ -467,18 +485,7 @@ impl SeqNet {
         let mut a2 = self.fc2.forward(&a1, batch);
         a2.iter_mut().for_each(|v| *v = v.max(0.0));
         let pred = self.out.forward(&a2, batch);
-        let n = (batch * d_out) as f64;
-        let mut loss = 0.0f64;
-        let scale = 2.0 / n as f32;
-        let d_pred: Vec<f32> = pred
-            .iter()
-            .zip(y)
-            .map(|(p, t)| {
-                let e = p - t;
-                loss += (e as f64) * (e as f64);
-                scale * e
-            })
-            .collect();
+        let (loss, d_pred) = mse(&pred, y);
         let (g_out, d_a2) = self.out.backward(&a2, &d_pred, batch, true);
         let mut d_a2 = d_a2.expect("asked");
         d_a2.iter_mut().zip(&a2).for_each(|(g, a)| {
@@ -509,7 +516,7 @@ impl SeqNet {
                 _ => None,
             },
         );
-        Ok((loss / n, SeqNet { past: g_past, future: g_future, fc1: g_fc1, fc2: g_fc2, out: g_out }))
+        Ok((loss, SeqNet { past: g_past, future: g_future, fc1: g_fc1, fc2: g_fc2, out: g_out }))
     }
 }
 
@@ -568,18 +575,7 @@ impl NativeMlp {
             }
             inputs.push(std::mem::replace(&mut h, z));
         }
-        let n = (rows * last.d_out) as f64;
-        let scale = 2.0 / n as f32;
-        let mut loss = 0.0f64;
-        let mut d: Vec<f32> = h
-            .iter()
-            .zip(y)
-            .map(|(p, t)| {
-                let e = p - t;
-                loss += (e as f64) * (e as f64);
-                scale * e
-            })
-            .collect();
+        let (loss, mut d) = mse(&h, y);
         let mut grads = Vec::with_capacity(n_layers);
         for i in (0..n_layers).rev() {
             let (g, dx) = self.layers[i].backward(&inputs[i], &d, rows, i > 0);
@@ -598,7 +594,7 @@ impl NativeMlp {
             }
         }
         grads.reverse();
-        Ok((loss / n, grads))
+        Ok((loss, grads))
     }
 }
 
