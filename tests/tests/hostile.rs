@@ -400,7 +400,10 @@ fn infill_cases(dir: &Path) -> Vec<Case> {
     let s = |p: &Path| p.to_str().unwrap().to_string();
     let (missing, empty_model) = (s(&d.join("missing")), s(&d.join("empty_model")));
     let out = s(&d.join("out"));
-    v.push(case(&["infill", "train", "--demos", &missing, "--out", &out], &["missing", "index.json"]));
+    v.push(case(
+        &["infill", "train", "--demos", &missing, "--out", &out],
+        &["missing", "index.json", "virl demos --task"],
+    ));
     v.push(case(&["infill", "sweep", "--demos", &missing, "--out", &out], &["missing", "index.json"]));
     v.push(case(&["infill", "apply", "--model", &empty_model, "--demos", &missing, "--out", &out], &["infill.json"]));
     for bad in ["0", "-1", "abc", "2000"] {

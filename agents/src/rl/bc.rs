@@ -934,11 +934,8 @@ pub fn train_bc_with(
     let results: Vec<Result<(BcPolicy, Vec<f64>)>> = (0..cfg.ensemble)
         .into_par_iter()
         .map(|k| {
-            let dir = checkpoint.filter(|_| k > 0).map(|c| c.dir.join(format!("member-{k}")));
-            let at = match (&dir, checkpoint) {
-                (Some(d), Some(c)) => Some(BcCheckpoint { dir: d, resume: c.resume }),
-                _ => checkpoint,
-            };
+            let member = checkpoint.filter(|_| k > 0).map(|c| c.dir.join(format!("member-{k}")));
+            let at = checkpoint.map(|c| BcCheckpoint { dir: member.as_deref().unwrap_or(c.dir), resume: c.resume });
             train_one(episodes, cfg, seed.wrapping_add(k as u64), device, at, &mut |e: usize| {
                 epochs[k].store(e, Ordering::Relaxed);
                 let done = epochs.iter().map(|n| n.load(Ordering::Relaxed)).sum();

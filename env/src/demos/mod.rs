@@ -862,6 +862,16 @@ pub fn grasp_offset_of(demos: &[Demonstration]) -> Option<[f64; 3]> {
 pub fn validate_dir(dir: &Path) -> Result<DemoSummary, DemoError> {
     let index_path = dir.join("index.json");
     let file = index_path.display().to_string();
+    // A folder that is not there is the usual first mistake: say how to make one.
+    if std::fs::symlink_metadata(dir).is_err() {
+        return Err(DemoError::Io {
+            file,
+            message: format!(
+                "no such demonstration folder; record one with `virl demos --task onion|pour --episodes N --seed S --out {}`",
+                dir.display()
+            ),
+        });
+    }
     let index: DemoIndex = read_json(&index_path)?;
     let invalid = |field: String, message: String| DemoError::Invalid { file: file.clone(), field, message };
     if index.format != FORMAT || !READABLE_VERSIONS.contains(&index.version) {
