@@ -9,7 +9,7 @@
 use std::time::Instant;
 
 use crate::{Error, Result};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::Serialize;
 use virl_env::scripted::PickPlace;
 use virl_scenes::{EffectorMode, Scene, SceneKind, SceneSpec};
@@ -141,9 +141,18 @@ pub fn load_average() -> Option<f64> {
     std::fs::read_to_string("/proc/loadavg").ok()?.split_whitespace().next()?.parse().ok()
 }
 
-/// A progress bar on stderr (hidden when stderr is not a terminal).
+/// Every progress bar of the process, drawn together on stderr (hidden when stderr is not a
+/// terminal), so the bars of work running side by side (the pipeline's FK network beside its
+/// in-fill, the rollouts' controllers) stack instead of drawing over each other. Print a line
+/// while bars may be showing with `bars().suspend(|| eprintln!(…))`.
+pub fn bars() -> &'static MultiProgress {
+    static BARS: std::sync::OnceLock<MultiProgress> = std::sync::OnceLock::new();
+    BARS.get_or_init(MultiProgress::new)
+}
+
+/// A progress bar on stderr, one of [`bars`] (hidden when stderr is not a terminal).
 pub fn progress_bar(len: u64, what: &str) -> ProgressBar {
-    let pb = ProgressBar::new(len);
+    let pb = bars().add(ProgressBar::new(len));
     pb.set_style(
         ProgressStyle::with_template("{prefix:>12} [{bar:30}] {pos}/{len} {msg} ({eta})")
             .unwrap_or_else(|_| ProgressStyle::default_bar())

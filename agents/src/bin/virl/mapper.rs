@@ -431,7 +431,6 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
     // Every controller is set up first (any error before a rollout starts), then the
     // controllers run their episodes side by side on the CPU's threads: each controller's
     // episodes are its own, so the numbers are the same whatever the thread count.
-    let bars = indicatif::MultiProgress::new();
     let mut runs = Vec::with_capacity(args.controller.len());
     for (k, c) in args.controller.iter().enumerate() {
         let (name, controller): (&str, Box<dyn virl_env::ArmController + Send>) = match c {
@@ -470,7 +469,7 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
                 ("mapper", Box::new(MapperController::new(fk, human)))
             }
         };
-        let pb = bars.add(progress_bar(args.episodes as u64, &format!("{name} rollouts")));
+        let pb = progress_bar(args.episodes as u64, &format!("{name} rollouts"));
         let record = args.record.as_ref().map(|f| {
             if args.controller.len() == 1 {
                 f.clone()

@@ -20,6 +20,8 @@ use clap::Args;
 use serde_json::{Value, json};
 use virl_env::fsio::{Existing, write_atomic};
 
+use virl_agents::infill::run::RunConfig;
+
 use crate::Report;
 
 /// The total-variation weight of the onion pipeline's cloned actions, m (README, `denoise`).
@@ -39,6 +41,14 @@ const ONION_CORRECTIVE_NOISE_M: f64 = 0.003;
 const ONION_FAST_BELT_MPS: f64 = 0.06;
 /// The seed offset of the onion pipeline's faster-belt training episodes.
 const ONION_FAST_SEED: u64 = 300;
+
+/// Frames a side the pipeline's offline keypoint in-fill sees (`infill.offline_window`; the
+/// command's default is 20). The pipeline scores its demonstrations on a subject never trained
+/// on, where 10 frames fill better than 20 (README, `virl infill train`: on a held-out subject
+/// 10 frames are ahead on 8 of the 9 axes, by 11–29 %; 20 are ahead on new episodes of the
+/// trained subject), and the network costs half as much. The policy's state is the hand and
+/// the objects, which that network does not fill.
+const PIPELINE_OFFLINE_WINDOW: usize = 10;
 
 /// The onion pipeline's cloned networks, acting by their mean action (README, `ensemble`: one
 /// network's completion depends on its seed from 13 % to 70 %).
@@ -71,6 +81,7 @@ pub struct PipelineArgs {
 
 /// The budgets of a run.
 struct Budget {
+    quick: bool,
     train_episodes: usize,
     test_episodes: usize,
     fk_samples: usize,
@@ -84,6 +95,7 @@ impl Budget {
     fn of(quick: bool) -> Budget {
         if quick {
             Budget {
+                quick,
                 train_episodes: 12,
                 test_episodes: 4,
                 fk_samples: 30_000,
@@ -94,6 +106,7 @@ impl Budget {
             }
         } else {
             Budget {
+                quick,
                 train_episodes: 120,
                 test_episodes: 30,
                 fk_samples: 200_000,
@@ -111,9 +124,9 @@ fn s(p: &Path) -> String {
 }
 
 /// One stage: runs `commands` (each a `virl` command line, without `virl`) unless its marker
-/// exists, for as many commands, and is no older than the previous stage's (a stage run again,
-/// say with other commands, makes the ones after it run again too, as `make` would); returns
-/// the reports, one per command.
+/// exists, for as many commands, and is no older than those of the stages it follows, `walls`
+/// (a stage run again, say with other commands, makes the ones after it run again too, as
+/// `make` would); returns the reports, one per command.
 fn stage(
     out: &Path,
     name: &str,
@@ -124,7 +137,7 @@ fn stage(
 ) -> Result<Vec<Value>> {
     let marker = out.join("stages").join(format!("{name}.json"));
     let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
-    let after_previous = walls.last().is_none_or(|(previous, _)| {
+    let after_previous = walls.iter().all(|(previous, _)| {
         let previous = out.join("stages").join(format!("{previous}.json"));
         matches!((modified(&marker), modified(&previous)), (Some(a), Some(b)) if a >= b)
     });
@@ -134,11 +147,11 @@ fn stage(
         && let (Some(reports), Some(wall)) = (v["reports"].as_array(), v["wall_s"].as_f64())
         && reports.len() == commands.len()
     {
-        eprintln!("stage {k}/{n} {name}: done before ({})", marker.display());
+        say(&format!("stage {k}/{n} {name}: done before ({})", marker.display()));
         walls.push((name.to_string(), wall));
         return Ok(reports.clone());
     }
-    eprintln!("stage {k}/{n} {name}");
+    say(&format!("stage {k}/{n} {name}"));
     let t = Instant::now();
     let mut reports = Vec::new();
     for c in commands {
@@ -156,6 +169,11 @@ fn stage(
         .with_context(|| format!("{}: cannot create", out.join("stages").display()))?;
     write_atomic(&marker, &text, Existing::Replace)?;
     Ok(reports)
+}
+
+/// A line on stderr, above any progress bars showing.
+fn say(text: &str) {
+    virl_agents::bench::bars().suspend(|| eprintln!("{text}"));
 }
 
 fn line(parts: &[&str]) -> Vec<String> {
@@ -209,179 +227,60 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     }
     let demos = stage(&out, "demos", 1, n, &demo_lines, &mut walls)?;
 
-    // 2. In-fill: train on the training episodes, fill every folder.
-    let mut train_infill = line(&[
-        "infill",
-        "train",
-        "--demos",
-        &s(&d("demos/train")),
-        "--out",
-        &s(&d("models/infill")),
-        "--seed",
-        &seed_plus(0),
-        "--force",
-        "--json",
-    ]);
-    if args.quick {
-        train_infill.push("--quick".into());
-    }
-    let infill = stage(
-        &out,
-        "infill",
-        2,
-        n,
-        &[
-            train_infill,
-            line(&[
-                "infill",
-                "apply",
-                "--model",
-                &s(&d("models/infill")),
-                "--demos",
-                &s(&d("demos/train")),
-                "--out",
-                &s(&d("demos/train_filled")),
-                "--force",
-                "--json",
-            ]),
-            line(&[
-                "infill",
-                "apply",
-                "--model",
-                &s(&d("models/infill")),
-                "--demos",
-                &s(&d("demos/test")),
-                "--out",
-                &s(&d("demos/test_filled")),
-                "--force",
-                "--json",
-            ]),
-            line(&[
-                "infill",
-                "apply",
-                "--model",
-                &s(&d("models/infill")),
-                "--demos",
-                &s(&d("demos/subject2")),
-                "--out",
-                &s(&d("demos/subject2_filled")),
-                "--force",
-                "--json",
-            ]),
-        ],
-        &mut walls,
-    )?;
-
-    // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
-    // hand calibrated to the grasp point; on onions the actions learnt denoised by 1 mm of total
-    // variation, measured ahead on LBA and completion (on pouring it loses bottles), an
-    // ensemble of networks, the good tray's quadrants while an unblemished onion is held, and
-    // corrective noise;
-    // on pouring the perceived fill as a third extra and the held bottle
-    // as the end effector while held), LBA held out.
-    let bc_config = d("models/bc_config.json");
+    // 4. The mapper's FK network needs only the robot, and trains on one thread: it runs beside
+    // stages 2 and 3, which leave a core free for much of their time.
     std::fs::create_dir_all(d("models")).with_context(|| format!("{}: cannot create", d("models").display()))?;
-    let mut bc_settings = json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true});
-    if task == "onion" {
-        bc_settings["denoise"] = json!(ONION_DENOISE_M);
-        bc_settings["denoise_targets_only"] = json!(true);
-        bc_settings["ensemble"] = json!(ONION_ENSEMBLE);
-        bc_settings["tray"] = json!(true);
-        bc_settings["tray_unblemished"] = json!(true);
-        bc_settings["corrective_noise"] = json!(ONION_CORRECTIVE_NOISE_M);
-    } else {
-        bc_settings["fill"] = json!(true);
-        bc_settings["held_object"] = json!(true);
-    }
-    write_atomic(&bc_config, bc_settings.to_string().as_bytes(), Existing::Replace)?;
-    let birl_config = d("models/birl_config.json");
-    write_atomic(&birl_config, json!({"passes": b.birl_passes}).to_string().as_bytes(), Existing::Replace)?;
-    let imitation = stage(
-        &out,
-        "imitation",
-        3,
-        n,
-        &[
-            line(&[
-                "train",
-                "bc",
-                "--task",
-                task,
-                "--demos",
-                &s(&d("demos/train_filled")),
-                "--out",
-                &s(&d("models/policy")),
-                "--config",
-                &s(&bc_config),
-                "--seed",
-                &seed_plus(0),
-                "--force",
-                "--json",
-            ]),
-            line(&["eval", "--model", &s(&d("models/policy")), "--demos", &s(&d("demos/test_filled")), "--json"]),
-            line(&["eval", "--model", &s(&d("models/policy")), "--demos", &s(&d("demos/subject2_filled")), "--json"]),
-            // The paper's baseline learner: MAP-BIRL on the same folders.
-            line(&[
-                "train",
-                "birl",
-                "--task",
-                task,
-                "--demos",
-                &s(&d("demos/train_filled")),
-                "--out",
-                &s(&d("models/birl")),
-                "--config",
-                &s(&birl_config),
-                "--seed",
-                &seed_plus(0),
-                "--force",
-                "--json",
-            ]),
-            line(&["eval", "--model", &s(&d("models/birl")), "--demos", &s(&d("demos/test_filled")), "--json"]),
-            line(&["eval", "--model", &s(&d("models/birl")), "--demos", &s(&d("demos/subject2_filled")), "--json"]),
-        ],
-        &mut walls,
-    )?;
-
-    // 4. The mapper's FK network.
     let fk_config = d("models/fk_config.json");
     write_atomic(&fk_config, json!({"max_epochs": b.fk_epochs}).to_string().as_bytes(), Existing::Replace)?;
-    let mapper = stage(
-        &out,
-        "mapper",
-        4,
-        n,
-        &[
-            line(&[
-                "fk-data",
-                "--robot",
-                robot,
-                "--samples",
-                &num(b.fk_samples),
-                "--seed",
-                &seed_plus(0),
-                "--out",
-                &s(&d("models/fk_data.json")),
-                "--force",
-                "--json",
-            ]),
-            line(&[
-                "train",
-                "fk",
-                "--data",
-                &s(&d("models/fk_data.json")),
-                "--out",
-                &s(&d("models/fk")),
-                "--config",
-                &s(&fk_config),
-                "--seed",
-                &seed_plus(0),
-                "--force",
-                "--json",
-            ]),
-        ],
-        &mut walls,
-    )?;
+    let fk_lines = [
+        line(&[
+            "fk-data",
+            "--robot",
+            robot,
+            "--samples",
+            &num(b.fk_samples),
+            "--seed",
+            &seed_plus(0),
+            "--out",
+            &s(&d("models/fk_data.json")),
+            "--force",
+            "--json",
+        ]),
+        line(&[
+            "train",
+            "fk",
+            "--data",
+            &s(&d("models/fk_data.json")),
+            "--out",
+            &s(&d("models/fk")),
+            "--config",
+            &s(&fk_config),
+            "--seed",
+            &seed_plus(0),
+            "--force",
+            "--json",
+        ]),
+    ];
+    let (infill, imitation, mapper) = std::thread::scope(|scope| -> Result<_> {
+        let fk = scope.spawn(|| {
+            let mut own = Vec::new();
+            let reports = stage(&out, "mapper", 4, n, &fk_lines, &mut own);
+            if reports.is_err() {
+                virl_env::fsio::request_stop();
+            }
+            reports.map(|r| (r, own))
+        });
+        let learnt = infill_and_imitation(&out, kind, &b, seed, n, &mut walls);
+        if learnt.is_err() {
+            // Stop the FK network too: the first error is the one to report.
+            virl_env::fsio::request_stop();
+        }
+        let fk = fk.join().map_err(|_| anyhow::anyhow!("stage mapper: panicked"))?;
+        let (infill, imitation) = learnt?;
+        let (mapper, own) = fk?;
+        walls.extend(own);
+        Ok((infill, imitation, mapper))
+    })?;
 
     // 5. Arm rollouts on new seeds: the expert's actions and the cloned policy's, through the
     // mapper, the paper's baseline and the DLS IK.
@@ -442,7 +341,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     )?;
 
     // 7. The report.
-    eprintln!("stage 7/{n} report");
+    say(&format!("stage 7/{n} report"));
     let t = Instant::now();
     let tables = std::fs::read_to_string(d("models/infill/tables.md")).unwrap_or_else(|_| "(no tables)".into());
     let at = |i: usize| imitation.get(i).cloned().unwrap_or(Value::Null);
@@ -497,6 +396,157 @@ fn ms(m: &Value, k: &str, digits: usize) -> String {
     }
 }
 
+/// Stages 2 and 3: the in-fill (trained on the training episodes, then filling every folder)
+/// and imitation. Returns their reports.
+fn infill_and_imitation(
+    out: &Path,
+    kind: virl_scenes::SceneKind,
+    b: &Budget,
+    seed: u64,
+    n: usize,
+    walls: &mut Vec<(String, f64)>,
+) -> Result<(Vec<Value>, Vec<Value>)> {
+    let task = kind.name();
+    let d = |p: &str| out.join(p);
+    let seed_plus = |k: u64| seed.wrapping_add(k).to_string();
+    // 2. In-fill. The offline keypoint network sees PIPELINE_OFFLINE_WINDOW frames a side.
+    let mut infill_settings = if b.quick { RunConfig::quick() } else { RunConfig::default() };
+    infill_settings.infill.offline_window = Some(PIPELINE_OFFLINE_WINDOW);
+    let infill_config = d("models/infill_config.json");
+    write_atomic(&infill_config, &serde_json::to_vec_pretty(&infill_settings)?, Existing::Replace)?;
+    let train_infill = line(&[
+        "infill",
+        "train",
+        "--demos",
+        &s(&d("demos/train")),
+        "--out",
+        &s(&d("models/infill")),
+        "--config",
+        &s(&infill_config),
+        "--seed",
+        &seed_plus(0),
+        "--force",
+        "--json",
+    ]);
+    let infill = stage(
+        out,
+        "infill",
+        2,
+        n,
+        &[
+            train_infill,
+            line(&[
+                "infill",
+                "apply",
+                "--model",
+                &s(&d("models/infill")),
+                "--demos",
+                &s(&d("demos/train")),
+                "--out",
+                &s(&d("demos/train_filled")),
+                "--force",
+                "--json",
+            ]),
+            line(&[
+                "infill",
+                "apply",
+                "--model",
+                &s(&d("models/infill")),
+                "--demos",
+                &s(&d("demos/test")),
+                "--out",
+                &s(&d("demos/test_filled")),
+                "--force",
+                "--json",
+            ]),
+            line(&[
+                "infill",
+                "apply",
+                "--model",
+                &s(&d("models/infill")),
+                "--demos",
+                &s(&d("demos/subject2")),
+                "--out",
+                &s(&d("demos/subject2_filled")),
+                "--force",
+                "--json",
+            ]),
+        ],
+        walls,
+    )?;
+
+    // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
+    // hand calibrated to the grasp point; on onions the actions learnt denoised by 1 mm of total
+    // variation, measured ahead on LBA and completion (on pouring it loses bottles), an
+    // ensemble of networks, the good tray's quadrants while an unblemished onion is held, and
+    // corrective noise;
+    // on pouring the perceived fill as a third extra and the held bottle
+    // as the end effector while held), LBA held out.
+    let bc_config = d("models/bc_config.json");
+    let mut bc_settings = json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true});
+    if task == "onion" {
+        bc_settings["denoise"] = json!(ONION_DENOISE_M);
+        bc_settings["denoise_targets_only"] = json!(true);
+        bc_settings["ensemble"] = json!(ONION_ENSEMBLE);
+        bc_settings["tray"] = json!(true);
+        bc_settings["tray_unblemished"] = json!(true);
+        bc_settings["corrective_noise"] = json!(ONION_CORRECTIVE_NOISE_M);
+    } else {
+        bc_settings["fill"] = json!(true);
+        bc_settings["held_object"] = json!(true);
+    }
+    write_atomic(&bc_config, bc_settings.to_string().as_bytes(), Existing::Replace)?;
+    let birl_config = d("models/birl_config.json");
+    write_atomic(&birl_config, json!({"passes": b.birl_passes}).to_string().as_bytes(), Existing::Replace)?;
+    let imitation = stage(
+        out,
+        "imitation",
+        3,
+        n,
+        &[
+            line(&[
+                "train",
+                "bc",
+                "--task",
+                task,
+                "--demos",
+                &s(&d("demos/train_filled")),
+                "--out",
+                &s(&d("models/policy")),
+                "--config",
+                &s(&bc_config),
+                "--seed",
+                &seed_plus(0),
+                "--force",
+                "--json",
+            ]),
+            line(&["eval", "--model", &s(&d("models/policy")), "--demos", &s(&d("demos/test_filled")), "--json"]),
+            line(&["eval", "--model", &s(&d("models/policy")), "--demos", &s(&d("demos/subject2_filled")), "--json"]),
+            // The paper's baseline learner: MAP-BIRL on the same folders.
+            line(&[
+                "train",
+                "birl",
+                "--task",
+                task,
+                "--demos",
+                &s(&d("demos/train_filled")),
+                "--out",
+                &s(&d("models/birl")),
+                "--config",
+                &s(&birl_config),
+                "--seed",
+                &seed_plus(0),
+                "--force",
+                "--json",
+            ]),
+            line(&["eval", "--model", &s(&d("models/birl")), "--demos", &s(&d("demos/test_filled")), "--json"]),
+            line(&["eval", "--model", &s(&d("models/birl")), "--demos", &s(&d("demos/subject2_filled")), "--json"]),
+        ],
+        walls,
+    )?;
+    Ok((infill, imitation))
+}
+
 fn rollout_table(cs: &Value) -> String {
     let mut t = String::from(
         "| controller | time / object (s) | jerkiness / object (°) | displacement / object (m) | SPARC | LDLJ | DTW to the human (m) | objects | episodes succeeding | liquid right |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
@@ -527,7 +577,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     let mut r =
         format!("# virl pipeline: {task}{}\n\n", if m["quick"].as_bool() == Some(true) { " (quick)" } else { "" });
     r += &format!(
-        "Seed {}. Demonstrations: {} training episodes of subject 1 (seeds from {}){}, {} held-out episodes of subject 1 on new seeds and {} of subject 2. FK network: {} samples, at most {} epochs. Rollouts: {} episodes per controller on seeds from {}. Baseline: {baseline}. Wall time {:.0} s.\n\n",
+        "Seed {}. Demonstrations: {} training episodes of subject 1 (seeds from {}){}, {} held-out episodes of subject 1 on new seeds and {} of subject 2. In-fill: `models/infill_config.json`, the offline keypoint network seeing {PIPELINE_OFFLINE_WINDOW} frames a side of a gap. FK network: {} samples, at most {} epochs, trained beside the in-fill and imitation stages. Rollouts: {} episodes per controller on seeds from {}. Baseline: {baseline}. Wall time {:.0} s.\n\n",
         m["seed"],
         b.train_episodes,
         m["seed"],
@@ -549,7 +599,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
         m["seed"].as_u64().unwrap_or(0) + 1000,
         m["wall_s"].as_f64().unwrap_or(0.0),
     );
-    r += "## Stages\n\n| stage | wall time (s) |\n| --- | --- |\n";
+    r += "## Stages\n\nThe mapper stage runs beside the in-fill and imitation stages, so the wall times add up to more than the run's.\n\n| stage | wall time (s) |\n| --- | --- |\n";
     for k in ["demos", "infill", "imitation", "mapper", "rollouts", "sweep", "report"] {
         r += &format!("| {k} | {:.1} |\n", m["stages"][k].as_f64().unwrap_or(0.0));
     }
