@@ -49,7 +49,7 @@ fn main() -> Result<()> {
     }
     let episodes = load_pairs(test, first.ee_offset, first.smoothing)?;
     println!("| policy | LBA | completes | objects dealt with |\n| --- | --- | --- | --- |");
-    let row = |name: &str, p: &dyn StatePolicy| -> Result<()> {
+    let row = |name: &str, p: &(dyn StatePolicy + Sync)| -> Result<()> {
         let e = evaluate(p, &episodes, &first.baselines, 0)?;
         let o = task_outcome(p, test)?.expect("simulated episodes");
         println!(

@@ -341,6 +341,41 @@ fn the_fill_extra_sees_each_pour_once_and_the_held_bottle_places_the_hand() {
 }
 
 #[test]
+fn with_the_held_bottle_for_the_end_effector_the_hand_is_calibrated_where_the_grip_closes() {
+    use virl_agents::rl::bc::{Smoothing, calibration_of, grasp_offset_at_grasp_of, grasp_offset_of};
+    use virl_scenes::SceneKind;
+    let (_dir, out) = recorded(SceneKind::Pour, 0, 80, 10);
+    let (_, demos) = virl_agents::rl::bc::read_folder(&out).unwrap();
+    let smoothing = Smoothing { held_object: true, ..Smoothing::NONE };
+    let (every, at_grasp) = (grasp_offset_of(&demos).unwrap(), grasp_offset_at_grasp_of(&demos).unwrap());
+    assert_eq!(calibration_of(&demos, smoothing), Some(at_grasp));
+    assert_eq!(calibration_of(&demos, Smoothing::NONE), Some(every));
+    // At the grasp: the per-axis median of object − hand over the first two steps of each run
+    // of steps seen closed (with both in view), computed here on its own.
+    let mut d: [Vec<f64>; 3] = Default::default();
+    for demo in &demos {
+        let mut run = 0;
+        for s in &demo.steps {
+            run = if s.s.held == Some(true) { run + 1 } else { 0 };
+            if let (1..=2, Some(e), Some(o)) = (run, s.s.ee, s.s.object) {
+                for j in 0..3 {
+                    d[j].push(o[j] - e[j]);
+                }
+            }
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    assert!(d[0].len() >= 20, "{} steps", d[0].len());
+    assert_eq!(at_grasp, [median(&mut d[0]), median(&mut d[1]), median(&mut d[2])]);
+    assert_ne!(at_grasp, every);
+    // Too few grasps to calibrate on is no calibration, not a guess.
+    assert_eq!(grasp_offset_at_grasp_of(&demos[..1]), None);
+}
+
+#[test]
 fn map_birl_on_onion_demonstrations_learns_the_humans_actions() {
     use virl_agents::rl::bc::{Smoothing, evaluate as lba, grasp_offset, pairs_of, read_folder};
     use virl_agents::rl::birl::{BirlConfig, load, save, train_birl};

@@ -114,6 +114,25 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
     let again = metrics(&out);
     assert_eq!(again["controllers"], m["controllers"]);
     assert_eq!(again["infill_sweep"]["points"], m["infill_sweep"]["points"]);
+    // The imitation stage run again: every stage after it runs again but the mapper's, which
+    // depends on no other stage; the same numbers.
+    std::fs::remove_file(out.join("stages/imitation.json")).unwrap();
+    let stderr = pipeline("onion", &out);
+    for (stage, skipped) in
+        [("demos", true), ("mapper", true), ("infill", true), ("imitation", false), ("rollouts", false)]
+    {
+        assert_eq!(stderr.contains(&format!("{stage}: done before")), skipped, "{stage}: {stderr}");
+    }
+    let third = metrics(&out);
+    assert_eq!(third["lba"], m["lba"]);
+    assert_eq!(third["policy_controllers"], m["policy_controllers"]);
+    // The in-fill ran with the pipeline's settings: the offline network at 10 frames a side.
+    let cfg: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("models/infill_config.json")).unwrap()).unwrap();
+    assert_eq!(cfg["infill"]["offline_window"], 10, "{cfg}");
+    let model: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("models/infill/infill.json")).unwrap()).unwrap();
+    assert_eq!(model["config"]["infill"]["offline_window"], 10, "{model}");
 }
 
 #[test]

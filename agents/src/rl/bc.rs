@@ -606,7 +606,20 @@ pub fn grasp_offset(dir: &Path) -> Result<Option<[f64; 3]>> {
     Ok(grasp_offset_of(&read_folder(dir)?.1))
 }
 
-pub use virl_env::demos::grasp_offset_of;
+/// The calibration of a folder for a learner with these `smoothing` settings
+/// ([`calibration_of`]).
+pub fn calibration_in(dir: &Path, smoothing: Smoothing) -> Result<Option<[f64; 3]>> {
+    Ok(calibration_of(&read_folder(dir)?.1, smoothing))
+}
+
+/// The calibration a learner with these `smoothing` settings uses: over every held step, or,
+/// when the held object stands for the end effector while held (`held_object`), where the
+/// grip closes.
+pub fn calibration_of(demos: &[Demonstration], smoothing: Smoothing) -> Option<[f64; 3]> {
+    if smoothing.held_object { grasp_offset_at_grasp_of(demos) } else { grasp_offset_of(demos) }
+}
+
+pub use virl_env::demos::{grasp_offset_at_grasp_of, grasp_offset_of};
 
 /// The pairs of several episodes as one.
 pub fn merge(parts: &[Pairs]) -> Pairs {
@@ -1326,7 +1339,7 @@ pub fn load(dir: &Path, device: &Device) -> Result<(BcPolicy, BcFile)> {
 /// early termination, the policy acting on the environment's observation (and its previous
 /// action if it takes one). Imported recordings have no scene to replay and are left out;
 /// `None` when no episode is left.
-pub fn task_success<P: StatePolicy + ?Sized>(policy: &P, dir: &Path) -> Result<Option<f64>> {
+pub fn task_success<P: StatePolicy + Sync + ?Sized>(policy: &P, dir: &Path) -> Result<Option<f64>> {
     Ok(task_outcome(policy, dir)?.map(|o| o.success))
 }
 
@@ -1342,55 +1355,65 @@ pub struct TaskOutcome {
 }
 
 /// [`task_success`] with the share of objects dealt with.
-pub fn task_outcome<P: StatePolicy + ?Sized>(policy: &P, dir: &Path) -> Result<Option<TaskOutcome>> {
-    use virl_env::{Env, TaskConfig, TaskEnv};
+pub fn task_outcome<P: StatePolicy + Sync + ?Sized>(policy: &P, dir: &Path) -> Result<Option<TaskOutcome>> {
+    use rayon::prelude::*;
     let summary = validate_dir(dir)?;
-    let (mut runs, mut successes, mut dealt, mut objects) = (0usize, 0usize, 0usize, 0usize);
-    for f in &summary.files {
-        let demo = read_demo(f)?;
-        if demo.source != "simulated" {
-            continue;
+    // The episodes run side by side and are added up in the folder's order: the same numbers
+    // whatever the thread count.
+    let runs: Vec<Option<virl_env::StepInfo>> =
+        summary.files.par_iter().map(|f| replay_acting(policy, f)).collect::<Result<_>>()?;
+    let (mut episodes, mut successes, mut dealt, mut objects) = (0usize, 0usize, 0usize, 0usize);
+    for info in runs.iter().flatten() {
+        episodes += 1;
+        successes += usize::from(info.success);
+        dealt += info.dealt_with;
+        objects += info.objects;
+    }
+    Ok((episodes > 0).then(|| TaskOutcome {
+        success: successes as f64 / episodes as f64,
+        objects_dealt_with: dealt as f64 / objects.max(1) as f64,
+        episodes,
+    }))
+}
+
+/// The policy acting alone in the scene of one demonstration file (see [`task_success`]):
+/// the last step's info, `None` for an imported recording.
+fn replay_acting<P: StatePolicy + ?Sized>(policy: &P, f: &Path) -> Result<Option<virl_env::StepInfo>> {
+    use virl_env::{Env, TaskConfig, TaskEnv};
+    let demo = read_demo(f)?;
+    if demo.source != "simulated" {
+        return Ok(None);
+    }
+    let kind = virl_scenes::SceneKind::from_name(&demo.task)?;
+    let mut spec = virl_scenes::SceneSpec::defaults(kind);
+    for (k, v) in &demo.spec {
+        spec.set(k, *v, &f.display().to_string())?;
+    }
+    let config =
+        TaskConfig { horizon: virl_env::demos::DEMO_HORIZON, early_termination: true, ..TaskConfig::default() };
+    let mut env = TaskEnv::new(spec, virl_scenes::EffectorMode::Hand, config)?;
+    let (mut obs, _) = env.reset(Some(demo.seed))?;
+    // The replay starts where the demonstration did.
+    if let Some(first) = demo.steps.first().and_then(|s| s.s_star.as_ref())
+        && first.iter().zip(&obs).any(|(a, b)| (a - b).abs() > 1e-6)
+    {
+        return Err(Error::file(f, "its scene does not replay: the first state differs from the recorded one"));
+    }
+    let mut previous = [0.0; 3];
+    loop {
+        if virl_env::fsio::interrupted() {
+            return Err(Error::invalid("task success", "interrupted"));
         }
-        let kind = virl_scenes::SceneKind::from_name(&demo.task)?;
-        let mut spec = virl_scenes::SceneSpec::defaults(kind);
-        for (k, v) in &demo.spec {
-            spec.set(k, *v, &f.display().to_string())?;
-        }
-        let config =
-            TaskConfig { horizon: virl_env::demos::DEMO_HORIZON, early_termination: true, ..TaskConfig::default() };
-        let mut env = TaskEnv::new(spec, virl_scenes::EffectorMode::Hand, config)?;
-        let (mut obs, _) = env.reset(Some(demo.seed))?;
-        // The replay starts where the demonstration did.
-        if let Some(first) = demo.steps.first().and_then(|s| s.s_star.as_ref())
-            && first.iter().zip(&obs).any(|(a, b)| (a - b).abs() > 1e-6)
-        {
-            return Err(Error::file(f, "its scene does not replay: the first state differs from the recorded one"));
-        }
-        let mut previous = [0.0; 3];
-        loop {
-            if virl_env::fsio::interrupted() {
-                return Err(Error::invalid("task success", "interrupted"));
-            }
-            let x = policy
-                .input_from_obs(&env, &obs, &previous)
-                .ok_or_else(|| Error::invalid("task success", "the observation is not the task's"))?;
-            let a = policy.act(&x);
-            let (step, next) = step_acting(&mut env, policy.extras(), &obs, &a)?;
-            (obs, previous) = (step.obs, next);
-            if step.terminated || step.truncated {
-                runs += 1;
-                successes += usize::from(step.info.success);
-                dealt += step.info.dealt_with;
-                objects += step.info.objects;
-                break;
-            }
+        let x = policy
+            .input_from_obs(&env, &obs, &previous)
+            .ok_or_else(|| Error::invalid("task success", "the observation is not the task's"))?;
+        let a = policy.act(&x);
+        let (step, next) = step_acting(&mut env, policy.extras(), &obs, &a)?;
+        (obs, previous) = (step.obs, next);
+        if step.terminated || step.truncated {
+            return Ok(Some(step.info));
         }
     }
-    Ok((runs > 0).then(|| TaskOutcome {
-        success: successes as f64 / runs as f64,
-        objects_dealt_with: dealt as f64 / objects.max(1) as f64,
-        episodes: runs,
-    }))
 }
 
 #[cfg(test)]

@@ -838,9 +838,35 @@ impl Folder {
 /// (the per-axis median of object − hand over the steps perception saw the grip closed with
 /// both in view), from perception alone. `None` with fewer than 20 such steps.
 pub fn grasp_offset_of(demos: &[Demonstration]) -> Option<[f64; 3]> {
+    grasp_offset_over(demos, None)
+}
+
+/// Steps of each grasp that [`grasp_offset_at_grasp_of`] calibrates on: the first two steps
+/// perception sees the grip closed.
+pub const GRASP_CALIBRATION_STEPS: usize = 2;
+
+/// The calibration of [`grasp_offset_of`] taken where the hand closes on the object: over the
+/// first [`GRASP_CALIBRATION_STEPS`] steps of each run of steps seen closed. For learners that
+/// take the held object itself for the end effector while it is held (`held_object`), the
+/// calibrated hand stands for the end effector only until the grasp, and there it must meet
+/// the object: calibrated over every held step instead, the hand turning about the grasp point
+/// while it carries and tilts moves the median, and the end effector jumps (on the pouring
+/// pipeline's training folder by 2.0 cm in x and 1.4 cm in z on average) where the grip closes.
+pub fn grasp_offset_at_grasp_of(demos: &[Demonstration]) -> Option<[f64; 3]> {
+    grasp_offset_over(demos, Some(GRASP_CALIBRATION_STEPS))
+}
+
+/// The per-axis median of object − hand over the steps seen closed with both in view, or over
+/// the first `first` steps of each run of such steps. `None` with fewer than 20 steps.
+fn grasp_offset_over(demos: &[Demonstration], first: Option<usize>) -> Option<[f64; 3]> {
     let mut d: [Vec<f64>; 3] = Default::default();
     for demo in demos {
+        let mut run = 0;
         for s in &demo.steps {
+            run = if s.s.held == Some(true) { run + 1 } else { 0 };
+            if first.is_some_and(|k| run > k) {
+                continue;
+            }
             if let (Some(true), Some(e), Some(o)) = (s.s.held, s.s.ee, s.s.object) {
                 for j in 0..3 {
                     d[j].push(o[j] - e[j]);

@@ -50,9 +50,10 @@ const ONION_FAST_SEED: u64 = 300;
 /// the objects, which that network does not fill.
 const PIPELINE_OFFLINE_WINDOW: usize = 10;
 
-/// The onion pipeline's cloned networks, acting by their mean action (README, `ensemble`: one
-/// network's completion depends on its seed from 13 % to 70 %).
-const ONION_ENSEMBLE: usize = 10;
+/// The pipeline's cloned networks, acting by their mean action (README, `ensemble`: one onion
+/// network's completion depends on its seed from 13 % to 70 %; on pouring ten networks put
+/// 95 % of the liquid right through the mapper on five sets of ten arm episodes, one 68–83 %).
+const ENSEMBLE: usize = 10;
 /// The cloned onion policy's arm rollouts: a step lasts up to this many control periods more
 /// while the arm has not finished the motion commanded (`virl rollout --arm-settle`): the
 /// policy, cloned from a hand that went where it was sent, decides again only once the arm got
@@ -123,16 +124,26 @@ fn s(p: &Path) -> String {
     p.display().to_string()
 }
 
-/// One stage: runs `commands` (each a `virl` command line, without `virl`) unless its marker
+/// How a stage's commands run.
+#[derive(Clone, Copy)]
+enum Order {
+    /// One after the other (each reads what the one before wrote).
+    InTurn,
+    /// Side by side, each on its own thread (commands that share no output); the reports stay
+    /// in the commands' order.
+    SideBySide,
+}
+
+/// One stage (the `k`th of `n`): runs `commands` (each a `virl` command line, without `virl`) unless its marker
 /// exists, for as many commands, and is no older than those of the stages it follows, `walls`
 /// (a stage run again, say with other commands, makes the ones after it run again too, as
 /// `make` would); returns the reports, one per command.
 fn stage(
     out: &Path,
     name: &str,
-    k: usize,
-    n: usize,
+    (k, n): (usize, usize),
     commands: &[Vec<String>],
+    order: Order,
     walls: &mut Vec<(String, f64)>,
 ) -> Result<Vec<Value>> {
     let marker = out.join("stages").join(format!("{name}.json"));
@@ -153,12 +164,25 @@ fn stage(
     }
     say(&format!("stage {k}/{n} {name}"));
     let t = Instant::now();
+    let run = |c: &Vec<String>| crate::run_line(c).with_context(|| format!("stage {name}: virl {}", c.join(" ")));
     let mut reports = Vec::new();
-    for c in commands {
-        let report = crate::run_line(c).with_context(|| format!("stage {name}: virl {}", c.join(" ")))?;
-        reports.push(report);
-        if virl_env::fsio::interrupted() {
-            bail!("stage {name}: interrupted");
+    match order {
+        Order::InTurn => {
+            for c in commands {
+                reports.push(run(c)?);
+                if virl_env::fsio::interrupted() {
+                    bail!("stage {name}: interrupted");
+                }
+            }
+        }
+        Order::SideBySide => {
+            let results: Vec<Result<Value>> = std::thread::scope(|scope| {
+                let handles: Vec<_> = commands.iter().map(|c| scope.spawn(move || run(c))).collect();
+                handles.into_iter().map(|h| h.join().unwrap_or_else(|_| bail!("stage {name}: panicked"))).collect()
+            });
+            for r in results {
+                reports.push(r?);
+            }
         }
     }
     let wall = t.elapsed().as_secs_f64();
@@ -225,7 +249,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
             &["--set", &fast_belt, "--append"],
         ));
     }
-    let demos = stage(&out, "demos", 1, n, &demo_lines, &mut walls)?;
+    let demos = stage(&out, "demos", (1, n), &demo_lines, Order::InTurn, &mut walls)?;
 
     // 4. The mapper's FK network needs only the robot, and trains on one thread: it runs beside
     // stages 2 and 3, which leave a core free for much of their time.
@@ -264,7 +288,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     let (infill, imitation, mapper) = std::thread::scope(|scope| -> Result<_> {
         let fk = scope.spawn(|| {
             let mut own = Vec::new();
-            let reports = stage(&out, "mapper", 4, n, &fk_lines, &mut own);
+            let reports = stage(&out, "mapper", (4, n), &fk_lines, Order::InTurn, &mut own);
             if reports.is_err() {
                 virl_env::fsio::request_stop();
             }
@@ -313,7 +337,8 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         }
         l
     };
-    let rollouts = stage(&out, "rollouts", 5, n, &[rollout("expert"), rollout("policy")], &mut walls)?;
+    let rollouts =
+        stage(&out, "rollouts", (5, n), &[rollout("expert"), rollout("policy")], Order::SideBySide, &mut walls)?;
 
     // 6. The in-fill sweep: the keypoint in-fill's error against the detector's miss rate and
     // burst length, on the in-fill's test episodes of the training folder (held out of its
@@ -321,8 +346,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     let sweep = stage(
         &out,
         "sweep",
-        6,
-        n,
+        (6, n),
         &[line(&[
             "infill",
             "sweep",
@@ -337,6 +361,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
             "--force",
             "--json",
         ])],
+        Order::InTurn,
         &mut walls,
     )?;
 
@@ -431,8 +456,7 @@ fn infill_and_imitation(
     let infill = stage(
         out,
         "infill",
-        2,
-        n,
+        (2, n),
         &[
             train_infill,
             line(&[
@@ -472,6 +496,7 @@ fn infill_and_imitation(
                 "--json",
             ]),
         ],
+        Order::InTurn,
         walls,
     )?;
 
@@ -483,11 +508,11 @@ fn infill_and_imitation(
     // on pouring the perceived fill as a third extra and the held bottle
     // as the end effector while held), LBA held out.
     let bc_config = d("models/bc_config.json");
-    let mut bc_settings = json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true});
+    let mut bc_settings =
+        json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true, "ensemble": ENSEMBLE});
     if task == "onion" {
         bc_settings["denoise"] = json!(ONION_DENOISE_M);
         bc_settings["denoise_targets_only"] = json!(true);
-        bc_settings["ensemble"] = json!(ONION_ENSEMBLE);
         bc_settings["tray"] = json!(true);
         bc_settings["tray_unblemished"] = json!(true);
         bc_settings["corrective_noise"] = json!(ONION_CORRECTIVE_NOISE_M);
@@ -501,8 +526,7 @@ fn infill_and_imitation(
     let imitation = stage(
         out,
         "imitation",
-        3,
-        n,
+        (3, n),
         &[
             line(&[
                 "train",
@@ -542,6 +566,7 @@ fn infill_and_imitation(
             line(&["eval", "--model", &s(&d("models/birl")), "--demos", &s(&d("demos/test_filled")), "--json"]),
             line(&["eval", "--model", &s(&d("models/birl")), "--demos", &s(&d("demos/subject2_filled")), "--json"]),
         ],
+        Order::InTurn,
         walls,
     )?;
     Ok((infill, imitation))
@@ -610,15 +635,14 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     r += "The imitation stage is behaviour cloning with the previous action and the perceived grip as Markov extras, the perceived hand calibrated to the grasp point";
     if task == "onion" {
         r += &format!(
-            ", the actions learnt denoised by a total variation of λ {} mm, the inputs as perceived, the onions perceived in each quadrant of the good tray as an extra while an onion seen unblemished is held, corrective noise of {} mm (each pair's last step δ further, its action a − δ), {} networks (seeds S to S + {}) acting by their mean action",
+            ", the actions learnt denoised by a total variation of λ {} mm, the inputs as perceived, the onions perceived in each quadrant of the good tray as an extra while an onion seen unblemished is held, corrective noise of {} mm (each pair's last step δ further, its action a − δ)",
             ONION_DENOISE_M * 1e3,
             ONION_CORRECTIVE_NOISE_M * 1e3,
-            ONION_ENSEMBLE,
-            ONION_ENSEMBLE - 1
         );
     } else {
-        r += ", the bottle's perceived fill (poured once the held bottle was seen paused and then moved on) as a third extra, and while the bottle is held the end effector at the bottle's perceived position";
+        r += ", the bottle's perceived fill (poured once the held bottle was seen paused and then moved on) as a third extra, and while the bottle is held the end effector at the bottle's perceived position (the hand calibrated where the grip closes)";
     }
+    r += &format!(", {ENSEMBLE} networks (seeds S to S + {}) acting by their mean action", ENSEMBLE - 1);
     r += ". AIRL on the tasks does not yet improve on it (see the README). Beside it the paper's baseline learner, MAP-BIRL on a grid MDP sampled from the hand-mode environment.\n\n";
     r += "| learner | held out | LBA | LBA at the true state | majority class | random | cosine | steps | the policy alone completes (hand mode) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
     for (learner, e, name) in [

@@ -308,7 +308,7 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
     cfg.check_task(virl_scenes::SceneKind::from_name(task)?)
         .with_context(|| args.config.as_ref().map_or("the default settings".into(), |p| p.display().to_string()))?;
     let (_, read) = read_folder(demos)?;
-    let ee_offset = calibration(cfg.calibrate, demos, &read)?;
+    let ee_offset = calibration(cfg.calibrate, cfg.smoothing(), demos, &read)?;
     let episodes = pairs_of(&read, ee_offset, cfg.smoothing());
     let device = virl_agents::nn::device(args.seed);
     let checkpoints = args.out.join("checkpoints");
@@ -364,7 +364,7 @@ fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
             bail!("{}: a demonstration of the {} task, not {task}", f.display(), d.task);
         }
     }
-    let ee_offset = calibration(cfg.calibrate, demos, &read)?;
+    let ee_offset = calibration(cfg.calibrate, Smoothing::NONE, demos, &read)?;
     let episodes = pairs_of(&read, ee_offset, Smoothing::NONE);
     let pb = progress_bar(1, "birl: sampling");
     let (policy, file) = train_birl(&read, &episodes, ee_offset, &cfg, args.seed, |stage, done, total| {
@@ -457,7 +457,7 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
         .check_task(virl_scenes::SceneKind::from_name(task)?)
         .with_context(|| args.config.as_ref().map_or("the default settings".into(), |p| p.display().to_string()))?;
     let (files, read) = read_folder(demos)?;
-    let ee_offset = calibration(cfg.bc.calibrate, demos, &read)?;
+    let ee_offset = calibration(cfg.bc.calibrate, cfg.bc.smoothing(), demos, &read)?;
     let episodes = pairs_of(&read, ee_offset, cfg.bc.smoothing());
     let spec = scene_of(demos, &files, &read, task)?;
     let device = virl_agents::nn::device(args.seed);
@@ -553,13 +553,20 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     }))
 }
 
-/// The hand-to-grasp-point calibration of a training folder (zeros when `calibrate` is off);
-/// an error when it is on and the folder has too few steps with a closed grip to estimate it.
-fn calibration(calibrate: bool, demos: &std::path::Path, read: &[virl_env::demos::Demonstration]) -> Result<[f64; 3]> {
+/// The hand-to-grasp-point calibration of a training folder (zeros when `calibrate` is off),
+/// taken where the grip closes when the held object stands for the end effector
+/// (`held_object`); an error when it is on and the folder has too few steps with a closed
+/// grip to estimate it.
+fn calibration(
+    calibrate: bool,
+    smoothing: virl_agents::rl::bc::Smoothing,
+    demos: &std::path::Path,
+    read: &[virl_env::demos::Demonstration],
+) -> Result<[f64; 3]> {
     if !calibrate {
         return Ok([0.0; 3]);
     }
-    virl_agents::rl::bc::grasp_offset_of(read).ok_or_else(|| {
+    virl_agents::rl::bc::calibration_of(read, smoothing).ok_or_else(|| {
         anyhow::anyhow!(
             "{}: fewer than 20 steps with the grip seen closed and the held object in view, too few to calibrate the hand to the grasp point (record them again, or set \"calibrate\": false)",
             demos.display()
@@ -623,7 +630,7 @@ pub fn eval(args: EvalArgs) -> Result<Report> {
     let m = virl_agents::rl::load_policy(&args.model, &device)?;
     let calibrated = m.ee_offset != [0.0; 3];
     let ee_offset = match args.calibration {
-        Calibration::Folder if calibrated => virl_agents::rl::bc::grasp_offset(&args.demos)?.ok_or_else(|| {
+        Calibration::Folder if calibrated => virl_agents::rl::bc::calibration_in(&args.demos, m.smoothing)?.ok_or_else(|| {
             anyhow::anyhow!(
                 "{}: fewer than 20 steps with the grip seen closed and the object in view, too few to calibrate the hand; pass --calibration model",
                 args.demos.display()
