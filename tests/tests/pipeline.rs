@@ -124,7 +124,11 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
         assert_eq!(stderr.contains(&format!("{stage}: done before")), skipped, "{stage}: {stderr}");
     }
     let third = metrics(&out);
-    assert_eq!(third["lba"], m["lba"]);
+    // (the training reports hold wall times; the held-out scores are the numbers)
+    for held_out in ["new_seeds", "subject2"] {
+        assert_eq!(third["lba"][held_out], m["lba"][held_out], "{held_out}");
+        assert_eq!(third["lba"]["birl"][held_out], m["lba"]["birl"][held_out], "{held_out}");
+    }
     assert_eq!(third["policy_controllers"], m["policy_controllers"]);
     // The in-fill ran with the pipeline's settings: the offline network at 10 frames a side.
     let cfg: Value =
