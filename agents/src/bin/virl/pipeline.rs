@@ -134,10 +134,10 @@ enum Order {
     SideBySide,
 }
 
-/// One stage (the `k`th of `n`): runs `commands` (each a `virl` command line, without `virl`) unless its marker
-/// exists, for as many commands, and is no older than those of the stages it follows, `walls`
-/// (a stage run again, say with other commands, makes the ones after it run again too, as
-/// `make` would); returns the reports, one per command.
+/// One stage (the `k`th of `n`): runs `commands` (each a `virl` command line, without `virl`)
+/// unless its marker exists, for as many commands, and is no older than those of the stages it
+/// follows, `walls` (a stage run again, say with other commands, makes the ones after it run
+/// again too, as `make` would); returns the reports, one per command.
 fn stage(
     out: &Path,
     name: &str,
@@ -176,10 +176,30 @@ fn stage(
             }
         }
         Order::SideBySide => {
-            let results: Vec<Result<Value>> = std::thread::scope(|scope| {
-                let handles: Vec<_> = commands.iter().map(|c| scope.spawn(move || run(c))).collect();
+            // The first command to fail stops the others; its error is the one reported.
+            let first_failed = std::sync::OnceLock::new();
+            let mut results: Vec<Result<Value>> = std::thread::scope(|scope| {
+                let handles: Vec<_> = commands
+                    .iter()
+                    .enumerate()
+                    .map(|(i, c)| {
+                        let first_failed = &first_failed;
+                        scope.spawn(move || {
+                            let r = run(c);
+                            if r.is_err() && first_failed.set(i).is_ok() {
+                                virl_env::fsio::request_stop();
+                            }
+                            r
+                        })
+                    })
+                    .collect();
                 handles.into_iter().map(|h| h.join().unwrap_or_else(|_| bail!("stage {name}: panicked"))).collect()
             });
+            if let Some(&i) = first_failed.get()
+                && let Err(e) = results.swap_remove(i)
+            {
+                return Err(e);
+            }
             for r in results {
                 reports.push(r?);
             }
