@@ -568,10 +568,23 @@ fn calibration(
     }
     virl_agents::rl::bc::calibration_of(read, smoothing).ok_or_else(|| {
         anyhow::anyhow!(
-            "{}: fewer than 20 steps with the grip seen closed and the held object in view, too few to calibrate the hand to the grasp point (record them again, or set \"calibrate\": false)",
-            demos.display()
+            "{}: fewer than 20 steps with the grip seen closed and the held object in view{}, too few to calibrate the hand to the grasp point (record them again, or set \"calibrate\": false)",
+            demos.display(),
+            at_grasp_steps(smoothing)
         )
     })
+}
+
+/// What a calibration error adds when the calibration counts only each grasp's first steps.
+fn at_grasp_steps(smoothing: virl_agents::rl::bc::Smoothing) -> String {
+    if smoothing.held_object {
+        format!(
+            " (with `held_object`, only the first {} of each grasp count)",
+            virl_env::demos::GRASP_CALIBRATION_STEPS
+        )
+    } else {
+        String::new()
+    }
 }
 
 /// The scene of a demonstration folder's first simulated episode (its settings), for the
@@ -632,8 +645,9 @@ pub fn eval(args: EvalArgs) -> Result<Report> {
     let ee_offset = match args.calibration {
         Calibration::Folder if calibrated => virl_agents::rl::bc::calibration_in(&args.demos, m.smoothing)?.ok_or_else(|| {
             anyhow::anyhow!(
-                "{}: fewer than 20 steps with the grip seen closed and the object in view, too few to calibrate the hand; pass --calibration model",
-                args.demos.display()
+                "{}: fewer than 20 steps with the grip seen closed and the object in view{}, too few to calibrate the hand; pass --calibration model",
+                args.demos.display(),
+                at_grasp_steps(m.smoothing)
             )
         })?,
         _ => m.ee_offset,
