@@ -237,6 +237,47 @@ fn a_tilted_bottle_pours_into_the_container() {
     assert_eq!(s.particles_in(Region::BlackContainer), 0);
 }
 
+/// A bottle caught off its axis across the jaws (the tool's y axis) is slid until its axis is
+/// between them, its liquid with it; its offset along the approach (the tool's z axis) stays.
+/// An onion stays where it was caught.
+#[test]
+fn the_jaws_centre_a_bottle_caught_off_its_axis_across_them_and_leave_an_onion() {
+    let mut s = scene(SceneKind::Pour, 2, EffectorMode::Hand, &["objects.count=1", "bottles.red_fraction=0"]);
+    s.run_for(0.5).unwrap();
+    let n = s.particles().len();
+    let bottle = s.object_pose(0).translation.vector;
+    let side = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[
+        -Vector3::z(),
+        Vector3::y(),
+        Vector3::x(),
+    ]));
+    // 2.5 cm short along the approach (+x) and 2.5 cm to the side (y) of the axis.
+    let caught = bottle + Vector3::new(-0.025, -0.025, 0.0);
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(caught - Vector3::new(0.15, 0.0, 0.0)), side), 1.0);
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(caught), side), 0.5);
+    assert_eq!(s.grasp(), Some(0));
+    let offset = |s: &Scene| s.tcp_pose().inverse() * nalgebra::Point3::from(s.object_pose(0).translation.vector);
+    let at_grasp = offset(&s);
+    assert!((at_grasp.y - 0.025).abs() < 2e-3, "caught {:.4} m across the jaws", at_grasp.y);
+    s.run_for(0.5).unwrap();
+    let held = offset(&s);
+    assert!(held.y.abs() < 1e-3, "still {:.4} m off the axis across the jaws", held.y);
+    assert!((held.z - at_grasp.z).abs() < 1e-3, "along the approach it moved {:.4} → {:.4}", at_grasp.z, held.z);
+    assert!((held.x - at_grasp.x).abs() < 1e-3, "along the axis it moved {:.4} → {:.4}", at_grasp.x, held.x);
+    assert_eq!(s.particles_in_bottle(0), n, "the liquid stays in the bottle as the jaws slide it");
+
+    let mut s = scene(SceneKind::Onion, 5, EffectorMode::Hand, &["conveyor.speed=0", "objects.count=1"]);
+    let onion = s.object_pose(0).translation.vector;
+    let caught = onion + Vector3::new(0.0, 0.02, 0.0);
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(caught + Vector3::new(0.0, 0.0, 0.1)), down()), 1.0);
+    move_hand(&mut s, Isometry3::from_parts(Translation3::from(caught), down()), 0.5);
+    assert_eq!(s.grasp(), Some(0));
+    let at_grasp = s.tcp_pose().inverse() * nalgebra::Point3::from(s.object_pose(0).translation.vector);
+    s.run_for(0.5).unwrap();
+    let held = s.tcp_pose().inverse() * nalgebra::Point3::from(s.object_pose(0).translation.vector);
+    assert!((held - at_grasp).norm() < 1e-3, "the onion moved in the grip from {at_grasp:?} to {held:?}");
+}
+
 /// Drives the arm through a fixed joint-space motion (every joint away from home and back).
 fn wave(s: &mut Scene, seconds: f64) {
     let home = s.spec.arm().home_q();

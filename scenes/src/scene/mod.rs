@@ -28,10 +28,17 @@ const CATCH_UP_SPEED: f64 = 0.5;
 /// left it pinned in the gripper, which then dragged it along).
 pub const RELEASE_CLEARANCE: f64 = 0.005;
 
+/// How fast the grasp assist's jaws, closing on a bottle, slide it across until its axis is
+/// between them, m/s.
+pub const JAW_CENTRING_SPEED: f64 = 0.2;
+
 #[derive(Clone, Debug)]
 struct Held {
     object: usize,
     holder_from_object: Isometry3<f64>,
+    /// Where the closing jaws take the object in the holder's frame (a bottle's axis between
+    /// them); `None` once it is there.
+    centred: Option<Vector3<f64>>,
 }
 
 /// Moves contacts with the belt along the belt direction (a conveyor as a contact hook).
@@ -195,6 +202,19 @@ impl Scene {
             self.hand_pose = self.hand_target;
         }
         let tcp = self.tcp_pose();
+        if let Some(held) = self.held.as_mut()
+            && let Some(to) = held.centred
+        {
+            let at = &mut held.holder_from_object.translation.vector;
+            let d = to - *at;
+            let step = JAW_CENTRING_SPEED * dt;
+            if d.norm() <= step {
+                *at = to;
+                held.centred = None;
+            } else {
+                *at += d * (step / d.norm());
+            }
+        }
         if let Some(held) = &self.held {
             let target = tcp * held.holder_from_object;
             let target = if self.spec.held_collides() {
@@ -462,7 +482,10 @@ impl Scene {
     /// (the onion line's default) it does not pass through the fixtures or the other objects:
     /// pressed against them it stops (sliding along their surfaces) and lags the TCP until the
     /// TCP moves away, as in a compliant grip; without it (the pouring table's default) it
-    /// passes through them.
+    /// passes through them. A bottle caught off its axis across the jaws (along the tool's y
+    /// axis, horizontal in the side grasp) is slid by them, at [`JAW_CENTRING_SPEED`], until its
+    /// axis is between them, as closing fingers or a parallel gripper push a cylinder; along
+    /// the approach it stays where it was caught, and so do onions.
     pub fn grasp(&mut self) -> Option<usize> {
         if self.held.is_some() {
             return self.held();
@@ -496,7 +519,19 @@ impl Scene {
             Group::ALL.difference(ARM_GROUP),
             InteractionTestMode::And,
         ));
-        self.held = Some(Held { object, holder_from_object: tcp.inverse() * pose });
+        let holder_from_object = tcp.inverse() * pose;
+        // Jaws closing across a bottle (along the tool's y axis) push it until its axis is
+        // between them; along the tool's z axis (the approach) it stays where it was caught.
+        // Onions stay where they were caught.
+        let centred = match self.objects[object].kind {
+            ObjectKind::Bottle { .. } => {
+                let mut to = holder_from_object.translation.vector;
+                to.y = 0.0;
+                Some(to)
+            }
+            ObjectKind::Onion { .. } => None,
+        };
+        self.held = Some(Held { object, holder_from_object, centred });
         self.clearing.retain(|&k| k != object);
         Some(object)
     }
