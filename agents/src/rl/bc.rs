@@ -311,18 +311,25 @@ pub const POUR_STILL_STEPS: usize = 10;
 /// How still: every perceived hand position of those steps within this of their mean, m.
 pub const POUR_STILL_RADIUS: f64 = 0.03;
 
+/// Of those steps, at least this many with the hand seen (the others missed by the detector
+/// and not filled in).
+pub const POUR_STILL_SEEN: usize = 8;
+
 /// The fill extra as a camera can tell it: whether the held (or next) bottle still holds its
 /// liquid (1) or has been poured (0). Perception sees neither the liquid nor the bottle's tilt
 /// (the detector gives positions), but it sees the pour's pause: the tilt rule pours only with
 /// the hand still, for 2 s or more, and a carried bottle is otherwise on the move. So once the
 /// perceived hand, seen closed on an object (`s.held`), has stayed within [`POUR_STILL_RADIUS`]
-/// of its mean over [`POUR_STILL_STEPS`] perceived steps, the bottle counts as poured from the
+/// of its mean over [`POUR_STILL_STEPS`] steps (seen in at least [`POUR_STILL_SEEN`] of
+/// them), the bottle counts as poured from the
 /// step the hand leaves that spot (by more than the radius) until the grip is seen open again.
 /// Marked at the departure, not at the pause, because the environment's pouring routine
 /// ignores actions: the steps of the pause are the rule's, and after it the environment's own
 /// fill (the policy's input when it acts) is already low. On the 120 training episodes of the
 /// pouring folders this marks every grasp once, 0–3 steps before the demonstrator's pour ends.
-/// All ones for onions.
+/// A grip seen open for a single step between steps seen closed counts as closed (a misread
+/// aperture: a bottle let go of stays let go of, and without this one such step in a pour's
+/// pause hid the pause). All ones for onions.
 pub fn perceived_fill(d: &Demonstration) -> Vec<f64> {
     let mut fill = vec![1.0; d.steps.len()];
     if d.task != virl_scenes::SceneKind::Pour.name() {
@@ -330,20 +337,26 @@ pub fn perceived_fill(d: &Demonstration) -> Vec<f64> {
     }
     let near =
         |a: &[f64; 3], b: &[f64; 3]| (0..3).map(|j| (a[j] - b[j]).powi(2)).sum::<f64>() < POUR_STILL_RADIUS.powi(2);
+    let seen_closed = |f: usize| d.steps[f].s.held == Some(true);
+    let closed: Vec<bool> = (0..d.steps.len())
+        .map(|f| seen_closed(f) || (f > 0 && f + 1 < d.steps.len() && seen_closed(f - 1) && seen_closed(f + 1)))
+        .collect();
     // Per grasp: the spot of the pause, once seen, and whether the hand has left it.
     let (mut pause, mut poured): (Option<[f64; 3]>, bool) = (None, false);
     for (f, slot) in fill.iter_mut().enumerate() {
-        if d.steps[f].s.held != Some(true) {
+        if !closed[f] {
             (pause, poured) = (None, false);
             continue;
         }
         if pause.is_none() && f + 1 >= POUR_STILL_STEPS {
-            let window = &d.steps[f + 1 - POUR_STILL_STEPS..=f];
-            let ees: Option<Vec<[f64; 3]>> = window.iter().map(|s| s.s.ee.filter(|_| s.s.held == Some(true))).collect();
-            if let Some(ees) = ees {
-                let n = ees.len() as f64;
-                let mean: [f64; 3] = std::array::from_fn(|j| ees.iter().map(|e| e[j]).sum::<f64>() / n);
-                pause = ees.iter().all(|e| near(e, &mean)).then_some(mean);
+            let window = f + 1 - POUR_STILL_STEPS..=f;
+            if window.clone().all(|k| closed[k]) {
+                let ees: Vec<[f64; 3]> = window.filter_map(|k| d.steps[k].s.ee).collect();
+                if ees.len() >= POUR_STILL_SEEN {
+                    let n = ees.len() as f64;
+                    let mean: [f64; 3] = std::array::from_fn(|j| ees.iter().map(|e| e[j]).sum::<f64>() / n);
+                    pause = ees.iter().all(|e| near(e, &mean)).then_some(mean);
+                }
             }
         }
         if let (Some(spot), Some(ee)) = (pause, d.steps[f].s.ee)

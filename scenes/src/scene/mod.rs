@@ -177,7 +177,8 @@ impl Scene {
                 scene.arm = Some(Arm::for_scene(kind, spec, &mut scene.world)?);
             }
             EffectorMode::Hand => {
-                // The hand starts where the arm's TCP would be at home, pointing down.
+                // The hand starts where the arm's TCP would be at home, as it would be turned
+                // (pointing down on the onion line, level on the pouring table).
                 let robot = virl_robots::Robot::builtin(scene_robot(kind));
                 let tcp = robot.link_index(scene_robot(kind).tcp_link())?;
                 let fk = robot.link_poses(&crate::arm::home_joints(&robot, spec)?)?;
