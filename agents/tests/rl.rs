@@ -512,10 +512,10 @@ fn behaviour_cloning_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
 }
 
 #[test]
-fn a_cloned_ensemble_acts_by_its_networks_mean_and_saves_resumes_and_loads_whole() {
+fn a_cloned_ensemble_acts_by_its_networks_mean_or_median_and_saves_resumes_and_loads_whole() {
     use virl_agents::rl::bc::{
-        Baselines, BcCheckpoint, BcConfig, BcFile, MemberFile, Smoothing, grasp_offset, load, load_pairs, save,
-        train_bc, train_bc_with,
+        Baselines, BcCheckpoint, BcConfig, BcFile, EnsembleVote, MemberFile, Smoothing, grasp_offset, load, load_pairs,
+        save, train_bc, train_bc_with,
     };
     let (dir, demos) = recorded(virl_scenes::SceneKind::Onion, 0, 3, 4);
     let episodes = load_pairs(&demos, grasp_offset(&demos).unwrap().unwrap(), Smoothing::NONE).unwrap();
@@ -535,6 +535,16 @@ fn a_cloned_ensemble_acts_by_its_networks_mean_and_saves_resumes_and_loads_whole
     let mean = [0, 1, 2].map(|j| (singles[0][j] + singles[1][j] + singles[2][j]) / 3.0);
     assert_eq!(ens.act(&probe), mean);
     assert_ne!(ens.act(&probe), singles[0]);
+    // By their median instead: on each axis the middle one of the three networks' actions.
+    let by_median = BcConfig { ensemble_vote: EnsembleVote::Median, ..three.clone() };
+    let (med, _) = train_bc(&episodes, &by_median, 7, &dev).unwrap();
+    let middle = [0, 1, 2].map(|j| {
+        let mut v = [singles[0][j], singles[1][j], singles[2][j]];
+        v.sort_by(f64::total_cmp);
+        v[1]
+    });
+    assert_eq!(med.act(&probe), middle);
+    assert_ne!(middle, mean);
     // Interrupted while cloning (2 epochs each), resumed to 4: the same ensemble.
     let ck = dir.path().join("ck");
     let short = BcConfig { max_epochs: 2, ..three.clone() };
@@ -560,6 +570,11 @@ fn a_cloned_ensemble_acts_by_its_networks_mean_and_saves_resumes_and_loads_whole
     save(&out, &ens, &file).unwrap();
     let (back, _) = load(&out, &dev).unwrap();
     assert_eq!(back.act(&probe), ens.act(&probe));
+    // The vote is the saved configuration's.
+    let out_median = dir.path().join("model-median");
+    save(&out_median, &med, &BcFile { config: by_median, ..file.clone() }).unwrap();
+    let (back, loaded) = load(&out_median, &dev).unwrap();
+    assert_eq!((back.act(&probe), loaded.config.ensemble_vote), (middle, EnsembleVote::Median));
     std::fs::remove_file(out.join("policy_2.bpk")).unwrap();
     let e = load(&out, &dev).err().unwrap().to_string();
     assert!(e.contains("policy_2.bpk"), "{e}");

@@ -707,8 +707,12 @@ pub struct BcConfig {
     /// previous action stay as perceived (off by default: both denoised).
     pub denoise_targets_only: bool,
     /// Networks cloned, each from its own seed (the run's seed, + 1, …; each with its own
-    /// validation split), acting by their mean action (1: one network, the default).
+    /// validation split), acting together as `ensemble_vote` says (1: one network, the
+    /// default).
     pub ensemble: usize,
+    /// How an ensemble's networks act together: by their mean action (the default) or by its
+    /// median on each axis ([`EnsembleVote`]).
+    pub ensemble_vote: EnsembleVote,
     /// Corrective noise, injected offline as DART (Laskey et al. 2017) injects it into the
     /// demonstrator's motion: in every training minibatch each pair's last step went δ further
     /// (δ Gaussian, this standard deviation in m per axis, drawn afresh each epoch), so its
@@ -804,9 +808,24 @@ impl Default for BcConfig {
             denoise: None,
             denoise_targets_only: false,
             ensemble: 1,
+            ensemble_vote: EnsembleVote::Mean,
             corrective_noise: 0.0,
         }
     }
+}
+
+/// How the networks of a cloned ensemble ([`BcConfig::ensemble`]) act together.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EnsembleVote {
+    /// The mean of their actions.
+    #[default]
+    Mean,
+    /// The median of their actions on each axis (with an even count, the mean of the two
+    /// middle values): a network or two that disagree with the others (off the demonstrations'
+    /// states, where the networks learnt different things) do not pull the action with them.
+    /// With two networks it is the mean.
+    Median,
 }
 
 /// A cloned policy: the network and its normalisation.
@@ -822,8 +841,10 @@ pub struct BcPolicy {
     /// What the input holds after the state.
     pub extras: Extras,
     /// The ensemble's other networks (`ensemble` − 1 of them; the policy acts by the mean
-    /// action of all).
+    /// or the median of all their actions, as `vote` says).
     pub members: Vec<Member>,
+    /// How the networks act together.
+    pub vote: EnsembleVote,
 }
 
 /// One more network of a cloned ensemble, with its own normalisation.
@@ -893,6 +914,17 @@ impl BcPolicy {
         let first = net_act(&self.snapshot, &self.input, &self.output, x);
         if self.members.is_empty() {
             return first;
+        }
+        if self.vote == EnsembleVote::Median {
+            let mut all = Vec::with_capacity(1 + self.members.len());
+            all.push(first);
+            all.extend(self.members.iter().map(|m| net_act(&m.snapshot, &m.input, &m.output, x)));
+            return std::array::from_fn(|j| {
+                let mut v: Vec<f64> = all.iter().map(|a| a[j]).collect();
+                v.sort_by(f64::total_cmp);
+                let n = v.len();
+                if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+            });
         }
         let mut sum = first;
         for m in &self.members {
@@ -971,6 +1003,7 @@ pub fn train_bc_with(
         .collect();
     let mut results = results.into_iter();
     let (mut first, curve) = results.next().expect("at least one network")?;
+    first.vote = cfg.ensemble_vote;
     for r in results {
         let (p, _) = r?;
         first.members.push(Member { net: p.net, snapshot: p.snapshot, input: p.input, output: p.output });
@@ -1097,7 +1130,10 @@ fn train_one(
         progress(state.epochs);
     }
     let snapshot = best.snapshot()?;
-    Ok((BcPolicy { net: best, snapshot, input, output, extras, members: Vec::new() }, state.curve))
+    Ok((
+        BcPolicy { net: best, snapshot, input, output, extras, members: Vec::new(), vote: EnsembleVote::Mean },
+        state.curve,
+    ))
 }
 
 /// Rows `idx` of `x` (rows of `d` features), in that order.
@@ -1344,7 +1380,11 @@ pub fn load(dir: &Path, device: &Device) -> Result<(BcPolicy, BcFile)> {
         let net = load_net(&format!("policy_{}.bpk", k + 1))?;
         members.push(Member { snapshot: net.snapshot()?, net, input: m.input.clone(), output: m.output.clone() });
     }
-    Ok((BcPolicy { net, snapshot, input: file.input.clone(), output: file.output.clone(), extras, members }, file))
+    let vote = file.config.ensemble_vote;
+    Ok((
+        BcPolicy { net, snapshot, input: file.input.clone(), output: file.output.clone(), extras, members, vote },
+        file,
+    ))
 }
 
 /// The share of a folder's simulated episodes that the policy completes itself, on the ground

@@ -604,6 +604,7 @@ pub fn train_task_airl(
             output: output.clone(),
             extras: prev,
             members: Vec::new(),
+            vote: super::bc::EnsembleVote::Mean,
         })
     };
     let first = policy_of(&start)?;

@@ -50,10 +50,18 @@ const ONION_FAST_SEED: u64 = 300;
 /// the objects, which that network does not fill.
 const PIPELINE_OFFLINE_WINDOW: usize = 10;
 
-/// The pipeline's cloned networks, acting by their mean action (README, `ensemble`: one onion
-/// network's completion depends on its seed from 13 % to 70 %; on pouring ten networks put
-/// 95 % of the liquid right through the mapper on five sets of ten arm episodes, one 68–83 %).
+/// The pipeline's cloned networks (README, `ensemble`: one onion network's completion depends
+/// on its seed from 13 % to 70 %; on pouring ten networks put 95 % of the liquid right through
+/// the mapper on five sets of ten arm episodes, one 68–83 %).
 const ENSEMBLE: usize = 10;
+/// How the onion pipeline's networks act together (README, `ensemble_vote`): by the median of
+/// their actions on each axis. Through the mapper the networks of the onion runs of seeds 0
+/// and 2 complete 92.0 and 93.3 % of ten sets of 30 arm episodes each by their median, 85.0 and
+/// 87.3 % by their mean; in hand mode and on LBA the two are level. The pouring pipeline's act
+/// by their mean: over two runs' twelve sets of ten arm episodes the median completes as many
+/// (70 of 120 against 71) and pours less of the liquid right on one run (82.9–95.8 % a set
+/// against 95.2–96.9 %).
+const ONION_ENSEMBLE_VOTE: &str = "median";
 /// The cloned onion policy's arm rollouts: a step lasts up to this many control periods more
 /// while the arm has not finished the motion commanded (`virl rollout --arm-settle`): the
 /// policy, cloned from a hand that went where it was sent, decides again only once the arm got
@@ -536,6 +544,7 @@ fn infill_and_imitation(
         bc_settings["tray"] = json!(true);
         bc_settings["tray_unblemished"] = json!(true);
         bc_settings["corrective_noise"] = json!(ONION_CORRECTIVE_NOISE_M);
+        bc_settings["ensemble_vote"] = json!(ONION_ENSEMBLE_VOTE);
     } else {
         bc_settings["fill"] = json!(true);
         bc_settings["held_object"] = json!(true);
@@ -662,7 +671,8 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     } else {
         r += ", the bottle's perceived fill (poured once the held bottle was seen paused and then moved on) as a third extra, and while the bottle is held the end effector at the bottle's perceived position (the hand calibrated where the grip closes)";
     }
-    r += &format!(", {ENSEMBLE} networks (seeds S to S + {}) acting by their mean action", ENSEMBLE - 1);
+    let vote = if task == "onion" { "the median of their actions on each axis" } else { "their mean action" };
+    r += &format!(", {ENSEMBLE} networks (seeds S to S + {}) acting by {vote}", ENSEMBLE - 1);
     r += ". AIRL on the tasks does not yet improve on it (see the README). Beside it the paper's baseline learner, MAP-BIRL on a grid MDP sampled from the hand-mode environment.\n\n";
     r += "| learner | held out | LBA | LBA at the true state | majority class | random | cosine | steps | the policy alone completes (hand mode) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
     for (learner, e, name) in [
