@@ -9,7 +9,9 @@
 //! more control periods for the arm); `PROBE_FLING=1` prints every object
 //! moving faster than 1.5 m/s above the floor; `PROBE_INPUT=1` prints the policy's input every step; `PROBE_OBJ=K` object K's position, speed
 //! and region every step; `PROBE_PREV_TOOL=1` gives the policy, as its previous action, how the end
-//! effector it sees moved (the tool's own motion, lag included) instead of `bc::previous_action`.
+//! effector it sees moved (the tool's own motion, lag included) instead of `bc::previous_action`;
+//! `PROBE_IK=1` (with `PROBE_FK`) prints every mapper command that the true FK puts 1 cm or more
+//! from its target, or that asks a joint for more than its velocity limit in one control period.
 //!
 //! ```text
 //! cargo run --release -p virl-agents --example pour_probe -- HELD_OUT_DIR MODEL_DIR [EPISODES]
@@ -74,7 +76,12 @@ fn main() -> Result<()> {
         let mut env = TaskEnv::new(spec, mode, config)?;
         if let Some(fk) = &fk {
             let fk = virl_agents::mapper::fk::FkModel::load(fk, &device)?;
-            env = env.with_controller(Box::new(virl_agents::mapper::controller::MapperController::new(fk, None)));
+            let mapper = Box::new(virl_agents::mapper::controller::MapperController::new(fk, None));
+            env = if std::env::var_os("PROBE_IK").is_some() {
+                env.with_controller(Box::new(Watch { inner: mapper, dt: TaskConfig::default().control_period }))
+            } else {
+                env.with_controller(mapper)
+            };
         }
         let (mut obs, _) = env.reset(Some(demo.seed))?;
         let mut previous = [0.0; 3];
@@ -178,4 +185,57 @@ fn main() -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Delegates to a controller, printing the commands that miss their target by 1 cm or more
+/// (true FK) or that ask a joint for more than its velocity limit allows in one control period.
+struct Watch {
+    inner: Box<dyn virl_env::ArmController + Send>,
+    dt: f64,
+}
+
+impl virl_env::ArmController for Watch {
+    fn joint_command(
+        &mut self,
+        robot: &virl_robots::Robot,
+        tcp_link: usize,
+        world_from_root: &nalgebra::Isometry3<f64>,
+        q: &[f64],
+        target: &virl_env::controller::TcpTarget,
+    ) -> Result<Vec<f64>, virl_env::EnvError> {
+        let cmd = self.inner.joint_command(robot, tcp_link, world_from_root, q, target)?;
+        let poses = robot.link_poses_unchecked(&cmd);
+        let miss = ((world_from_root * poses[tcp_link]).translation.vector - target.position).norm();
+        // The joint asked for the most against its limit (`q` is the previous command).
+        let mut worst = (0.0, String::new());
+        for j in robot.joints() {
+            if let (Some(d), Some(l)) = (j.dof_index, j.limits.as_ref()) {
+                let r = (cmd[d] - q[d]).abs() / (l.velocity * self.dt);
+                if r > worst.0 {
+                    worst = (r, j.name.clone());
+                }
+            }
+        }
+        if miss >= 0.01 || worst.0 > 1.0 {
+            let p = target.position;
+            println!(
+                "      ik: target {:.3},{:.3},{:.3} miss {:.1} mm, {} at {:.2}x its velocity limit",
+                p.x,
+                p.y,
+                p.z,
+                miss * 1e3,
+                worst.1,
+                worst.0
+            );
+        }
+        Ok(cmd)
+    }
+
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
 }
