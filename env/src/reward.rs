@@ -121,16 +121,25 @@ pub fn step_reward(rules: &TaskRules, progress: &Progress, now: &TaskSnapshot) -
     (r, next)
 }
 
-/// Whether the task is done right: every onion in its right place, every bottle in the bin with
-/// at least 90 % of its liquid poured into the right container.
+/// Per object, whether it is done right now: an onion in its right place, a bottle in the bin
+/// with at least 90 % of its liquid poured into the right container.
+pub fn done_right(progress: &Progress, now: &TaskSnapshot) -> Vec<bool> {
+    now.objects
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            if o.is_bottle() {
+                o.region == Region::Bin && progress.poured[i].0 >= 0.9
+            } else {
+                Some(o.region) == o.label.destination()
+            }
+        })
+        .collect()
+}
+
+/// Whether the task is done right: every object done right ([`done_right`]).
 pub fn success(progress: &Progress, now: &TaskSnapshot) -> bool {
-    now.objects.iter().enumerate().all(|(i, o)| {
-        if o.is_bottle() {
-            o.region == Region::Bin && progress.poured[i].0 >= 0.9
-        } else {
-            Some(o.region) == o.label.destination()
-        }
-    })
+    done_right(progress, now).into_iter().all(|r| r)
 }
 
 /// Whether the episode ends (terminated): the physics failed, or, with early termination, every
@@ -181,6 +190,21 @@ mod tests {
         let (r, p) = step_reward(&rules, &Progress::new(1), &floor);
         assert_eq!(r, -1.0);
         assert_eq!(p.scored[0], Some(Region::Elsewhere));
+    }
+
+    #[test]
+    fn done_right_counts_each_object_and_success_needs_all() {
+        let now = snap(vec![
+            onion(Label::Blemished, Region::Bin, 0.1, 0.0),
+            onion(Label::Unblemished, Region::Bin, 0.1, 0.0),
+            onion(Label::Unblemished, Region::GoodZone, 0.98, 0.0),
+        ]);
+        let p = Progress::new(3);
+        assert_eq!(done_right(&p, &now), vec![true, false, true]);
+        assert!(!success(&p, &now));
+        let all = snap(vec![now.objects[0], now.objects[2]]);
+        assert_eq!(done_right(&Progress::new(2), &all), vec![true, true]);
+        assert!(success(&Progress::new(2), &all));
     }
 
     #[test]

@@ -611,6 +611,13 @@ impl TaskEnv {
         self.task_snapshot().is_some_and(|now| crate::reward::success(&self.progress, &now))
     }
 
+    /// How many objects are in their right place now (onions) or poured and binned (bottles);
+    /// `success` is all of them.
+    pub fn objects_right(&self) -> usize {
+        self.task_snapshot()
+            .map_or(0, |now| crate::reward::done_right(&self.progress, &now).into_iter().filter(|&r| r).count())
+    }
+
     fn info(&self, events: Vec<String>, clipped: bool, success: bool) -> StepInfo {
         let scene = self.scene.as_ref().expect("reset");
         StepInfo {

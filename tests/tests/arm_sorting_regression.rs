@@ -41,7 +41,8 @@ fn every_onion_is_sorted_in_arm_mode() {
     let dls = run(SceneKind::Onion, Box::new(virl_env::DlsIkController::default()));
     for (name, m) in [("mapper", &mapper), ("dls", &dls)] {
         assert_eq!(m.objects, m.objects_total, "{name}: {m:?}");
-        assert_eq!(m.success_rate, 1.0, "{name}: {m:?}");
+        assert_eq!(m.objects_right, m.objects_total, "{name}: {m:?}");
+        assert_eq!((m.sorting_success, m.success_rate), (1.0, 1.0), "{name}: {m:?}");
         assert!(m.time_s.mean > 0.0 && m.jerkiness_deg.mean > 0.0 && m.displacement_m.mean > 0.0, "{name}: {m:?}");
     }
 }

@@ -66,6 +66,9 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
         // 1000–1019 succeed; all of 1000–1009 with the full pipeline's network).
         let least = if c == "mapper" { 2.0 / 3.0 } else { 1.0 };
         assert!(r["success_rate"].as_f64().unwrap() >= least - 1e-9, "{c}: {r}");
+        // Per onion: that failure is the one onion knocked onto the rim.
+        let (right, total) = (r["objects_right"].as_u64().unwrap(), r["objects_total"].as_u64().unwrap());
+        assert!(right + u64::from(c == "mapper") >= total, "{c}: {right} of {total} onions right: {r}");
     }
     let lba = &m["lba"]["new_seeds"];
     assert!(lba["lba"].as_f64().unwrap() > lba["majority_lba"].as_f64().unwrap(), "{lba}");

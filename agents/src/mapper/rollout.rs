@@ -68,7 +68,12 @@ pub struct ControllerMetrics {
     pub objects: usize,
     /// Objects in the scenes, over all episodes.
     pub objects_total: usize,
-    /// Share of episodes the task succeeded in.
+    /// Objects done right at the end of their episodes, over all episodes: an onion in its right
+    /// place, a bottle binned with at least 90 % of its liquid poured right.
+    pub objects_right: usize,
+    /// Sorting success per object: `objects_right / objects_total`.
+    pub sorting_success: f64,
+    /// Share of episodes the task succeeded in (every object of the episode done right).
     pub success_rate: f64,
     /// Pouring: mean share of a bottle's liquid in its right container.
     pub liquid_right_fraction: Option<f64>,
@@ -188,7 +193,7 @@ pub fn rollout_with(
     let mut env = TaskEnv::new(spec.clone(), EffectorMode::Arm, arm_config)?.with_controller(controller);
     let (mut times, mut jerks, mut paths) = (vec![], vec![], vec![]);
     let (mut sparcs, mut ldljs, mut dtws) = (vec![], vec![], vec![]);
-    let (mut objects, mut total, mut successes) = (0usize, 0usize, 0usize);
+    let (mut objects, mut total, mut right, mut successes) = (0usize, 0usize, 0usize, 0usize);
     let mut liquid = vec![];
     let mut first = Vec::new();
     for e in 0..episodes {
@@ -293,6 +298,7 @@ pub fn rollout_with(
             if step.terminated || step.truncated {
                 objects += dealt;
                 total += step.info.objects;
+                right += env.objects_right();
                 successes += usize::from(step.info.success);
                 for (right, _) in &env.progress().poured {
                     if spec.kind == virl_scenes::SceneKind::Pour {
@@ -316,6 +322,8 @@ pub fn rollout_with(
         dtw_m: MeanStd::of(&dtws),
         objects,
         objects_total: total,
+        objects_right: right,
+        sorting_success: right as f64 / total.max(1) as f64,
         success_rate: successes as f64 / episodes as f64,
         liquid_right_fraction: (!liquid.is_empty()).then(|| liquid.iter().sum::<f64>() / liquid.len() as f64),
         episodes,

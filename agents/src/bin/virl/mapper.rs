@@ -592,7 +592,7 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
                     _ => "–".to_string(),
                 };
                 s += &format!(
-                    "  {name:<11} per object: time {} s, jerkiness {}°, displacement {} m, SPARC {}, LDLJ {}, DTW {} m; {} of {} objects dealt with; success {:.0} %{}\n",
+                    "  {name:<11} per object: time {} s, jerkiness {}°, displacement {} m, SPARC {}, LDLJ {}, DTW {} m; {} of {} objects dealt with, {} right ({:.1} %); episodes succeeding {:.0} %{}\n",
                     ms("time_s"),
                     ms("jerkiness_deg"),
                     ms("displacement_m"),
@@ -601,6 +601,8 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
                     ms("dtw_m"),
                     m["objects"],
                     m["objects_total"],
+                    m["objects_right"],
+                    100.0 * m["sorting_success"].as_f64().unwrap_or(0.0),
                     100.0 * m["success_rate"].as_f64().unwrap_or(0.0),
                     m["liquid_right_fraction"]
                         .as_f64()

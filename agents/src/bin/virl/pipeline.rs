@@ -603,12 +603,12 @@ fn infill_and_imitation(
 
 fn rollout_table(cs: &Value) -> String {
     let mut t = String::from(
-        "| controller | time / object (s) | jerkiness / object (°) | displacement / object (m) | SPARC | LDLJ | DTW to the human (m) | objects | episodes succeeding | liquid right |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| controller | time / object (s) | jerkiness / object (°) | displacement / object (m) | SPARC | LDLJ | DTW to the human (m) | objects dealt with | objects right | episodes succeeding | liquid right |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     if let Some(cs) = cs.as_object() {
         for (name, m) in cs {
             t += &format!(
-                "| {name} | {} | {} | {} | {} | {} | {} | {} / {} | {:.0} % | {} |\n",
+                "| {name} | {} | {} | {} | {} | {} | {} | {} / {} | {} ({:.1} %) | {:.0} % | {} |\n",
                 ms(m, "time_s", 2),
                 ms(m, "jerkiness_deg", 0),
                 ms(m, "displacement_m", 2),
@@ -617,6 +617,8 @@ fn rollout_table(cs: &Value) -> String {
                 ms(m, "dtw_m", 3),
                 m["objects"],
                 m["objects_total"],
+                m["objects_right"],
+                100.0 * m["sorting_success"].as_f64().unwrap_or(0.0),
                 100.0 * m["success_rate"].as_f64().unwrap_or(0.0),
                 m["liquid_right_fraction"].as_f64().map_or("–".to_string(), |l| format!("{:.0} %", 100.0 * l)),
             );
