@@ -542,7 +542,75 @@ pub(crate) struct NativeMlp {
     pub activation: Activation,
 }
 
+/// What [`NativeMlp::backward`] needs of a forward pass: each layer's input (`x`, then each
+/// hidden layer's activation) and the network's output.
+pub(crate) struct MlpTape {
+    inputs: Vec<Vec<f32>>,
+    /// The outputs, `[rows, d_out]` row-major.
+    pub out: Vec<f32>,
+    rows: usize,
+}
+
 impl NativeMlp {
+    /// The outputs for `rows` inputs `x` (row-major), with what the backward pass needs.
+    pub fn forward_tape(&self, x: &[f32], rows: usize) -> Result<MlpTape> {
+        let Some(first) = self.layers.first() else {
+            return Err(Error::invalid("network", "no layers"));
+        };
+        if rows == 0 || x.len() != rows * first.d_in {
+            return Err(Error::invalid(
+                "minibatch",
+                format!("{} inputs for {rows} rows of {} inputs each", x.len(), first.d_in),
+            ));
+        }
+        let n_layers = self.layers.len();
+        // Each layer's input: x, then the activation of each hidden layer.
+        let mut inputs: Vec<Vec<f32>> = Vec::with_capacity(n_layers);
+        let mut h = x.to_vec();
+        for (i, l) in self.layers.iter().enumerate() {
+            let mut z = l.forward(&h, rows);
+            if i + 1 < n_layers {
+                match self.activation {
+                    Activation::Tanh => z.iter_mut().for_each(|v| *v = tanh(*v)),
+                    Activation::Relu => z.iter_mut().for_each(|v| *v = v.max(0.0)),
+                }
+            }
+            inputs.push(std::mem::replace(&mut h, z));
+        }
+        Ok(MlpTape { inputs, out: h, rows })
+    }
+
+    /// Every layer's gradient, in order, for the gradient `d_out` of a scalar loss with respect
+    /// to the outputs of the forward pass `tape` (`[rows, d_out]`, row-major).
+    pub fn backward(&self, tape: &MlpTape, mut d: Vec<f32>) -> Result<Vec<Dense>> {
+        if d.len() != tape.out.len() {
+            return Err(Error::invalid(
+                "output gradient",
+                format!("{} values for {} outputs", d.len(), tape.out.len()),
+            ));
+        }
+        let n_layers = self.layers.len();
+        let mut grads = Vec::with_capacity(n_layers);
+        for i in (0..n_layers).rev() {
+            let (g, dx) = self.layers[i].backward(&tape.inputs[i], &d, tape.rows, i > 0);
+            grads.push(g);
+            if let Some(mut dx) = dx {
+                // Through the activation that made this layer's input.
+                match self.activation {
+                    Activation::Tanh => dx.iter_mut().zip(&tape.inputs[i]).for_each(|(g, a)| *g *= 1.0 - a * a),
+                    Activation::Relu => dx.iter_mut().zip(&tape.inputs[i]).for_each(|(g, a)| {
+                        if *a <= 0.0 {
+                            *g = 0.0
+                        }
+                    }),
+                }
+                d = dx;
+            }
+        }
+        grads.reverse();
+        Ok(grads)
+    }
+
     /// The mean squared error of the outputs for `rows` inputs `x` against `y` (the mean over
     /// every element of `(f(x) − y)²`), and its gradient for every layer, in order.
     pub fn mse_and_grads(&self, x: &[f32], y: &[f32], rows: usize) -> Result<(f64, Vec<Dense>)> {
@@ -561,40 +629,9 @@ impl NativeMlp {
                 ),
             ));
         }
-        let n_layers = self.layers.len();
-        // Each layer's input: x, then the tanh of each hidden layer.
-        let mut inputs: Vec<Vec<f32>> = Vec::with_capacity(n_layers);
-        let mut h = x.to_vec();
-        for (i, l) in self.layers.iter().enumerate() {
-            let mut z = l.forward(&h, rows);
-            if i + 1 < n_layers {
-                match self.activation {
-                    Activation::Tanh => z.iter_mut().for_each(|v| *v = tanh(*v)),
-                    Activation::Relu => z.iter_mut().for_each(|v| *v = v.max(0.0)),
-                }
-            }
-            inputs.push(std::mem::replace(&mut h, z));
-        }
-        let (loss, mut d) = mse(&h, y);
-        let mut grads = Vec::with_capacity(n_layers);
-        for i in (0..n_layers).rev() {
-            let (g, dx) = self.layers[i].backward(&inputs[i], &d, rows, i > 0);
-            grads.push(g);
-            if let Some(mut dx) = dx {
-                // Through the activation that made this layer's input.
-                match self.activation {
-                    Activation::Tanh => dx.iter_mut().zip(&inputs[i]).for_each(|(g, a)| *g *= 1.0 - a * a),
-                    Activation::Relu => dx.iter_mut().zip(&inputs[i]).for_each(|(g, a)| {
-                        if *a <= 0.0 {
-                            *g = 0.0
-                        }
-                    }),
-                }
-                d = dx;
-            }
-        }
-        grads.reverse();
-        Ok((loss, grads))
+        let tape = self.forward_tape(x, rows)?;
+        let (loss, d) = mse(&tape.out, y);
+        Ok((loss, self.backward(&tape, d)?))
     }
 }
 

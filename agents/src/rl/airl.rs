@@ -605,7 +605,7 @@ pub fn train_airl_from<E: Env + Observed>(
                     policy_step(&actor, &cfg.trpo, &r.states, &r.actions, &r.log_probs, &normed)
                 };
                 report.step_kl.push(kl);
-                let critic = regress_values(critic, &mut gen_optim, &cfg.trpo, &r.states, &returns, &mut rng, device);
+                let critic = regress_values(critic, &mut gen_optim, &cfg.trpo, &r.states, &returns, &mut rng, device)?;
                 Generator::Trpo { actor, critic }
             }
         };

@@ -3,7 +3,9 @@
 //! 64-64 tanh for both, log σ initialised to 0).
 //!
 //! Rollouts run the networks in plain Rust from a snapshot of the weights ([`Snapshot`]), one
-//! state at a time, without building an autodiff graph; the updates run them in burn.
+//! state at a time, without building an autodiff graph. The updates keep the weights, Adam and
+//! its state in burn; PPO's and cloning's gradients are computed directly
+//! ([`crate::nn::native`]), checked against burn's autodiff in the tests.
 
 use burn::module::Param;
 use burn::nn::{Linear, LinearConfig};
@@ -149,6 +151,145 @@ impl ActorCritic {
             crate::nn::put_dense(&mut grads, l, g, grad_device);
         }
         Ok((loss, grads))
+    }
+}
+
+#[cfg(test)]
+impl ActorCritic {
+    pub(crate) fn actor_layers(&self) -> &[Linear] {
+        &self.actor
+    }
+    pub(crate) fn critic_layers(&self) -> &[Linear] {
+        &self.critic
+    }
+    pub(crate) fn log_std_id(&self) -> burn::module::ParamId {
+        self.log_std.id
+    }
+}
+
+impl ActorCritic {
+    /// The mean squared error of the values for `rows` observations `x` (row-major) against `y`,
+    /// and its gradients (the value network's only) as burn's optimisers take them, computed
+    /// directly ([`crate::nn::native`]).
+    pub(crate) fn value_mse_and_grads(
+        &self,
+        x: &[f32],
+        y: &[f32],
+        rows: usize,
+        grad_device: &Device,
+    ) -> Result<(f64, burn::optim::GradientsParams)> {
+        let layers = self.critic.iter().map(crate::nn::dense_of).collect::<Result<Vec<_>>>()?;
+        let (loss, g) = crate::nn::native::NativeMlp { layers, activation: crate::nn::native::Activation::Tanh }
+            .mse_and_grads(x, y, rows)?;
+        let mut grads = burn::optim::GradientsParams::new();
+        for (l, g) in self.critic.iter().zip(g) {
+            crate::nn::put_dense(&mut grads, l, g, grad_device);
+        }
+        Ok((loss, grads))
+    }
+}
+
+/// One PPO minibatch, row-major: `rows` observations and actions, with the actions' log-densities
+/// under the rollout's policy, the (normalised) advantages and the returns.
+pub(crate) struct PpoBatch<'a> {
+    pub obs: &'a [f32],
+    pub actions: &'a [f32],
+    pub old_log_probs: &'a [f64],
+    pub advantages: &'a [f64],
+    pub returns: &'a [f64],
+    pub rows: usize,
+}
+
+impl ActorCritic {
+    /// PPO's loss on a minibatch (the clipped surrogate's negative mean, plus `vf_coef` times the
+    /// value's mean squared error, minus `ent_coef` times the entropy) and its gradients as
+    /// burn's optimisers take them (tensors on `grad_device`, the training device without
+    /// autodiff), computed directly instead of through the autodiff graph. Where the clipped
+    /// term is the smaller, its gradient is zero (the ratio is then outside the clip range).
+    pub(crate) fn ppo_loss_and_grads(
+        &self,
+        b: &PpoBatch,
+        clip: f64,
+        vf_coef: f64,
+        ent_coef: f64,
+        grad_device: &Device,
+    ) -> Result<(f64, burn::optim::GradientsParams)> {
+        use crate::nn::native::{Activation, NativeMlp};
+        let net = |layers: &[Linear]| -> Result<NativeMlp> {
+            Ok(NativeMlp {
+                layers: layers.iter().map(crate::nn::dense_of).collect::<Result<Vec<_>>>()?,
+                activation: Activation::Tanh,
+            })
+        };
+        let (actor, critic) = (net(&self.actor)?, net(&self.critic)?);
+        let log_std = crate::nn::native::read(&self.log_std)?;
+        let (n, d) = (b.rows, log_std.len());
+        if n == 0
+            || b.actions.len() != n * d
+            || [b.old_log_probs.len(), b.advantages.len(), b.returns.len()].iter().any(|&l| l != n)
+        {
+            return Err(Error::invalid(
+                "PPO minibatch",
+                format!(
+                    "{} actions, {} log-densities, {} advantages and {} returns for {n} rows of {d} action components",
+                    b.actions.len(),
+                    b.old_log_probs.len(),
+                    b.advantages.len(),
+                    b.returns.len()
+                ),
+            ));
+        }
+        let at = actor.forward_tape(b.obs, n)?;
+        let ct = critic.forward_tape(b.obs, n)?;
+        let inv_var: Vec<f64> = log_std.iter().map(|l| (-2.0 * *l as f64).exp()).collect();
+        let log_std_sum: f64 = log_std.iter().map(|l| *l as f64).sum();
+        let half_log_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
+        let rows = n as f64;
+        let (mut policy, mut d_mean, mut d_log_std) = (0.0, vec![0.0f32; n * d], vec![0.0f64; d]);
+        for i in 0..n {
+            let (mu, a) = (&at.out[i * d..(i + 1) * d], &b.actions[i * d..(i + 1) * d]);
+            let e: Vec<f64> = a.iter().zip(mu).map(|(a, m)| (*a - *m) as f64).collect();
+            let q: f64 = e.iter().zip(&inv_var).map(|(e, iv)| e * e * iv).sum();
+            let log_prob = -0.5 * q - log_std_sum - half_log_2pi * d as f64;
+            let ratio = (log_prob - b.old_log_probs[i]).exp();
+            let adv = b.advantages[i];
+            let (unclipped, clipped) = (ratio * adv, ratio.clamp(1.0 - clip, 1.0 + clip) * adv);
+            policy -= unclipped.min(clipped) / rows;
+            // d loss / d log π(a|s) for this row.
+            let g = if unclipped <= clipped { -ratio * adv / rows } else { 0.0 };
+            for j in 0..d {
+                d_mean[i * d + j] = (g * e[j] * inv_var[j]) as f32;
+                d_log_std[j] += g * (e[j] * e[j] * inv_var[j] - 1.0);
+            }
+        }
+        let entropy = log_std_sum + (0.5 + half_log_2pi) * d as f64;
+        d_log_std.iter_mut().for_each(|g| *g -= ent_coef);
+        let mut value = 0.0;
+        let d_value: Vec<f32> = ct
+            .out
+            .iter()
+            .zip(b.returns)
+            .map(|(v, r)| {
+                let e = *v as f64 - r;
+                value += e * e / rows;
+                (vf_coef * 2.0 * e / rows) as f32
+            })
+            .collect();
+        let mut grads = burn::optim::GradientsParams::new();
+        for (layers, g) in [(&self.actor, actor.backward(&at, d_mean)?), (&self.critic, critic.backward(&ct, d_value)?)]
+        {
+            for (l, g) in layers.iter().zip(g) {
+                crate::nn::put_dense(&mut grads, l, g, grad_device);
+            }
+        }
+        crate::nn::native::register(
+            &mut grads,
+            self.log_std.id,
+            d_log_std.iter().map(|g| *g as f32).collect(),
+            [d],
+            grad_device,
+        );
+        Ok((policy + vf_coef * value - ent_coef * entropy, grads))
     }
 }
 

@@ -9,7 +9,7 @@
 use std::time::Instant;
 
 use burn::grad_clipping::GradientClippingConfig;
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::AdamConfig;
 use burn::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use virl_env::Env;
 
 use super::gae::gae;
-use super::policy::{ActorCritic, ActorCriticConfig, Snapshot};
+use super::policy::{ActorCritic, ActorCriticConfig, PpoBatch, Snapshot};
 use super::rollout::Runner;
 use crate::{Error, Result};
 
@@ -166,7 +166,8 @@ pub fn train_ppo<E: Env>(
 }
 
 /// One PPO update of `model` on a rollout's states, actions, log-densities, advantages and
-/// returns.
+/// returns. The minibatches' gradients are computed directly
+/// ([`ActorCritic::ppo_loss_and_grads`]); Adam and the clipping are burn's.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn update(
     mut model: ActorCritic,
@@ -180,40 +181,41 @@ pub(crate) fn update(
     rng: &mut (impl rand::Rng + ?Sized),
     device: &Device,
 ) -> Result<ActorCritic> {
-    let (d_obs, d_action) = (states[0].len(), actions[0].len());
-    let rows = |v: &[Vec<f64>], idx: &[usize], d: usize| -> Tensor<2> {
-        let flat: Vec<f32> = idx.iter().flat_map(|&i| v[i].iter().map(|x| *x as f32)).collect();
-        Tensor::from_data(TensorData::new(flat, [idx.len(), d]), device)
+    let grad_device = device.clone().without_autodiff();
+    let rows = |v: &[Vec<f64>], idx: &[usize]| -> Vec<f32> {
+        idx.iter().flat_map(|&i| v[i].iter().map(|x| *x as f32)).collect()
     };
-    let col = |v: &[f64], idx: &[usize]| -> Tensor<1> {
-        let flat: Vec<f32> = idx.iter().map(|&i| v[i] as f32).collect();
-        Tensor::from_data(TensorData::new(flat, [idx.len()]), device)
-    };
+    let col = |v: &[f64], idx: &[usize]| -> Vec<f64> { idx.iter().map(|&i| v[i]).collect() };
     let mut order: Vec<usize> = (0..states.len()).collect();
     for _ in 0..cfg.n_epochs {
         order.shuffle(rng);
         for idx in order.chunks(cfg.batch_size) {
-            let a: Vec<f64> = idx.iter().map(|&i| adv[i]).collect();
-            let n = a.len() as f64;
-            let mean = a.iter().sum::<f64>() / n;
-            let sd =
-                if a.len() > 1 { (a.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
-            let normed: Vec<f64> = a.iter().map(|v| (v - mean) / (sd + 1e-8)).collect();
-            let all: Vec<usize> = (0..idx.len()).collect();
-            let adv_t = col(&normed, &all);
-            let obs_t = rows(states, idx, d_obs);
-            let (logp, entropy) = model.log_prob(obs_t.clone(), rows(actions, idx, d_action));
-            let ratio = (logp - col(logps, idx)).exp();
-            let surrogate = (ratio.clone() * adv_t.clone())
-                .min_pair(ratio.clamp(1.0 - cfg.clip_range, 1.0 + cfg.clip_range) * adv_t);
-            let policy_loss = surrogate.mean().neg();
-            let value_loss = (col(returns, idx) - model.value(obs_t)).powi_scalar(2).mean();
-            let loss = policy_loss + value_loss.mul_scalar(cfg.vf_coef) - entropy.mul_scalar(cfg.ent_coef);
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            let (obs, acts) = (rows(states, idx), rows(actions, idx));
+            let (old, ret) = (col(logps, idx), col(returns, idx));
+            let normed = normalised(&col(adv, idx));
+            let batch = PpoBatch {
+                obs: &obs,
+                actions: &acts,
+                old_log_probs: &old,
+                advantages: &normed,
+                returns: &ret,
+                rows: idx.len(),
+            };
+            let (_, grads) =
+                model.ppo_loss_and_grads(&batch, cfg.clip_range, cfg.vf_coef, cfg.ent_coef, &grad_device)?;
             model = optim.step(cfg.learning_rate, model, grads);
         }
     }
     Ok(model)
+}
+
+/// A minibatch's advantages normalised to zero mean and unit (sample) standard deviation, as
+/// SB3 does.
+fn normalised(a: &[f64]) -> Vec<f64> {
+    let n = a.len() as f64;
+    let mean = a.iter().sum::<f64>() / n;
+    let sd = if a.len() > 1 { (a.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
+    a.iter().map(|v| (v - mean) / (sd + 1e-8)).collect()
 }
 
 /// Mean return of `episodes` deterministic episodes of the policy mean, episode `k` reset with
@@ -242,6 +244,88 @@ mod tests {
         let (lp, _) = net.log_prob(t, a);
         let lp: Vec<f32> = lp.into_data().try_to_vec().unwrap();
         assert!((snap.log_prob(&obs, &[0.7]) - lp[0] as f64).abs() < 1e-5);
+    }
+
+    /// PPO's loss as burn's autodiff graph computes it (the update's former implementation).
+    fn autodiff_loss(
+        model: &ActorCritic,
+        b: &PpoBatch,
+        clip: f64,
+        vf_coef: f64,
+        ent_coef: f64,
+        device: &Device,
+    ) -> Tensor<1> {
+        let d = b.actions.len() / b.rows;
+        let m = |v: &[f32], c: usize| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [b.rows, c]), device);
+        let c = |v: &[f64]| {
+            Tensor::<1>::from_data(TensorData::new(v.iter().map(|x| *x as f32).collect::<Vec<f32>>(), [b.rows]), device)
+        };
+        let obs = m(b.obs, b.obs.len() / b.rows);
+        let (logp, entropy) = model.log_prob(obs.clone(), m(b.actions, d));
+        let ratio = (logp - c(b.old_log_probs)).exp();
+        let adv = c(b.advantages);
+        let surrogate = (ratio.clone() * adv.clone()).min_pair(ratio.clamp(1.0 - clip, 1.0 + clip) * adv);
+        let value_loss = (c(b.returns) - model.value(obs)).powi_scalar(2).mean();
+        surrogate.mean().neg() + value_loss.mul_scalar(vf_coef) - entropy.mul_scalar(ent_coef)
+    }
+
+    /// The direct loss and every gradient equal burn's autodiff, on a minibatch whose ratios
+    /// fall inside and outside the clip range on both sides.
+    #[test]
+    fn ppo_gradients_match_autodiff() {
+        use burn::optim::GradientsParams;
+        let device = crate::nn::device(2);
+        let model = ActorCriticConfig::new(3, 2).init_seeded(5, &device).with_log_std(-0.4);
+        let snap = model.snapshot().unwrap();
+        let n = 24;
+        let obs: Vec<f32> = (0..n * 3).map(|i| ((i * 37 % 17) as f32 * 0.23 - 1.8).sin()).collect();
+        let actions: Vec<f32> = (0..n * 2).map(|i| ((i * 11 % 13) as f32 * 0.31).cos() * 0.9).collect();
+        // The rollout's log-densities: the current ones shifted by −0.6 … +0.6, so ratios range
+        // over about 0.55 … 1.8 around the clip range 0.8 … 1.2.
+        let old: Vec<f64> = (0..n)
+            .map(|i| {
+                let o: Vec<f64> = obs[i * 3..i * 3 + 3].iter().map(|v| *v as f64).collect();
+                let a: Vec<f64> = actions[i * 2..i * 2 + 2].iter().map(|v| *v as f64).collect();
+                snap.log_prob(&o, &a) + 0.6 - 1.2 * i as f64 / (n - 1) as f64
+            })
+            .collect();
+        let adv: Vec<f64> = (0..n).map(|i| if i % 3 == 0 { -1.0 } else { 0.5 + 0.1 * i as f64 }).collect();
+        let returns: Vec<f64> = (0..n).map(|i| -2.0 + 0.2 * i as f64).collect();
+        let b = PpoBatch {
+            obs: &obs,
+            actions: &actions,
+            old_log_probs: &old,
+            advantages: &adv,
+            returns: &returns,
+            rows: n,
+        };
+        let (clip, vf, ent) = (0.2, 0.5, 0.01);
+        let loss = autodiff_loss(&model, &b, clip, vf, ent, &device);
+        let loss_a = loss.clone().into_scalar::<f32>() as f64;
+        let grads_a = GradientsParams::from_grads(loss.backward(), &model);
+        let (l, grads_n) = model.ppo_loss_and_grads(&b, clip, vf, ent, &device.clone().without_autodiff()).unwrap();
+        assert!((l - loss_a).abs() <= 1e-5 * loss_a.abs().max(1.0), "loss {l} against {loss_a}");
+        let mut ids = Vec::new();
+        for layer in model.actor_layers().iter().chain(model.critic_layers()) {
+            ids.push((layer.weight.id, 2));
+            ids.push((layer.bias.as_ref().expect("biased").id, 1));
+        }
+        ids.push((model.log_std_id(), 1));
+        for (id, rank) in ids {
+            let get = |g: &GradientsParams| -> Vec<f32> {
+                let t = if rank == 2 {
+                    g.get::<2>(id).map(|t| t.into_data())
+                } else {
+                    g.get::<1>(id).map(|t| t.into_data())
+                };
+                t.expect("a gradient for every parameter").try_to_vec::<f32>().unwrap()
+            };
+            let (a, n) = (get(&grads_a), get(&grads_n));
+            let scale = a.iter().fold(1e-4f32, |m, v| m.max(v.abs()));
+            for (x, y) in a.iter().zip(&n) {
+                assert!((x - y).abs() <= 2e-4 * scale, "gradient {x} against {y} (scale {scale})");
+            }
+        }
     }
 
     #[test]

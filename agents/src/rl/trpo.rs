@@ -11,7 +11,7 @@
 
 use std::time::Instant;
 
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::AdamConfig;
 use burn::prelude::*;
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
@@ -224,7 +224,7 @@ pub fn train_trpo<E: Env>(
         let (new, kl) = policy_step(&actor, cfg, &states, &actions, &logps, &normed);
         actor = new;
         report.step_kl.push(kl);
-        critic = regress_values(critic, &mut optim, cfg, &states, &returns, &mut rng, device);
+        critic = regress_values(critic, &mut optim, cfg, &states, &returns, &mut rng, device)?;
         report.update_s += t1.elapsed().as_secs_f64();
         report.timesteps += cfg.n_steps;
         progress(report.timesteps);
@@ -235,6 +235,9 @@ pub fn train_trpo<E: Env>(
     Ok((actor, critic, report))
 }
 
+/// `cfg.n_critic_updates` epochs of Adam on the value's mean squared error against `returns`,
+/// in shuffled minibatches; the gradients computed directly
+/// ([`ActorCritic::value_mse_and_grads`]).
 pub(crate) fn regress_values(
     mut critic: ActorCritic,
     optim: &mut burn::optim::ModuleOptimizer,
@@ -243,22 +246,19 @@ pub(crate) fn regress_values(
     returns: &[f64],
     rng: &mut (impl rand::Rng + ?Sized),
     device: &Device,
-) -> ActorCritic {
-    let d = states[0].len();
+) -> Result<ActorCritic> {
+    let grad_device = device.clone().without_autodiff();
     let mut order: Vec<usize> = (0..states.len()).collect();
     for _ in 0..cfg.n_critic_updates {
         order.shuffle(rng);
         for idx in order.chunks(cfg.batch_size) {
             let x: Vec<f32> = idx.iter().flat_map(|&i| states[i].iter().map(|v| *v as f32)).collect();
             let y: Vec<f32> = idx.iter().map(|&i| returns[i] as f32).collect();
-            let x = Tensor::from_data(TensorData::new(x, [idx.len(), d]), device);
-            let y = Tensor::<1>::from_data(TensorData::new(y, [idx.len()]), device);
-            let loss = (critic.value(x) - y).powi_scalar(2).mean();
-            let grads = GradientsParams::from_grads(loss.backward(), &critic);
+            let (_, grads) = critic.value_mse_and_grads(&x, &y, idx.len(), &grad_device)?;
             critic = optim.step(cfg.learning_rate, critic, grads);
         }
     }
-    critic
+    Ok(critic)
 }
 
 /// Mean return of `episodes` deterministic episodes of `actor` (seeds `seed + k`).
@@ -270,6 +270,43 @@ pub fn evaluate<E: Env>(env: &mut E, actor: &FlatActor, episodes: usize, seed: u
 mod tests {
     use super::super::rollout::normal;
     use super::*;
+
+    /// The value regression's direct loss and gradients equal burn's autodiff.
+    #[test]
+    fn value_gradients_match_autodiff() {
+        let device = crate::nn::device(3);
+        let critic = crate::rl::policy::ActorCriticConfig::new(3, 1).init_seeded(7, &device);
+        let n = 20;
+        let x: Vec<f32> = (0..n * 3).map(|i| ((i * 29 % 23) as f32 * 0.19 - 2.0).sin() * 1.5).collect();
+        let y: Vec<f32> = (0..n).map(|i| -3.0 + 0.4 * i as f32).collect();
+        let xt = Tensor::<2>::from_data(TensorData::new(x.clone(), [n, 3]), &device);
+        let yt = Tensor::<1>::from_data(TensorData::new(y.clone(), [n]), &device);
+        let loss = (critic.value(xt) - yt).powi_scalar(2).mean();
+        let loss_a = loss.clone().into_scalar::<f32>() as f64;
+        let grads_a = burn::optim::GradientsParams::from_grads(loss.backward(), &critic);
+        let (loss_n, grads_n) = critic.value_mse_and_grads(&x, &y, n, &device.clone().without_autodiff()).unwrap();
+        assert!((loss_a - loss_n).abs() <= 1e-5 * loss_a.abs().max(1.0), "{loss_a} against {loss_n}");
+        for layer in critic.critic_layers() {
+            let b = layer.bias.as_ref().expect("biased");
+            let pairs = [
+                (
+                    grads_a.get::<2>(layer.weight.id).map(|t| t.into_data()),
+                    grads_n.get::<2>(layer.weight.id).map(|t| t.into_data()),
+                ),
+                (grads_a.get::<1>(b.id).map(|t| t.into_data()), grads_n.get::<1>(b.id).map(|t| t.into_data())),
+            ];
+            for (a, g) in pairs {
+                let (a, g) = (a.unwrap().try_to_vec::<f32>().unwrap(), g.unwrap().try_to_vec::<f32>().unwrap());
+                let scale = a.iter().fold(1e-4f32, |m, v| m.max(v.abs()));
+                for (p, q) in a.iter().zip(&g) {
+                    assert!((p - q).abs() <= 2e-4 * scale, "{p} against {q}");
+                }
+            }
+        }
+        for layer in critic.actor_layers() {
+            assert!(grads_n.get::<2>(layer.weight.id).is_none(), "the policy is not regressed");
+        }
+    }
 
     #[test]
     fn a_policy_step_respects_the_kl_bound_and_improves_the_surrogate() {
