@@ -24,20 +24,20 @@ use crate::{Error, Result};
 
 /// A strided read-only matrix view: element (r, c) at `r * rs + c * cs`.
 #[derive(Clone, Copy)]
-struct View<'a> {
-    data: &'a [f32],
+pub(crate) struct View<'a, T = f32> {
+    data: &'a [T],
     rs: usize,
     cs: usize,
 }
 
-impl<'a> View<'a> {
+impl<'a, T> View<'a, T> {
     /// A row-major `[rows, cols]` matrix.
-    fn rows(data: &'a [f32], cols: usize) -> View<'a> {
+    pub(crate) fn rows(data: &'a [T], cols: usize) -> View<'a, T> {
         View { data, rs: cols, cs: 1 }
     }
 
     /// The transpose of a row-major matrix of `cols` columns.
-    fn transposed(data: &'a [f32], cols: usize) -> View<'a> {
+    pub(crate) fn transposed(data: &'a [T], cols: usize) -> View<'a, T> {
         View { data, rs: 1, cs: cols }
     }
 
@@ -46,15 +46,24 @@ impl<'a> View<'a> {
     }
 }
 
-/// `dst[m × n] (+)= a[m × k] · b[k × n]`, `dst` row-major and contiguous.
-fn matmul(m: usize, n: usize, k: usize, dst: &mut [f32], accumulate: bool, a: View, b: View) {
+/// `dst[m × n] (+)= a[m × k] · b[k × n]`, `dst` row-major and contiguous; f32 or f64, on the
+/// calling thread.
+pub(crate) fn matmul<T: Copy + From<f32> + 'static>(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: &mut [T],
+    accumulate: bool,
+    a: View<T>,
+    b: View<T>,
+) {
     assert!(dst.len() >= m * n && a.fits(m, k) && b.fits(k, n), "matmul shapes");
     if m == 0 || n == 0 {
         return;
     }
     if k == 0 {
         if !accumulate {
-            dst[..m * n].fill(0.0);
+            dst[..m * n].fill(T::from(0.0));
         }
         return;
     }
@@ -76,8 +85,8 @@ fn matmul(m: usize, n: usize, k: usize, dst: &mut [f32], accumulate: bool, a: Vi
             b.data.as_ptr(),
             b.cs as isize,
             b.rs as isize,
-            1.0,
-            1.0,
+            T::from(1.0),
+            T::from(1.0),
             false,
             false,
             false,
@@ -855,6 +864,15 @@ mod tests {
             for (g, e) in got.iter().zip(&expect) {
                 assert!((g - 2.0 * e).abs() < 1e-5);
             }
+        }
+        // f64 (TRPO's flat actor): the same product to f64 rounding.
+        let (a64, bt64): (Vec<f64>, Vec<f64>) =
+            (a.iter().map(|v| *v as f64).collect(), bt.iter().map(|v| *v as f64).collect());
+        let mut got = vec![0.0f64; m * n];
+        matmul(m, n, k, &mut got, false, View::rows(&a64, k), View::transposed(&bt64, k));
+        for (i, g) in got.iter().enumerate() {
+            let e: f64 = (0..k).map(|j| a64[(i / n) * k + j] * b[j * n + i % n] as f64).sum();
+            assert!((g - e).abs() < 1e-12, "{g} against {e}");
         }
     }
 }

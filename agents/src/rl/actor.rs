@@ -7,7 +7,10 @@
 //! `[d_in, d_out]` row-major (burn's layout) then its bias, then log σ. The Fisher matrix is in
 //! its Gauss–Newton form F = E_s[Jᵀ M J] with J the Jacobian of (μ, log σ) and M the Fisher of a
 //! Gaussian in those coordinates (1/σ² for the mean, 2 for each log σ); J v is computed in
-//! forward mode, Jᵀ u in reverse mode.
+//! forward mode, Jᵀ u in reverse mode. Over a batch of states every layer is one matrix product
+//! (f64 `gemm`, on the calling thread); a single state's mean (rollouts) is a plain loop.
+
+use crate::nn::native::{View, matmul};
 
 /// A Gaussian MLP policy as numbers.
 #[derive(Clone, Debug, PartialEq)]
@@ -33,12 +36,14 @@ fn layout(widths: &[usize]) -> Vec<(usize, usize)> {
         .collect()
 }
 
-/// Per-state activations of a forward pass.
+/// The activations of a forward pass over a batch of states, row-major.
 pub struct Pass {
-    /// Inputs of each layer (the state, then each hidden activation after tanh).
+    /// Inputs of each layer, `[n, width]`: the states, then each hidden activation after tanh.
     inputs: Vec<Vec<f64>>,
-    /// The mean.
+    /// The means, `[n, d_action]`.
     mean: Vec<f64>,
+    /// States.
+    n: usize,
 }
 
 impl FlatActor {
@@ -61,9 +66,9 @@ impl FlatActor {
         &self.theta[self.log_std_at()..]
     }
 
-    fn pass(&self, s: &[f64]) -> Pass {
+    /// The mean at one state (a plain loop).
+    fn forward_one(&self, s: &[f64]) -> Vec<f64> {
         let lay = layout(&self.widths);
-        let mut inputs = vec![s.to_vec()];
         let last = lay.len() - 1;
         let mut h = s.to_vec();
         for (l, (w, b)) in lay.iter().enumerate() {
@@ -77,16 +82,40 @@ impl FlatActor {
             }
             if l < last {
                 z.iter_mut().for_each(|v| *v = v.tanh());
-                inputs.push(z.clone());
             }
             h = z;
         }
-        Pass { inputs, mean: h }
+        h
+    }
+
+    /// The forward pass over a batch of states (a state shorter than the input width reads as
+    /// zero-padded, longer as cut, as [`FlatActor::mean`] reads it).
+    fn batch(&self, states: &[Vec<f64>]) -> Pass {
+        let lay = layout(&self.widths);
+        let last = lay.len() - 1;
+        let n = states.len();
+        let d0 = self.widths[0];
+        let mut h: Vec<f64> =
+            states.iter().flat_map(|s| s.iter().copied().chain(std::iter::repeat(0.0)).take(d0)).collect();
+        let mut inputs = Vec::with_capacity(lay.len());
+        for (l, (w, b)) in lay.iter().enumerate() {
+            let (din, dout) = (self.widths[l], self.widths[l + 1]);
+            let mut z = Vec::with_capacity(n * dout);
+            for _ in 0..n {
+                z.extend_from_slice(&self.theta[*b..*b + dout]);
+            }
+            matmul(n, dout, din, &mut z, true, View::rows(&h, din), View::rows(&self.theta[*w..*w + din * dout], dout));
+            if l < last {
+                z.iter_mut().for_each(|v| *v = v.tanh());
+            }
+            inputs.push(std::mem::replace(&mut h, z));
+        }
+        Pass { inputs, mean: h, n }
     }
 
     /// The mean action at `s`.
     pub fn mean(&self, s: &[f64]) -> Vec<f64> {
-        self.pass(s).mean
+        self.forward_one(s)
     }
 
     /// Log-density of `a` at `s`.
@@ -100,60 +129,72 @@ impl FlatActor {
             .sum()
     }
 
-    /// Adds Jᵀ `dmean` (the gradient of ⟨dmean, μ(s)⟩ with respect to the network's
-    /// parameters) into `grad`.
-    fn backprop(&self, p: &Pass, dmean: &[f64], grad: &mut [f64]) {
+    /// Adds Σᵢ J(sᵢ)ᵀ `dmean`ᵢ (the gradient of Σᵢ ⟨dmeanᵢ, μ(sᵢ)⟩ with respect to the
+    /// network's parameters; `dmean` `[n, d_action]`) into `grad`.
+    fn backprop(&self, p: &Pass, dmean: Vec<f64>, grad: &mut [f64]) {
         let lay = layout(&self.widths);
-        let mut delta = dmean.to_vec();
+        let n = p.n;
+        let mut delta = dmean;
         for l in (0..lay.len()).rev() {
             let (w, b) = lay[l];
             let (din, dout) = (self.widths[l], self.widths[l + 1]);
             let x = &p.inputs[l];
-            for j in 0..dout {
-                grad[b + j] += delta[j];
-            }
-            for (i, xi) in x.iter().enumerate().take(din) {
-                let row = &mut grad[w + i * dout..w + (i + 1) * dout];
-                for (g, dj) in row.iter_mut().zip(&delta) {
-                    *g += xi * dj;
+            for row in delta.chunks(dout) {
+                for (g, d) in grad[b..b + dout].iter_mut().zip(row) {
+                    *g += d;
                 }
             }
+            matmul(
+                din,
+                dout,
+                n,
+                &mut grad[w..w + din * dout],
+                true,
+                View::transposed(x, din),
+                View::rows(&delta, dout),
+            );
             if l > 0 {
                 // Through the previous layer's tanh: its output is this layer's input.
-                let mut prev = vec![0.0; din];
-                for (i, pi) in prev.iter_mut().enumerate() {
-                    let row = &self.theta[w + i * dout..w + (i + 1) * dout];
-                    let s: f64 = row.iter().zip(&delta).map(|(wij, dj)| wij * dj).sum();
-                    *pi = s * (1.0 - x[i] * x[i]);
-                }
+                let mut prev = vec![0.0; n * din];
+                matmul(
+                    n,
+                    din,
+                    dout,
+                    &mut prev,
+                    false,
+                    View::rows(&delta, dout),
+                    View::transposed(&self.theta[w..w + din * dout], dout),
+                );
+                prev.iter_mut().zip(x).for_each(|(g, x)| *g *= 1.0 - x * x);
                 delta = prev;
             }
         }
     }
 
-    /// J_μ v: the change of μ(s) along the network part of `v` (forward mode).
+    /// J_μ v at every state of the pass (`[n, d_action]`): the change of the means along the
+    /// network part of `v` (forward mode).
     fn jvp(&self, p: &Pass, v: &[f64]) -> Vec<f64> {
         let lay = layout(&self.widths);
         let last = lay.len() - 1;
-        let mut dh = vec![0.0; self.widths[0]];
+        let n = p.n;
+        let mut dh: Option<Vec<f64>> = None;
         for (l, (w, b)) in lay.iter().enumerate() {
             let (din, dout) = (self.widths[l], self.widths[l + 1]);
-            let x = &p.inputs[l];
-            let mut dz = v[*b..*b + dout].to_vec();
-            for i in 0..din {
-                let (vr, tr) = (&v[w + i * dout..w + (i + 1) * dout], &self.theta[w + i * dout..w + (i + 1) * dout]);
-                let (xi, di) = (x[i], dh[i]);
-                for ((z, vij), tij) in dz.iter_mut().zip(vr).zip(tr) {
-                    *z += xi * vij + di * tij;
-                }
+            let mut dz = Vec::with_capacity(n * dout);
+            for _ in 0..n {
+                dz.extend_from_slice(&v[*b..*b + dout]);
+            }
+            let (vw, tw) = (&v[*w..*w + din * dout], &self.theta[*w..*w + din * dout]);
+            matmul(n, dout, din, &mut dz, true, View::rows(&p.inputs[l], din), View::rows(vw, dout));
+            if let Some(dh) = &dh {
+                matmul(n, dout, din, &mut dz, true, View::rows(dh, din), View::rows(tw, dout));
             }
             if l < last {
-                let y = &p.inputs[l + 1];
-                dz.iter_mut().zip(y).for_each(|(d, y)| *d *= 1.0 - y * y);
+                dz.iter_mut().zip(&p.inputs[l + 1]).for_each(|(d, y)| *d *= 1.0 - y * y);
             }
-            dh = dz;
+            dh = Some(dz);
         }
-        dh
+        dh.unwrap_or_default()
     }
 
     /// The surrogate mean_i[exp(log π(aᵢ|sᵢ) − old_logpᵢ) Aᵢ] and its gradient.
@@ -168,32 +209,35 @@ impl FlatActor {
         let d = self.d_action();
         let ls_at = self.log_std_at();
         let inv_var: Vec<f64> = self.log_std().iter().map(|l| (-2.0 * l).exp()).collect();
+        let half_log_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
+        let p = self.batch(states);
         let mut grad = vec![0.0; self.theta.len()];
+        let mut dmean = vec![0.0; states.len() * d];
         let mut value = 0.0;
         for i in 0..states.len() {
-            let p = self.pass(&states[i]);
-            let half_log_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
+            let mean = &p.mean[i * d..(i + 1) * d];
             let lp: f64 = (0..d)
-                .map(|j| -0.5 * (actions[i][j] - p.mean[j]).powi(2) * inv_var[j] - self.log_std()[j] - half_log_2pi)
+                .map(|j| -0.5 * (actions[i][j] - mean[j]).powi(2) * inv_var[j] - self.log_std()[j] - half_log_2pi)
                 .sum();
             let w = (lp - old_logp[i]).exp() * adv[i] / n;
             value += w;
-            let dmean: Vec<f64> = (0..d).map(|j| w * (actions[i][j] - p.mean[j]) * inv_var[j]).collect();
-            self.backprop(&p, &dmean, &mut grad);
             for j in 0..d {
-                grad[ls_at + j] += w * ((actions[i][j] - p.mean[j]).powi(2) * inv_var[j] - 1.0);
+                dmean[i * d + j] = w * (actions[i][j] - mean[j]) * inv_var[j];
+                grad[ls_at + j] += w * ((actions[i][j] - mean[j]).powi(2) * inv_var[j] - 1.0);
             }
         }
+        self.backprop(&p, dmean, &mut grad);
         (value, grad)
     }
 
     /// Mean KL(self ‖ other) over the states.
     pub fn kl(&self, other: &FlatActor, states: &[Vec<f64>]) -> f64 {
         let (lo, ln) = (self.log_std(), other.log_std());
+        let d = self.d_action();
+        let (po, pn) = (self.batch(states), other.batch(states));
         let mut total = 0.0;
-        for s in states {
-            let (mo, mn) = (self.mean(s), other.mean(s));
-            for j in 0..self.d_action() {
+        for (mo, mn) in po.mean.chunks(d).zip(pn.mean.chunks(d)) {
+            for j in 0..d {
                 let (vo, vn) = ((2.0 * lo[j]).exp(), (2.0 * ln[j]).exp());
                 total += ln[j] - lo[j] + (vo + (mo[j] - mn[j]).powi(2)) / (2.0 * vn) - 0.5;
             }
@@ -203,28 +247,24 @@ impl FlatActor {
 
     /// The Fisher-vector product F v (Gauss–Newton form, averaged over the states).
     pub fn fisher_vector(&self, states: &[Vec<f64>], v: &[f64]) -> Vec<f64> {
-        self.fisher(&self.forward_all(states)).product(v)
+        self.fisher(&self.batch(states)).product(v)
     }
 
-    fn forward_all(&self, states: &[Vec<f64>]) -> Vec<Pass> {
-        states.iter().map(|s| self.pass(s)).collect()
-    }
-
-    /// The Fisher matrix at these states, as an operator (the forward passes done once).
-    pub fn fisher<'a>(&'a self, passes: &'a [Pass]) -> Fisher<'a> {
+    /// The Fisher matrix at these states, as an operator (the forward pass done once).
+    pub fn fisher<'a>(&'a self, passes: &'a Pass) -> Fisher<'a> {
         Fisher { actor: self, passes }
     }
 
-    /// The forward passes of the states, for [`FlatActor::fisher`].
-    pub fn passes(&self, states: &[Vec<f64>]) -> Vec<Pass> {
-        self.forward_all(states)
+    /// The forward pass over the states, for [`FlatActor::fisher`].
+    pub fn passes(&self, states: &[Vec<f64>]) -> Pass {
+        self.batch(states)
     }
 }
 
 /// F v for one actor at fixed states.
 pub struct Fisher<'a> {
     actor: &'a FlatActor,
-    passes: &'a [Pass],
+    passes: &'a Pass,
 }
 
 impl Fisher<'_> {
@@ -234,13 +274,13 @@ impl Fisher<'_> {
         let d = a.d_action();
         let ls_at = a.log_std_at();
         let inv_var: Vec<f64> = a.log_std().iter().map(|l| (-2.0 * l).exp()).collect();
-        let n = self.passes.len().max(1) as f64;
+        let n = self.passes.n.max(1) as f64;
         let mut out = vec![0.0; a.theta.len()];
-        for p in self.passes {
-            let jv = a.jvp(p, v);
-            let u: Vec<f64> = (0..d).map(|j| jv[j] * inv_var[j] / n).collect();
-            a.backprop(p, &u, &mut out);
+        let mut u = a.jvp(self.passes, v);
+        for row in u.chunks_mut(d.max(1)) {
+            row.iter_mut().zip(&inv_var).for_each(|(x, iv)| *x *= iv / n);
         }
+        a.backprop(self.passes, u, &mut out);
         for j in 0..d {
             out[ls_at + j] = 2.0 * v[ls_at + j];
         }
@@ -302,6 +342,19 @@ mod tests {
 
     fn states() -> Vec<Vec<f64>> {
         (0..6).map(|i| vec![(i as f64 * 0.7).sin(), (i as f64 * 1.3).cos(), i as f64 / 6.0 - 0.5]).collect()
+    }
+
+    #[test]
+    fn the_batched_means_equal_the_single_state_ones() {
+        let a = actor();
+        let s = states();
+        let p = a.batch(&s);
+        assert_eq!((p.n, p.mean.len()), (6, 12));
+        for (i, st) in s.iter().enumerate() {
+            for (j, m) in a.mean(st).iter().enumerate() {
+                assert!((p.mean[i * 2 + j] - m).abs() < 1e-12, "state {i}: {} against {m}", p.mean[i * 2 + j]);
+            }
+        }
     }
 
     #[test]
