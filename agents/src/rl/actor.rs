@@ -120,7 +120,11 @@ impl FlatActor {
 
     /// Log-density of `a` at `s`.
     pub fn log_prob(&self, s: &[f64], a: &[f64]) -> f64 {
-        let m = self.mean(s);
+        self.log_prob_at_mean(&self.mean(s), a)
+    }
+
+    /// Log-density of `a` where the mean is `m`.
+    pub fn log_prob_at_mean(&self, m: &[f64], a: &[f64]) -> f64 {
         let half_log_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
         m.iter()
             .zip(a)
@@ -297,8 +301,8 @@ impl super::rollout::GaussianPolicy for FlatActor {
         FlatActor::log_std(self).to_vec()
     }
 
-    fn log_prob(&self, obs: &[f64], action: &[f64]) -> f64 {
-        FlatActor::log_prob(self, obs, action)
+    fn log_prob_at_mean(&self, mean: &[f64], action: &[f64]) -> f64 {
+        FlatActor::log_prob_at_mean(self, mean, action)
     }
 }
 

@@ -191,10 +191,10 @@ impl GaussianPolicy for Acting {
         }
     }
 
-    fn log_prob(&self, obs: &[f64], action: &[f64]) -> f64 {
+    fn log_prob_at_mean(&self, mean: &[f64], action: &[f64]) -> f64 {
         match self {
-            Acting::Net(s) => GaussianPolicy::log_prob(s, obs, action),
-            Acting::Flat(a, _) => a.log_prob(obs, action),
+            Acting::Net(s) => s.log_prob_at_mean(mean, action),
+            Acting::Flat(a, _) => a.log_prob_at_mean(mean, action),
         }
     }
 }
@@ -520,32 +520,31 @@ pub fn train_airl_from<E: Env + Observed>(
             }
             (None, None) => (r.states.clone(), r.next_states.clone()),
         };
-        // Discriminator steps: expert against this rollout's transitions.
+        // Discriminator steps: expert against this rollout's transitions. log π(a|s) under this
+        // round's policy: the rollout's own for its transitions, each expert one computed once.
+        let mut expert_log_prob: Vec<Option<f64>> = vec![None; demos.states.len()];
         let (mut loss, mut acc) = (f64::NAN, f64::NAN);
         for _ in 0..cfg.disc_updates {
             let e: Vec<usize> = (0..cfg.disc_batch).map(|_| rng.random_range(0..demos.states.len())).collect();
             let g: Vec<usize> = (0..cfg.disc_batch).map(|_| rng.random_range(0..r.states.len())).collect();
-            let logit = |states: Vec<&Vec<f64>>,
-                         next: Vec<&Vec<f64>>,
-                         acted_at: Vec<&Vec<f64>>,
-                         actions: Vec<&Vec<f64>>,
-                         disc: &Discriminator| {
-                let lp: Vec<f64> = acted_at.iter().zip(&actions).map(|(s, a)| snap.log_prob(s, a)).collect();
+            let logit = |states: Vec<&Vec<f64>>, next: Vec<&Vec<f64>>, lp: Vec<f64>, disc: &Discriminator| {
                 disc.f(disc_rows(&states, projection, k, device), disc_rows(&next, projection, k, device), cfg.gamma)
                     - col(&lp, device)
             };
+            let lp_e: Vec<f64> = e
+                .iter()
+                .map(|&i| *expert_log_prob[i].get_or_insert_with(|| snap.log_prob(&demos.states[i], &demos.actions[i])))
+                .collect();
             let le = logit(
                 e.iter().map(|&i| &demos.states[i]).collect(),
                 e.iter().map(|&i| &demos.next_states[i]).collect(),
-                e.iter().map(|&i| &demos.states[i]).collect(),
-                e.iter().map(|&i| &demos.actions[i]).collect(),
+                lp_e,
                 &disc,
             );
             let lg = logit(
                 g.iter().map(|&i| &seen[i]).collect(),
                 g.iter().map(|&i| &seen_next[i]).collect(),
-                g.iter().map(|&i| &r.states[i]).collect(),
-                g.iter().map(|&i| &r.actions[i]).collect(),
+                g.iter().map(|&i| r.log_probs[i]).collect(),
                 &disc,
             );
             let ve: Vec<f32> = le.clone().detach().into_data().try_to_vec().unwrap_or_default();
@@ -560,17 +559,7 @@ pub fn train_airl_from<E: Env + Observed>(
         report.disc_loss.push(loss);
         report.disc_accuracy.push(acc);
         // Relabel: the generator's reward is the discriminator's logit.
-        let learned = learned_rewards(
-            &disc,
-            &snap,
-            &seen,
-            &r.states,
-            &r.actions,
-            &seen_next,
-            cfg.gamma,
-            (projection, k),
-            device,
-        )?;
+        let learned = learned_rewards(&disc, &seen, &r.log_probs, &seen_next, cfg.gamma, (projection, k), device)?;
         let mut steps = r.steps.clone();
         for (i, s) in steps.iter_mut().enumerate() {
             s.reward = learned[i] + r.bootstrap[i];
@@ -653,14 +642,12 @@ pub fn train_airl_from<E: Env + Observed>(
     Ok((generator.model()?, disc, report))
 }
 
-/// f(s, s′) − log π(a|s) for each transition (log D − log(1 − D)).
-#[allow(clippy::too_many_arguments)]
+/// f(s, s′) − log π(a|s) for each transition (log D − log(1 − D)), `log_probs` the actions'
+/// log-densities under the policy that took them.
 fn learned_rewards(
     disc: &Discriminator,
-    snap: &impl GaussianPolicy,
     states: &[Vec<f64>],
-    acted_at: &[Vec<f64>],
-    actions: &[Vec<f64>],
+    log_probs: &[f64],
     next: &[Vec<f64>],
     gamma: f64,
     (projection, k): (Option<&[Vec<f64>]>, usize),
@@ -674,7 +661,7 @@ fn learned_rewards(
         gamma,
     );
     let f: Vec<f32> = f.into_data().try_to_vec().map_err(|e| Error::invalid("tensor", format!("{e:?}")))?;
-    Ok(f.iter().zip(acted_at.iter().zip(actions)).map(|(f, (s, a))| *f as f64 - snap.log_prob(s, a)).collect())
+    Ok(f.iter().zip(log_probs).map(|(f, lp)| *f as f64 - lp).collect())
 }
 
 /// Expert transitions from `episodes` episodes of `expert` on `env` (seeds `seed + k`).

@@ -391,7 +391,11 @@ impl Snapshot {
 
     /// The log-density of `action` at `obs`.
     pub fn log_prob(&self, obs: &[f64], action: &[f64]) -> f64 {
-        let mean = self.mean(obs);
+        self.log_prob_at_mean(&self.mean(obs), action)
+    }
+
+    /// The log-density of `action` where the policy's mean is `mean`.
+    pub fn log_prob_at_mean(&self, mean: &[f64], action: &[f64]) -> f64 {
         let half_log_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
         mean.iter()
             .zip(action)
@@ -414,8 +418,8 @@ impl super::rollout::GaussianPolicy for Snapshot {
         self.log_std.iter().map(|l| *l as f64).collect()
     }
 
-    fn log_prob(&self, obs: &[f64], action: &[f64]) -> f64 {
-        Snapshot::log_prob(self, obs, action)
+    fn log_prob_at_mean(&self, mean: &[f64], action: &[f64]) -> f64 {
+        Snapshot::log_prob_at_mean(self, mean, action)
     }
 }
 

@@ -36,7 +36,12 @@ pub trait GaussianPolicy {
     /// Log σ per action component.
     fn log_std(&self) -> Vec<f64>;
     /// The log-density of an action at a state.
-    fn log_prob(&self, obs: &[f64], action: &[f64]) -> f64;
+    fn log_prob(&self, obs: &[f64], action: &[f64]) -> f64 {
+        self.log_prob_at_mean(&self.mean(obs), action)
+    }
+    /// The log-density of an action given the mean action at its state (what `log_prob`
+    /// computes after the mean, so a rollout that has the mean need not compute it again).
+    fn log_prob_at_mean(&self, mean: &[f64], action: &[f64]) -> f64;
 }
 
 /// A standard normal sample (Box–Muller).
@@ -135,7 +140,7 @@ impl<'a, E: Env> Runner<'a, E> {
             r.steps.push(Transition { reward: s.reward + bootstrap, value: value(&self.obs), done });
             r.bootstrap.push(bootstrap);
             r.next_states.push(s.obs.clone());
-            r.log_probs.push(policy.log_prob(&self.obs, &action));
+            r.log_probs.push(policy.log_prob_at_mean(&mean, &action));
             r.states.push(std::mem::replace(&mut self.obs, s.obs));
             r.actions.push(action);
             if done {
