@@ -143,15 +143,27 @@ impl ActorCritic {
         rows: usize,
         grad_device: &Device,
     ) -> Result<(f64, burn::optim::GradientsParams)> {
-        let layers = self.actor.iter().map(crate::nn::dense_of).collect::<Result<Vec<_>>>()?;
-        let (loss, g) = crate::nn::native::NativeMlp { layers, activation: crate::nn::native::Activation::Tanh }
-            .mse_and_grads(x, y, rows)?;
-        let mut grads = burn::optim::GradientsParams::new();
-        for (l, g) in self.actor.iter().zip(g) {
-            crate::nn::put_dense(&mut grads, l, g, grad_device);
-        }
-        Ok((loss, grads))
+        mse_and_grads(&self.actor, x, y, rows, grad_device)
     }
+}
+
+/// The mean squared error of the tanh MLP `layers`' outputs against `y` and its gradients for
+/// those layers only, computed directly.
+fn mse_and_grads(
+    layers: &[Linear],
+    x: &[f32],
+    y: &[f32],
+    rows: usize,
+    grad_device: &Device,
+) -> Result<(f64, burn::optim::GradientsParams)> {
+    let dense = layers.iter().map(crate::nn::dense_of).collect::<Result<Vec<_>>>()?;
+    let (loss, g) = crate::nn::native::NativeMlp { layers: dense, activation: crate::nn::native::Activation::Tanh }
+        .mse_and_grads(x, y, rows)?;
+    let mut grads = burn::optim::GradientsParams::new();
+    for (l, g) in layers.iter().zip(g) {
+        crate::nn::put_dense(&mut grads, l, g, grad_device);
+    }
+    Ok((loss, grads))
 }
 
 #[cfg(test)]
@@ -178,14 +190,7 @@ impl ActorCritic {
         rows: usize,
         grad_device: &Device,
     ) -> Result<(f64, burn::optim::GradientsParams)> {
-        let layers = self.critic.iter().map(crate::nn::dense_of).collect::<Result<Vec<_>>>()?;
-        let (loss, g) = crate::nn::native::NativeMlp { layers, activation: crate::nn::native::Activation::Tanh }
-            .mse_and_grads(x, y, rows)?;
-        let mut grads = burn::optim::GradientsParams::new();
-        for (l, g) in self.critic.iter().zip(g) {
-            crate::nn::put_dense(&mut grads, l, g, grad_device);
-        }
-        Ok((loss, grads))
+        mse_and_grads(&self.critic, x, y, rows, grad_device)
     }
 }
 
