@@ -113,6 +113,13 @@ impl FlatActor {
         Pass { inputs, mean: h, n }
     }
 
+    /// The mean actions at many states by one batched pass (the same numbers as
+    /// [`FlatActor::mean`] up to rounding in the last bits).
+    pub fn means(&self, states: &[Vec<f64>]) -> Vec<Vec<f64>> {
+        let d = self.d_action();
+        self.batch(states).mean.chunks(d.max(1)).map(<[f64]>::to_vec).collect()
+    }
+
     /// The mean action at `s`.
     pub fn mean(&self, s: &[f64]) -> Vec<f64> {
         self.forward_one(s)

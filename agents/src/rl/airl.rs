@@ -11,7 +11,6 @@ use std::time::Instant;
 
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
-use burn::tensor::activation::log_sigmoid;
 use rand::rngs::ChaCha12Rng;
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
@@ -23,6 +22,7 @@ use super::policy::{ActorCritic, ActorCriticConfig, Snapshot};
 use super::ppo::{PpoConfig, update};
 use super::rollout::{GaussianPolicy, Runner, RunnerPlace, normal};
 use super::trpo::{TrpoConfig, policy_step, regress_values};
+use crate::nn::native::{Activation, NativeMlp};
 use crate::nn::train::{load_module, save_optimizer};
 use crate::nn::{Mlp, MlpConfig};
 use crate::{Error, Result};
@@ -174,6 +174,14 @@ impl Acting {
             Acting::Net(s) | Acting::Flat(_, s) => s.value(obs),
         }
     }
+
+    /// The policy means at many states by one batched pass.
+    fn means(&self, states: &[&[f64]]) -> Result<Vec<Vec<f64>>> {
+        match self {
+            Acting::Net(s) => s.means(states),
+            Acting::Flat(a, _) => Ok(a.means(&states.iter().map(|s| s.to_vec()).collect::<Vec<_>>())),
+        }
+    }
 }
 
 impl GaussianPolicy for Acting {
@@ -219,6 +227,107 @@ impl Discriminator {
         let [b, _] = s.dims();
         self.g.forward(s).reshape([b])
     }
+
+    fn native(&self) -> Result<(NativeMlp, NativeMlp)> {
+        let net = |m: &Mlp| -> Result<NativeMlp> {
+            Ok(NativeMlp {
+                layers: m.layers().iter().map(crate::nn::dense_of).collect::<Result<Vec<_>>>()?,
+                activation: Activation::Relu,
+            })
+        };
+        Ok((net(&self.g)?, net(&self.h)?))
+    }
+
+    /// f(s, s′) for `rows` rows of what the discriminator sees (`[rows, k]` row-major, twice),
+    /// computed directly ([`crate::nn::native`]); the same function as [`Discriminator::f`] up
+    /// to float rounding.
+    pub fn f_rows(&self, s: &[f32], next: &[f32], rows: usize, gamma: f64) -> Result<Vec<f64>> {
+        let (g, h) = self.native()?;
+        let (gs, hs, hn) = (g.forward_tape(s, rows)?, h.forward_tape(s, rows)?, h.forward_tape(next, rows)?);
+        Ok((0..rows).map(|i| gs.out[i] as f64 + gamma * hn.out[i] as f64 - hs.out[i] as f64).collect())
+    }
+
+    /// One discriminator step's logistic loss (expert logits labelled 1, the generator's 0:
+    /// −mean log σ(expert) − mean log σ(−generator)), its accuracy (expert logit > 0,
+    /// generator logit < 0), and the gradients as burn's optimisers take them (tensors on
+    /// `grad_device`, the training device without autodiff), computed directly instead of
+    /// through the autodiff graph. The logit is f(s, s′) − log π(a|s).
+    pub fn loss_and_grads(
+        &self,
+        expert: &DiscRows<'_>,
+        generator: &DiscRows<'_>,
+        gamma: f64,
+        grad_device: &Device,
+    ) -> Result<DiscStep> {
+        let (g, h) = self.native()?;
+        let k = g.layers.first().map_or(0, |l| l.d_in);
+        let (ne, ng) = (expert.log_probs.len(), generator.log_probs.len());
+        for (what, r) in [("expert", expert), ("generator", generator)] {
+            if r.log_probs.is_empty() || r.s.len() != r.log_probs.len() * k || r.next.len() != r.s.len() {
+                return Err(Error::invalid(
+                    "discriminator batch",
+                    format!("{what}: {} and {} inputs for {} rows of {k}", r.s.len(), r.next.len(), r.log_probs.len()),
+                ));
+            }
+        }
+        // Expert rows first, then the generator's, through each network once.
+        let rows = ne + ng;
+        let s: Vec<f32> = expert.s.iter().chain(generator.s).copied().collect();
+        let next: Vec<f32> = expert.next.iter().chain(generator.next).copied().collect();
+        let (gs, hs, hn) = (g.forward_tape(&s, rows)?, h.forward_tape(&s, rows)?, h.forward_tape(&next, rows)?);
+        // softplus(x) = −log σ(−x), computed without overflow.
+        let softplus = |x: f64| x.max(0.0) + (-x.abs()).exp().ln_1p();
+        let sigmoid = |x: f64| 1.0 / (1.0 + (-x).exp());
+        let (mut loss, mut right) = (0.0, 0usize);
+        let mut d = vec![0.0f32; rows];
+        for i in 0..rows {
+            let lp = if i < ne { expert.log_probs[i] } else { generator.log_probs[i - ne] };
+            let logit = gs.out[i] as f64 + gamma * hn.out[i] as f64 - hs.out[i] as f64 - lp;
+            if i < ne {
+                loss += softplus(-logit) / ne as f64;
+                right += usize::from(logit > 0.0);
+                d[i] = (-sigmoid(-logit) / ne as f64) as f32;
+            } else {
+                loss += softplus(logit) / ng as f64;
+                right += usize::from(logit < 0.0);
+                d[i] = (sigmoid(logit) / ng as f64) as f32;
+            }
+        }
+        let d_g = g.backward(&gs, d.clone())?;
+        let d_hs = h.backward(&hs, d.iter().map(|v| -v).collect())?;
+        let d_hn = h.backward(&hn, d.iter().map(|v| (gamma * *v as f64) as f32).collect())?;
+        let mut grads = GradientsParams::new();
+        for (l, dl) in self.g.layers().iter().zip(d_g) {
+            crate::nn::put_dense(&mut grads, l, dl, grad_device);
+        }
+        for ((l, mut a), b) in self.h.layers().iter().zip(d_hs).zip(d_hn) {
+            a.w.iter_mut().zip(&b.w).for_each(|(x, y)| *x += y);
+            a.b.iter_mut().zip(&b.b).for_each(|(x, y)| *x += y);
+            crate::nn::put_dense(&mut grads, l, a, grad_device);
+        }
+        Ok(DiscStep { loss, accuracy: right as f64 / rows as f64, grads })
+    }
+}
+
+/// Transitions as the discriminator sees them: states and next states (`[rows, k]` row-major,
+/// f32) and the actions' log-densities under the generator's policy.
+pub struct DiscRows<'a> {
+    /// States.
+    pub s: &'a [f32],
+    /// Next states.
+    pub next: &'a [f32],
+    /// log π(a|s), one per row.
+    pub log_probs: &'a [f64],
+}
+
+/// What [`Discriminator::loss_and_grads`] computes.
+pub struct DiscStep {
+    /// The logistic loss.
+    pub loss: f64,
+    /// The share of rows on the right side of 0.
+    pub accuracy: f64,
+    /// The gradients of the loss.
+    pub grads: GradientsParams,
 }
 
 /// What an AIRL run did.
@@ -239,29 +348,21 @@ pub struct AirlReport {
     pub step_kl: Vec<f64>,
 }
 
-/// The first `k` components of each row.
-/// The discriminator's view of states: projected, or their first `k` components.
-fn disc_rows(v: &[&Vec<f64>], projection: Option<&[Vec<f64>]>, k: usize, device: &Device) -> Tensor<2> {
+/// The discriminator's view of states, `[states.len(), k]` row-major: projected, or their
+/// first `k` components.
+fn disc_view(states: &[Vec<f64>], projection: Option<&[Vec<f64>]>, k: usize) -> Vec<f32> {
     match projection {
-        Some(p) => {
-            let flat: Vec<f32> = v
-                .iter()
-                .flat_map(|r| p.iter().map(|w| w.iter().zip(r.iter()).map(|(a, b)| a * b).sum::<f64>() as f32))
-                .collect();
-            Tensor::from_data(TensorData::new(flat, [v.len(), p.len()]), device)
-        }
-        None => rows_upto(v, k, device),
+        Some(p) => states
+            .iter()
+            .flat_map(|r| p.iter().map(|w| w.iter().zip(r.iter()).map(|(a, b)| a * b).sum::<f64>() as f32))
+            .collect(),
+        None => states.iter().flat_map(|r| r[..k].iter().map(|x| *x as f32)).collect(),
     }
 }
 
-fn rows_upto(v: &[&Vec<f64>], k: usize, device: &Device) -> Tensor<2> {
-    let d = v.first().map_or(0, |r| r.len().min(k));
-    let flat: Vec<f32> = v.iter().flat_map(|r| r[..d].iter().map(|x| *x as f32)).collect();
-    Tensor::from_data(TensorData::new(flat, [v.len(), d]), device)
-}
-
-fn col(v: &[f64], device: &Device) -> Tensor<1> {
-    Tensor::from_data(TensorData::new(v.iter().map(|x| *x as f32).collect::<Vec<f32>>(), [v.len()]), device)
+/// The rows `idx` of a `[n, k]` row-major view.
+fn gather(view: &[f32], idx: &[usize], k: usize) -> Vec<f32> {
+    idx.iter().flat_map(|&i| view[i * k..(i + 1) * k].iter().copied()).collect()
 }
 
 /// What the discriminator sees of an environment's transitions, when that is not the
@@ -480,6 +581,9 @@ pub fn train_airl_from<E: Env + Observed>(
             Runner::resume(env, seed, &saved.runner)?
         }
     };
+    let grad_device = device.clone().without_autodiff();
+    let (expert_view, expert_view_next) =
+        (disc_view(&demos.states, projection, k), disc_view(&demos.next_states, projection, k));
     let (start, resumed_at) = (Instant::now(), report.timesteps);
     if resumed_at > 0 {
         progress(resumed_at);
@@ -521,45 +625,55 @@ pub fn train_airl_from<E: Env + Observed>(
             (None, None) => (r.states.clone(), r.next_states.clone()),
         };
         // Discriminator steps: expert against this rollout's transitions. log π(a|s) under this
-        // round's policy: the rollout's own for its transitions, each expert one computed once.
-        let mut expert_log_prob: Vec<Option<f64>> = vec![None; demos.states.len()];
+        // round's policy: the rollout's own for its transitions; for the expert ones drawn, one
+        // batched pass.
+        let draws: Vec<(Vec<usize>, Vec<usize>)> = (0..cfg.disc_updates)
+            .map(|_| {
+                let e: Vec<usize> = (0..cfg.disc_batch).map(|_| rng.random_range(0..demos.states.len())).collect();
+                let g: Vec<usize> = (0..cfg.disc_batch).map(|_| rng.random_range(0..r.states.len())).collect();
+                (e, g)
+            })
+            .collect();
+        let expert_log_prob = {
+            let mut drawn: Vec<usize> = draws.iter().flat_map(|(e, _)| e.iter().copied()).collect();
+            drawn.sort_unstable();
+            drawn.dedup();
+            let means = snap.means(&drawn.iter().map(|&i| demos.states[i].as_slice()).collect::<Vec<_>>())?;
+            let mut lp = vec![f64::NAN; demos.states.len()];
+            for (&i, m) in drawn.iter().zip(&means) {
+                lp[i] = snap.log_prob_at_mean(m, &demos.actions[i]);
+            }
+            lp
+        };
+        let (gen_view, gen_view_next) = (disc_view(&seen, projection, k), disc_view(&seen_next, projection, k));
         let (mut loss, mut acc) = (f64::NAN, f64::NAN);
-        for _ in 0..cfg.disc_updates {
-            let e: Vec<usize> = (0..cfg.disc_batch).map(|_| rng.random_range(0..demos.states.len())).collect();
-            let g: Vec<usize> = (0..cfg.disc_batch).map(|_| rng.random_range(0..r.states.len())).collect();
-            let logit = |states: Vec<&Vec<f64>>, next: Vec<&Vec<f64>>, lp: Vec<f64>, disc: &Discriminator| {
-                disc.f(disc_rows(&states, projection, k, device), disc_rows(&next, projection, k, device), cfg.gamma)
-                    - col(&lp, device)
-            };
-            let lp_e: Vec<f64> = e
-                .iter()
-                .map(|&i| *expert_log_prob[i].get_or_insert_with(|| snap.log_prob(&demos.states[i], &demos.actions[i])))
-                .collect();
-            let le = logit(
-                e.iter().map(|&i| &demos.states[i]).collect(),
-                e.iter().map(|&i| &demos.next_states[i]).collect(),
-                lp_e,
-                &disc,
-            );
-            let lg = logit(
-                g.iter().map(|&i| &seen[i]).collect(),
-                g.iter().map(|&i| &seen_next[i]).collect(),
-                g.iter().map(|&i| r.log_probs[i]).collect(),
-                &disc,
-            );
-            let ve: Vec<f32> = le.clone().detach().into_data().try_to_vec().unwrap_or_default();
-            let vg: Vec<f32> = lg.clone().detach().into_data().try_to_vec().unwrap_or_default();
-            acc = (ve.iter().filter(|x| **x > 0.0).count() + vg.iter().filter(|x| **x < 0.0).count()) as f64
-                / (ve.len() + vg.len()).max(1) as f64;
-            let l = log_sigmoid(le).mean().neg() - log_sigmoid(lg.neg()).mean();
-            loss = l.clone().detach().into_scalar::<f32>() as f64;
-            let grads = GradientsParams::from_grads(l.backward(), &disc);
-            disc = disc_optim.step(cfg.disc_learning_rate, disc, grads);
+        for (e, g) in &draws {
+            let step = disc.loss_and_grads(
+                &DiscRows {
+                    s: &gather(&expert_view, e, k),
+                    next: &gather(&expert_view_next, e, k),
+                    log_probs: &e.iter().map(|&i| expert_log_prob[i]).collect::<Vec<_>>(),
+                },
+                &DiscRows {
+                    s: &gather(&gen_view, g, k),
+                    next: &gather(&gen_view_next, g, k),
+                    log_probs: &g.iter().map(|&i| r.log_probs[i]).collect::<Vec<_>>(),
+                },
+                cfg.gamma,
+                &grad_device,
+            )?;
+            (loss, acc) = (step.loss, step.accuracy);
+            disc = disc_optim.step(cfg.disc_learning_rate, disc, step.grads);
         }
         report.disc_loss.push(loss);
         report.disc_accuracy.push(acc);
         // Relabel: the generator's reward is the discriminator's logit.
-        let learned = learned_rewards(&disc, &seen, &r.log_probs, &seen_next, cfg.gamma, (projection, k), device)?;
+        let learned: Vec<f64> = disc
+            .f_rows(&gen_view, &gen_view_next, r.states.len(), cfg.gamma)?
+            .iter()
+            .zip(&r.log_probs)
+            .map(|(f, lp)| f - lp)
+            .collect();
         let mut steps = r.steps.clone();
         for (i, s) in steps.iter_mut().enumerate() {
             s.reward = learned[i] + r.bootstrap[i];
@@ -642,28 +756,6 @@ pub fn train_airl_from<E: Env + Observed>(
     Ok((generator.model()?, disc, report))
 }
 
-/// f(s, s′) − log π(a|s) for each transition (log D − log(1 − D)), `log_probs` the actions'
-/// log-densities under the policy that took them.
-fn learned_rewards(
-    disc: &Discriminator,
-    states: &[Vec<f64>],
-    log_probs: &[f64],
-    next: &[Vec<f64>],
-    gamma: f64,
-    (projection, k): (Option<&[Vec<f64>]>, usize),
-    device: &Device,
-) -> Result<Vec<f64>> {
-    let d = disc.valid();
-    let dev = device.clone().without_autodiff();
-    let f = d.f(
-        disc_rows(&states.iter().collect::<Vec<_>>(), projection, k, &dev),
-        disc_rows(&next.iter().collect::<Vec<_>>(), projection, k, &dev),
-        gamma,
-    );
-    let f: Vec<f32> = f.into_data().try_to_vec().map_err(|e| Error::invalid("tensor", format!("{e:?}")))?;
-    Ok(f.iter().zip(log_probs).map(|(f, lp)| *f as f64 - lp).collect())
-}
-
 /// Expert transitions from `episodes` episodes of `expert` on `env` (seeds `seed + k`).
 pub fn expert_demos<E: Env>(
     env: &mut E,
@@ -694,7 +786,105 @@ mod tests {
     use rand::rngs::{ChaCha12Rng, StdRng};
     use rand::{Rng, RngExt, SeedableRng};
 
-    use super::RngState;
+    use super::{DiscRows, Discriminator, RngState};
+    use burn::optim::GradientsParams;
+    use burn::prelude::*;
+    use burn::tensor::activation::log_sigmoid;
+
+    fn disc(k: usize, dev: &Device) -> Discriminator {
+        let net = crate::nn::MlpConfig::new(k, vec![9, 7], 1);
+        Discriminator { g: net.init_seeded(11, dev), h: net.init_seeded(12, dev) }
+    }
+
+    fn rows(n: usize, k: usize, phase: f32) -> Vec<f32> {
+        (0..n * k).map(|i| (i as f32 * 0.613 + phase).sin() * 1.7).collect()
+    }
+
+    /// The direct logistic loss, accuracy and gradients equal burn's autodiff of the same loss.
+    #[test]
+    fn the_direct_discriminator_step_matches_autodiff() {
+        let (k, ne, ng, gamma) = (4, 13, 9, 0.95);
+        let dev = crate::nn::device(1);
+        let d = disc(k, &dev);
+        let (se, sne, sg, sng) = (rows(ne, k, 0.0), rows(ne, k, 0.4), rows(ng, k, 1.3), rows(ng, k, 2.1));
+        let (lpe, lpg): (Vec<f64>, Vec<f64>) =
+            ((0..ne).map(|i| -0.3 * i as f64).collect(), (0..ng).map(|i| 0.2 * i as f64 - 1.0).collect());
+        let t = |v: &[f32], n: usize| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [n, k]), &dev);
+        let c = |v: &[f64]| {
+            Tensor::<1>::from_data(TensorData::new(v.iter().map(|x| *x as f32).collect::<Vec<_>>(), [v.len()]), &dev)
+        };
+        let le = d.f(t(&se, ne), t(&sne, ne), gamma) - c(&lpe);
+        let lg = d.f(t(&sg, ng), t(&sng, ng), gamma) - c(&lpg);
+        let (ve, vg): (Vec<f32>, Vec<f32>) =
+            (le.clone().into_data().try_to_vec().unwrap(), lg.clone().into_data().try_to_vec().unwrap());
+        let acc = (ve.iter().filter(|x| **x > 0.0).count() + vg.iter().filter(|x| **x < 0.0).count()) as f64
+            / (ne + ng) as f64;
+        let loss = log_sigmoid(le).mean().neg() - log_sigmoid(lg.neg()).mean();
+        let loss_a = loss.clone().into_scalar::<f32>() as f64;
+        let grads_a = GradientsParams::from_grads(loss.backward(), &d);
+        let step = d
+            .loss_and_grads(
+                &DiscRows { s: &se, next: &sne, log_probs: &lpe },
+                &DiscRows { s: &sg, next: &sng, log_probs: &lpg },
+                gamma,
+                &dev.clone().without_autodiff(),
+            )
+            .unwrap();
+        assert!((step.loss - loss_a).abs() <= 1e-5 * (1.0 + loss_a.abs()), "loss {loss_a} vs {}", step.loss);
+        assert_eq!(step.accuracy, acc);
+        let f = d.f_rows(&sg, &sng, ng, gamma).unwrap();
+        for (i, (p, q)) in f.iter().zip(&vg).enumerate() {
+            assert!((p - lpg[i] - *q as f64).abs() <= 1e-5, "f[{i}]: {} against {q}", p - lpg[i]);
+        }
+        let mut checked = 0;
+        for l in d.g.layers().iter().chain(d.h.layers()) {
+            let bias = l.bias.as_ref().expect("biased layers");
+            for (id, rank) in [(l.weight.id, 2), (bias.id, 1)] {
+                let get = |g: &GradientsParams| -> Vec<f32> {
+                    let t = if rank == 2 {
+                        g.get::<2>(id).map(|t| t.into_data())
+                    } else {
+                        g.get::<1>(id).map(|t| t.into_data())
+                    };
+                    t.expect("a gradient for every parameter").try_to_vec::<f32>().unwrap()
+                };
+                let (a, n) = (get(&grads_a), get(&step.grads));
+                assert_eq!(a.len(), n.len());
+                let scale = a.iter().fold(1e-4f32, |m, v| m.max(v.abs()));
+                for (p, q) in a.iter().zip(&n) {
+                    assert!((p - q).abs() <= 1e-4 * scale, "autodiff {p}, direct {q}");
+                }
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 12);
+        // Rows that do not fit the network are an error, not a panic.
+        let short = DiscRows { s: &se[1..], next: &sne, log_probs: &lpe };
+        assert!(d.loss_and_grads(&short, &DiscRows { s: &sg, next: &sng, log_probs: &lpg }, gamma, &dev).is_err());
+    }
+
+    /// A few Adam steps on the direct gradients lower the loss on fixed data.
+    #[test]
+    fn a_few_discriminator_steps_lower_its_loss() {
+        let (k, n, gamma) = (3, 64, 0.9);
+        let dev = crate::nn::device(1);
+        let mut d = disc(k, &dev);
+        let (se, sne) = (rows(n, k, 0.0), rows(n, k, 0.2));
+        let (sg, sng): (Vec<f32>, Vec<f32>) =
+            (se.iter().map(|x| x + 0.8).collect(), sne.iter().map(|x| x + 0.8).collect());
+        let lp = vec![-1.0; n];
+        let (e, g) = (DiscRows { s: &se, next: &sne, log_probs: &lp }, DiscRows { s: &sg, next: &sng, log_probs: &lp });
+        let grad_device = dev.clone().without_autodiff();
+        let mut optim = burn::optim::AdamConfig::new().init();
+        let first = d.loss_and_grads(&e, &g, gamma, &grad_device).unwrap();
+        let mut last = first.loss;
+        for _ in 0..30 {
+            let step = d.loss_and_grads(&e, &g, gamma, &grad_device).unwrap();
+            last = step.loss;
+            d = optim.step(1e-2, d, step.grads);
+        }
+        assert!(last < 0.8 * first.loss, "loss {} → {last}", first.loss);
+    }
 
     #[test]
     fn the_checkpointed_generator_draws_what_the_standard_one_does_and_restores_exactly() {

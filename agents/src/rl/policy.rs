@@ -389,6 +389,36 @@ impl Snapshot {
         dense(&self.actor, obs)
     }
 
+    /// The policy means at many observations by one batched pass (matrix products and the
+    /// vectorised tanh of [`crate::nn::native`], as the direct training step computes them):
+    /// the same function as [`Snapshot::mean`] up to f32 rounding, `[obs.len(), d_action]`.
+    pub fn means(&self, obs: &[&[f64]]) -> Result<Vec<Vec<f64>>> {
+        use crate::nn::native::{Activation, Dense, NativeMlp};
+        let (Some(first), Some(last)) = (self.actor.first(), self.actor.last()) else {
+            return Err(Error::invalid("policy", "no layers"));
+        };
+        if obs.is_empty() {
+            return Ok(Vec::new());
+        }
+        if let Some(o) = obs.iter().find(|o| o.len() != first.d_in) {
+            return Err(Error::invalid(
+                "policy",
+                format!("an observation of {} numbers for a network of {} inputs", o.len(), first.d_in),
+            ));
+        }
+        let net = NativeMlp {
+            layers: self
+                .actor
+                .iter()
+                .map(|l| Dense { d_in: l.d_in, d_out: l.d_out, w: l.weight.clone(), b: l.bias.clone() })
+                .collect(),
+            activation: Activation::Tanh,
+        };
+        let x: Vec<f32> = obs.iter().flat_map(|o| o.iter().map(|v| *v as f32)).collect();
+        let out = net.forward_tape(&x, obs.len())?.out;
+        Ok(out.chunks(last.d_out).map(|r| r.iter().map(|v| f64::from(*v)).collect()).collect())
+    }
+
     /// The value at `obs`.
     pub fn value(&self, obs: &[f64]) -> f64 {
         dense(&self.critic, obs)[0]
@@ -466,5 +496,25 @@ mod tests {
         }
         // A minibatch that does not fit the network is an error, not a panic.
         assert!(net.mean_mse_and_grads(&x[1..], &y, rows, &dev).is_err());
+    }
+
+    /// The batched means equal the per-state ones to f32 rounding; a misfit observation is an
+    /// error.
+    #[test]
+    fn batched_means_equal_the_per_state_ones() {
+        let dev = crate::nn::device(3);
+        let snap = ActorCriticConfig::new(4, 2).with_hidden(vec![16, 9]).init_seeded(5, &dev).snapshot().unwrap();
+        let obs: Vec<Vec<f64>> =
+            (0..37).map(|i| (0..4).map(|j| ((i * 4 + j) as f64 * 0.71).sin() * 3.0).collect()).collect();
+        let refs: Vec<&[f64]> = obs.iter().map(Vec::as_slice).collect();
+        let batched = snap.means(&refs).unwrap();
+        assert_eq!(batched.len(), obs.len());
+        for (o, b) in obs.iter().zip(&batched) {
+            for (p, q) in snap.mean(o).iter().zip(b) {
+                assert!((p - q).abs() <= 1e-5 * (1.0 + p.abs()), "{p} against {q}");
+            }
+        }
+        assert!(snap.means(&[&[1.0, 2.0]]).is_err());
+        assert!(snap.means(&[]).unwrap().is_empty());
     }
 }
