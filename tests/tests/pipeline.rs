@@ -51,6 +51,8 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
         "models/infill/tables.md",
         "models/policy/bc.json",
         "models/birl/birl.json",
+        "models/airl/train.json",
+        "models/airl/validation_lba.png",
         "stages/rollouts.json",
         "figures/infill_sweep/sweep.png",
     ] {
@@ -76,6 +78,11 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
     let birl = &m["lba"]["birl"]["new_seeds"];
     assert!(birl["lba"].as_f64().unwrap() > birl["majority_lba"].as_f64().unwrap() + 0.1, "{birl}");
     assert_eq!(birl["algo"], "birl", "{birl}");
+    // AIRL, the paper's learner, from one cloned network (measured: 49.7 %, majority 30.6 %).
+    let airl = &m["lba"]["airl"]["new_seeds"];
+    assert!(airl["lba"].as_f64().unwrap() > airl["majority_lba"].as_f64().unwrap() + 0.1, "{airl}");
+    assert_eq!(airl["algo"], "airl", "{airl}");
+    assert_eq!(m["lba"]["airl"]["train"]["timesteps"], 4096, "{}", m["lba"]["airl"]["train"]);
     let stages = m["stages"].as_object().unwrap();
     for s in ["demos", "infill", "imitation", "mapper", "rollouts", "sweep", "report"] {
         assert!(stages.contains_key(s), "{stages:?}");
@@ -131,6 +138,7 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
     for held_out in ["new_seeds", "subject2"] {
         assert_eq!(third["lba"][held_out], m["lba"][held_out], "{held_out}");
         assert_eq!(third["lba"]["birl"][held_out], m["lba"]["birl"][held_out], "{held_out}");
+        assert_eq!(third["lba"]["airl"][held_out], m["lba"]["airl"][held_out], "{held_out}");
     }
     assert_eq!(third["policy_controllers"], m["policy_controllers"]);
     // The in-fill ran with the pipeline's settings: the offline network at 10 frames a side.

@@ -7,10 +7,10 @@
 //! time, written beside and renamed) when it is done; a run started again on the same folder
 //! skips the stages that have one, so an interrupted run continues from the last finished stage.
 //!
-//! The imitation stage is behaviour cloning until AIRL runs on the tasks (AIRL runs on
-//! Pendulum: `virl train airl --task pendulum`); the rollouts' per-object tables use the
-//! simulated expert's actions (the same stream for every controller) and, beside them, the
-//! cloned policy's.
+//! The imitation stage trains behaviour cloning (the policy the arm rollouts use), MAP-BIRL and
+//! AIRL (its generator started from one cloned network), each scored by LBA on the held-out
+//! folders; the rollouts' per-object tables use the simulated expert's actions (the same
+//! stream for every controller) and, beside them, the cloned policy's.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -97,6 +97,9 @@ struct Budget {
     fk_epochs: usize,
     bc_epochs: usize,
     birl_passes: usize,
+    /// AIRL's environment steps on onions and on pouring (whose hand-mode steps, the liquid
+    /// simulated, cost about ten times an onion's).
+    airl_timesteps: [usize; 2],
     rollout_episodes: usize,
 }
 
@@ -111,6 +114,7 @@ impl Budget {
                 fk_epochs: 25,
                 bc_epochs: 40,
                 birl_passes: 2,
+                airl_timesteps: [4096, 4096],
                 rollout_episodes: 3,
             }
         } else {
@@ -122,6 +126,7 @@ impl Budget {
                 fk_epochs: 300,
                 bc_epochs: 200,
                 birl_passes: 8,
+                airl_timesteps: [61_440, 20_480],
                 rollout_episodes: 10,
             }
         }
@@ -399,7 +404,8 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
     let tables = std::fs::read_to_string(d("models/infill/tables.md")).unwrap_or_else(|_| "(no tables)".into());
     let at = |i: usize| imitation.get(i).cloned().unwrap_or(Value::Null);
     let lba = json!({"new_seeds": at(1), "subject2": at(2), "train": at(0),
-        "birl": {"new_seeds": at(4), "subject2": at(5), "train": at(3)}});
+        "birl": {"new_seeds": at(4), "subject2": at(5), "train": at(3)},
+        "airl": {"new_seeds": at(7), "subject2": at(8), "train": at(6)}});
     let mut stages = serde_json::Map::new();
     for (name, wall) in &walls {
         stages.insert(name.clone(), json!(wall));
@@ -552,6 +558,23 @@ fn infill_and_imitation(
     write_atomic(&bc_config, bc_settings.to_string().as_bytes(), Existing::Replace)?;
     let birl_config = d("models/birl_config.json");
     write_atomic(&birl_config, json!({"passes": b.birl_passes}).to_string().as_bytes(), Existing::Replace)?;
+    // AIRL (the paper's learner): its generator starts from one network cloned with the same
+    // settings; the task's AIRL defaults otherwise (quick: rollouts of 512 steps).
+    let airl_config = d("models/airl_config.json");
+    let mut airl_settings = serde_json::to_value(virl_agents::rl::task_airl::TaskAirlConfig::default())?;
+    if let (Some(bc), Some(ours)) = (airl_settings["bc"].as_object_mut(), bc_settings.as_object()) {
+        for (k, v) in ours {
+            if k != "ensemble" && k != "ensemble_vote" {
+                bc.insert(k.clone(), v.clone());
+            }
+        }
+    }
+    if b.quick {
+        airl_settings["airl"]["ppo"]["n_steps"] = json!(512);
+        airl_settings["airl"]["ppo"]["batch_size"] = json!(128);
+    }
+    write_atomic(&airl_config, airl_settings.to_string().as_bytes(), Existing::Replace)?;
+    let airl_timesteps = b.airl_timesteps[usize::from(task != "onion")].to_string();
     let imitation = stage(
         out,
         "imitation",
@@ -594,6 +617,26 @@ fn infill_and_imitation(
             ]),
             line(&["eval", "--model", &s(&d("models/birl")), "--demos", &s(&d("demos/test_filled")), "--json"]),
             line(&["eval", "--model", &s(&d("models/birl")), "--demos", &s(&d("demos/subject2_filled")), "--json"]),
+            line(&[
+                "train",
+                "airl",
+                "--task",
+                task,
+                "--demos",
+                &s(&d("demos/train_filled")),
+                "--out",
+                &s(&d("models/airl")),
+                "--config",
+                &s(&airl_config),
+                "--timesteps",
+                &airl_timesteps,
+                "--seed",
+                &seed_plus(0),
+                "--force",
+                "--json",
+            ]),
+            line(&["eval", "--model", &s(&d("models/airl")), "--demos", &s(&d("demos/test_filled")), "--json"]),
+            line(&["eval", "--model", &s(&d("models/airl")), "--demos", &s(&d("demos/subject2_filled")), "--json"]),
         ],
         Order::InTurn,
         walls,
@@ -675,13 +718,30 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     }
     let vote = if task == "onion" { "the median of their actions on each axis" } else { "their mean action" };
     r += &format!(", {ENSEMBLE} networks (seeds S to S + {}) acting by {vote}", ENSEMBLE - 1);
-    r += ". AIRL on the tasks does not yet improve on it (see the README). Beside it the paper's baseline learner, MAP-BIRL on a grid MDP sampled from the hand-mode environment.\n\n";
+    r += ". Beside it AIRL, the paper's learner: its generator (PPO, in hand mode) starts from one network cloned with the same settings and trains on the learned reward";
+    let airl = &m["lba"]["airl"]["train"];
+    match (airl["timesteps"].as_u64(), airl["best_round"].as_u64()) {
+        (Some(t), Some(0)) => {
+            r += &format!(
+                " for {t} steps; the generator kept, the one with the best LBA on 15 % of the training episodes held out, is its cloned start (round 0): AIRL did not improve on cloning here"
+            )
+        }
+        (Some(t), Some(k)) => {
+            r += &format!(
+                " for {t} steps; the generator kept is that of round {k}, the best LBA on 15 % of the training episodes held out"
+            )
+        }
+        _ => r += " (no report)",
+    }
+    r += "; and the paper's baseline learner, MAP-BIRL on a grid MDP sampled from the hand-mode environment. The arm rollouts below are the cloned networks'.\n\n";
     r += "| learner | held out | LBA | LBA at the true state | majority class | random | cosine | steps | the policy alone completes (hand mode) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
     for (learner, e, name) in [
         ("cloning", &m["lba"]["new_seeds"], "subject 1, new seeds"),
         ("cloning", &m["lba"]["subject2"], "subject 2"),
         ("MAP-BIRL", &m["lba"]["birl"]["new_seeds"], "subject 1, new seeds"),
         ("MAP-BIRL", &m["lba"]["birl"]["subject2"], "subject 2"),
+        ("AIRL", &m["lba"]["airl"]["new_seeds"], "subject 1, new seeds"),
+        ("AIRL", &m["lba"]["airl"]["subject2"], "subject 2"),
     ] {
         r += &format!(
             "| {learner} | {name} | {} | {} | {} | {} | {} | {} | {} |\n",
@@ -712,7 +772,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
         r += &format!("| {c} | {t:.2} | {j:.0} | {d:.2} |\n");
     }
     r += "\nHere the baselines plan every 100 ms towards the policy's next target and take the straight joint motion when it is free; see the README (arm rollouts) for what that means for the comparison.\n\n";
-    r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), the FK network (`fk/`, with its loss curve `fk_loss.png`).
+    r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), MAP-BIRL's (`birl/`), AIRL's generator and discriminator (`airl/`, with its curves `returns.png`, `validation_lba.png`, `discriminator.png`), the FK network (`fk/`, with its loss curve `fk_loss.png`).
 - `figures/`: the joint angles over time of each controller's first rollout episode, beside the human's arm angles in the same episode (the paper's trajectory figure); `infill_sweep/`: the in-fill sweep (`sweep.png`, `sweep.json`).\n- `recordings/`: the first rollout episode of each controller (`expert-<controller>.rrd`, `policy-<controller>.rrd`) and the human demonstrating that episode (`expert-human.rrd`: the skeleton, the keypoints the camera saw and missed, the scene); open one with `rerun FILE`, or all together, `rerun recordings/*.rrd`, to play them side by side in one recording (the human 2 m before the first controller, the controllers 2 m apart, the cloned policy's row 2.5 m behind the expert's, the joint angles of all in one plot; align on the `sim_time` timeline).\n- `stages/`: each stage's commands and reports.\n";
     r
 }
