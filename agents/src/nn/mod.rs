@@ -44,11 +44,9 @@ pub fn set_threads(threads: usize) -> Result<usize> {
 pub fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only changes allocator thresholds; it is called before any training
-    // thread starts. A mapping threshold of 16 MiB (glibc's largest is 32 MiB on 64-bit
-    // systems) measured faster than 256 MiB: AIRL on Pendulum 20.0–21.1k steps/s against
-    // 15.2–16.7k.
+    // thread starts.
     unsafe {
-        libc::mallopt(libc::M_MMAP_THRESHOLD, 16 << 20);
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 256 << 20);
         libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
     }
 }
