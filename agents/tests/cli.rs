@@ -512,6 +512,14 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     assert!(seen["entities"]["/world/reward/blemished"].as_u64().is_some_and(|n| n > 0), "{seen}");
     assert_eq!(v["timesteps"], 768, "{v}");
     assert_eq!(v["validation_lba"].as_array().unwrap().len(), 2, "{v}");
+    // The file's nested settings go over the task's AIRL defaults, not over those of the
+    // groups alone: the PPO settings it does not give stay the task's (learning rate 1e-4,
+    // not the Pendulum tutorial's 5e-4), and so does the discriminator (64-64, not 32-32).
+    let used = &v["config"];
+    assert_eq!(used["airl"]["ppo"]["n_steps"], 256, "{used}");
+    assert_eq!(used["airl"]["ppo"]["learning_rate"], 1e-4, "{used}");
+    assert_eq!(used["airl"]["disc_hidden"], serde_json::json!([64, 64]), "{used}");
+    assert_eq!(used["bc"]["max_epochs"], 5, "{used}");
     for f in ["policy.bpk", "bc.json", "train.json", "validation_lba.png", "discriminator.png"] {
         assert!(airl.join(f).is_file(), "{f}");
     }

@@ -94,11 +94,37 @@ impl OutputArgs {
 pub use virl_agents::bench::progress_bar;
 
 /// A JSON settings file; an unknown field or a bad value is an error naming the file and field.
-pub fn read_config<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Result<T> {
+///
+/// The file's settings go over the defaults of the whole configuration, nested ones too: a
+/// file giving one field of a nested group keeps the others at the defaults of the
+/// configuration that holds it (a task's AIRL settings keep the task's PPO settings when the
+/// file sets one of them), not at the group's own defaults.
+pub fn read_config<T: serde::de::DeserializeOwned + serde::Serialize + Default>(path: &std::path::Path) -> Result<T> {
     let text = virl_env::fsio::read_text(path, 1 << 20)?;
     let de = &mut serde_json::Deserializer::from_str(&text);
-    serde_path_to_error::deserialize(de)
+    let given: serde_json::Value = serde_path_to_error::deserialize(de)
+        .map_err(|e| anyhow::anyhow!("{}: not JSON: {}", path.display(), e.inner()))?;
+    let mut merged = serde_json::to_value(T::default())?;
+    over(&mut merged, given);
+    serde_path_to_error::deserialize(merged)
         .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.path(), e.inner()))
+}
+
+/// Puts `given` over `base`, object by object.
+fn over(base: &mut serde_json::Value, given: serde_json::Value) {
+    match (base, given) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(g)) => {
+            for (k, v) in g {
+                match b.get_mut(&k) {
+                    Some(slot) if slot.is_object() && v.is_object() => over(slot, v),
+                    _ => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (b, g) => *b = g,
+    }
 }
 
 /// Parses `a,b,c` into finite numbers; an error names the option and the bad item.

@@ -177,7 +177,7 @@ fn plot_task_returns(dir: &std::path::Path, algo: &str, task: &str, n_steps: usi
 
 /// Checks the options, reads and validates the settings (or takes their defaults), and creates
 /// `--out`; returns the settings and the run's summary file.
-fn setup<C: serde::de::DeserializeOwned + Default>(
+fn setup<C: serde::de::DeserializeOwned + serde::Serialize + Default>(
     args: &TrainArgs,
     validate: impl Fn(&C) -> virl_agents::Result<()>,
 ) -> Result<(C, std::path::PathBuf)> {
