@@ -660,6 +660,15 @@ pub(crate) fn register<const D: usize>(
     grads.register::<D>(id, Tensor::from_data(TensorData::new(values, shape), device));
 }
 
+/// The gradient of parameter `id` (of rank 1 or 2) in `grads`, as f32 values (for tests that
+/// compare direct gradients with burn's autodiff).
+#[cfg(test)]
+pub(crate) fn grad_values(grads: &GradientsParams, id: ParamId, rank: usize) -> Vec<f32> {
+    let t =
+        if rank == 2 { grads.get::<2>(id).map(|t| t.into_data()) } else { grads.get::<1>(id).map(|t| t.into_data()) };
+    t.expect("a gradient for every parameter").try_to_vec::<f32>().expect("f32")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -706,15 +715,6 @@ mod tests {
         out
     }
 
-    fn values(grads: &GradientsParams, id: ParamId, rank: usize) -> Vec<f32> {
-        let t = if rank == 2 {
-            grads.get::<2>(id).map(|t| t.into_data())
-        } else {
-            grads.get::<1>(id).map(|t| t.into_data())
-        };
-        t.expect("a gradient for every parameter").try_to_vec::<f32>().expect("f32")
-    }
-
     /// The vectorisable tanh is within 2e-7 of the standard library's over the range that
     /// matters, and saturates cleanly.
     #[test]
@@ -741,7 +741,7 @@ mod tests {
         for (k, l) in net.layers().iter().enumerate() {
             let bias = l.bias.as_ref().expect("biased layers");
             for (id, rank) in [(l.weight.id, 2), (bias.id, 1)] {
-                let (a, n) = (values(&grads_a, id, rank), values(&grads_n, id, rank));
+                let (a, n) = (grad_values(&grads_a, id, rank), grad_values(&grads_n, id, rank));
                 let scale = a.iter().fold(1e-4f32, |m, v| m.max(v.abs()));
                 for (i, (x, y)) in a.iter().zip(&n).enumerate() {
                     assert!((x - y).abs() <= 1e-4 * scale, "layer {k} rank {rank} [{i}]: autodiff {x}, direct {y}");
@@ -785,7 +785,7 @@ mod tests {
                 if !present(&grads_a) {
                     continue;
                 }
-                let (a, n) = (values(&grads_a, id, shape.len()), values(&grads_n, id, shape.len()));
+                let (a, n) = (grad_values(&grads_a, id, shape.len()), grad_values(&grads_n, id, shape.len()));
                 let scale = a.iter().fold(1e-4f32, |m, v| m.max(v.abs()));
                 for (i, (x, y)) in a.iter().zip(&n).enumerate() {
                     assert!(

@@ -840,14 +840,7 @@ mod tests {
         for l in d.g.layers().iter().chain(d.h.layers()) {
             let bias = l.bias.as_ref().expect("biased layers");
             for (id, rank) in [(l.weight.id, 2), (bias.id, 1)] {
-                let get = |g: &GradientsParams| -> Vec<f32> {
-                    let t = if rank == 2 {
-                        g.get::<2>(id).map(|t| t.into_data())
-                    } else {
-                        g.get::<1>(id).map(|t| t.into_data())
-                    };
-                    t.expect("a gradient for every parameter").try_to_vec::<f32>().unwrap()
-                };
+                let get = |g: &GradientsParams| crate::nn::native::grad_values(g, id, rank);
                 let (a, n) = (get(&grads_a), get(&step.grads));
                 assert_eq!(a.len(), n.len());
                 let scale = a.iter().fold(1e-4f32, |m, v| m.max(v.abs()));

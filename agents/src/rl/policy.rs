@@ -364,7 +364,24 @@ pub struct Snapshot {
     pub log_std: Vec<f32>,
 }
 
+/// The MLP's output at one input: each layer's sum in input order, as burn's f32 layers do
+/// it, tanh between the layers. With AVX2 the same arithmetic runs eight outputs at a time
+/// (multiplications and additions rounded separately, never fused: the same numbers).
 fn dense(layers: &[DenseLayer], x: &[f64]) -> Vec<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[target_feature(enable = "avx2")]
+        unsafe fn wide(layers: &[DenseLayer], x: &[f64]) -> Vec<f64> {
+            dense_body(layers, x)
+        }
+        // SAFETY: the processor has AVX2 (checked above).
+        return unsafe { wide(layers, x) };
+    }
+    dense_body(layers, x)
+}
+
+#[inline(always)]
+fn dense_body(layers: &[DenseLayer], x: &[f64]) -> Vec<f64> {
     let mut h: Vec<f32> = x.iter().map(|v| *v as f32).collect();
     let last = layers.len() - 1;
     for (i, l) in layers.iter().enumerate() {
@@ -478,11 +495,7 @@ mod tests {
         let (loss_n, grads_n) = net.mean_mse_and_grads(&x, &y, rows, &dev.clone().without_autodiff()).unwrap();
         assert!((loss_a - loss_n).abs() <= 1e-5 * loss_a, "loss {loss_a} vs {loss_n}");
         assert_eq!(grads_n.len(), 2 * net.actor.len());
-        let values = |g: &GradientsParams, id, rank: usize| -> Vec<f32> {
-            let t =
-                if rank == 2 { g.get::<2>(id).map(|t| t.into_data()) } else { g.get::<1>(id).map(|t| t.into_data()) };
-            t.expect("a gradient").try_to_vec::<f32>().unwrap()
-        };
+        let values = crate::nn::native::grad_values;
         for (k, l) in net.actor.iter().enumerate() {
             let bias = l.bias.as_ref().expect("biased layers");
             for (id, rank, what) in [(l.weight.id, 2, "weight"), (bias.id, 1, "bias")] {

@@ -312,14 +312,7 @@ mod tests {
         }
         ids.push((model.log_std_id(), 1));
         for (id, rank) in ids {
-            let get = |g: &GradientsParams| -> Vec<f32> {
-                let t = if rank == 2 {
-                    g.get::<2>(id).map(|t| t.into_data())
-                } else {
-                    g.get::<1>(id).map(|t| t.into_data())
-                };
-                t.expect("a gradient for every parameter").try_to_vec::<f32>().unwrap()
-            };
+            let get = |g: &GradientsParams| crate::nn::native::grad_values(g, id, rank);
             let (a, n) = (get(&grads_a), get(&grads_n));
             let scale = a.iter().fold(1e-4f32, |m, v| m.max(v.abs()));
             for (x, y) in a.iter().zip(&n) {
