@@ -22,6 +22,7 @@ pub mod human;
 pub mod ik;
 mod kinematics;
 pub mod model;
+pub mod planning_limits;
 mod robot;
 pub mod symbolic;
 mod to_urdf;

@@ -9,7 +9,8 @@
 //! less time, less jerkiness and a shorter tool path per bottle than RRT-Connect. A failure
 //! names the controller; replay it with
 //! `virl rollout --task onion --controller mapper,dls --episodes 6 --seed 2000 --fk DIR`; the
-//! planners planning each reach whole with `--controller rrt-connect --planning subtask`.
+//! planners planning each reach whole with `--controller rrt-connect --planning subtask`
+//! (`--planner-limits moveit` for the robot's MoveIt limits).
 
 use virl_agents::mapper::controller::MapperController;
 use virl_agents::mapper::fk::{FkModel, FkTrainConfig, generate, train, write_data};
@@ -70,15 +71,19 @@ fn the_mapper_pours_right_and_beats_rrt_connect_on_time_jerkiness_and_path() {
 
 #[test]
 fn rrt_connect_planning_each_reach_whole_sorts_every_onion_faster_than_per_step() {
-    use virl_agents::planning::controller::{Execution, PlannerController, PlannerKind};
+    use virl_agents::planning::controller::{Execution, PlannerController, PlannerKind, Timing};
     let spec = SceneSpec::defaults(SceneKind::Onion);
-    let planner = |e| Box::new(PlannerController::new(PlannerKind::RrtConnect, &spec, SEED).unwrap().with_execution(e));
-    let whole = rollout(&spec, planner(Execution::SubTask), 2, SEED, |_| {}).unwrap();
-    let step = rollout(&spec, planner(Execution::PerStep), 2, SEED, |_| {}).unwrap();
+    let planner = |e| PlannerController::new(PlannerKind::RrtConnect, &spec, SEED).unwrap().with_execution(e);
+    let whole = rollout(&spec, Box::new(planner(Execution::SubTask)), 2, SEED, |_| {}).unwrap();
+    let step = rollout(&spec, Box::new(planner(Execution::PerStep)), 2, SEED, |_| {}).unwrap();
     assert_eq!(whole.objects, whole.objects_total, "{whole:?}");
     assert_eq!(whole.success_rate, 1.0, "{whole:?}");
     // Each reach's end planned to at once and followed at the joints' velocity limits, not at
     // the human's pace: less time per onion, a different tool path.
     assert!(whole.time_s.mean < step.time_s.mean, "sub-task {whole:?}\nper step {step:?}");
     assert_ne!(whole.displacement_m.mean, step.displacement_m.mean);
+    // Within the Sawyer's MoveIt limits (0.75–1 rad/s, 2 rad/s²) the same plans take longer.
+    let moveit =
+        rollout(&spec, Box::new(planner(Execution::SubTask).with_timing(Timing::Moveit)), 2, SEED, |_| {}).unwrap();
+    assert!(moveit.time_s.mean > whole.time_s.mean, "MoveIt's limits {moveit:?}\nthe URDF's {whole:?}");
 }

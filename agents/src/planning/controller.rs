@@ -33,9 +33,10 @@
 //!   ([`ArmController::set_goal`]: the simulated expert gives each reach's end — above the
 //!   onion, the grasp, the lift, the inspection point, the bin, the tray, the container), the
 //!   controller plans from its command to that goal's IK solution once, always with the planner
-//!   (no straight-line shortcut: what the planner finds, simplified), and follows that path at
-//!   the joints' velocity limits until the goal changes by more than 1 cm; the per-step targets
-//!   are then ignored. While the task's routines turn the last joint (inspecting, pouring), and
+//!   (no straight-line shortcut: what the planner finds, simplified), and follows that path,
+//!   timed as [`Timing`] says (the joints' URDF velocity limits, or the robot's MoveIt
+//!   velocity and acceleration limits), until the goal changes by more than 1 cm; the per-step
+//!   targets are then ignored. While the task's routines turn the last joint (inspecting, pouring), and
 //!   when the actor gives no goal (a learned policy) or the goal cannot be planned to, it
 //!   works per step. A goal that collides or that the IK misses is replaced by the nearest
 //!   point short of it, in tenths of the way from the tool.
@@ -47,13 +48,14 @@ use std::time::Duration;
 use nalgebra::{Isometry3, Vector3};
 use virl_env::controller::{ArmController, DlsIkController, TcpTarget, tcp_ik};
 use virl_env::{CONTROL_PERIOD, EnvError};
+use virl_robots::planning_limits::PlanningLimits;
 use virl_robots::{IkOptions, Robot};
 use virl_scenes::collision::ArmCollisionChecker;
 use virl_scenes::{EffectorMode, Scene, SceneSpec};
 
 use super::{
-    JointSpace, PlanOutcome, PlannerConfig, StateValidity, motion_valid, robot_joint_space, rrt, rrt_connect, simplify,
-    time_parameterize,
+    JointSpace, PlanOutcome, PlannerConfig, StateValidity, motion_valid, point_at, robot_joint_space, rrt, rrt_connect,
+    simplify,
 };
 
 /// Which planner.
@@ -90,6 +92,29 @@ impl Execution {
         match self {
             Execution::SubTask => "subtask",
             Execution::PerStep => "step",
+        }
+    }
+}
+
+/// How a sub-task's planned path is timed ([`Execution::SubTask`]; per step the joints always
+/// move at their URDF velocity limits).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Timing {
+    /// At the URDF's velocity limits, without an acceleration limit: the planner executes at
+    /// the hardware's full speed (the default).
+    Urdf,
+    /// Within the robot's planning limits (`robots/planning/<robot>.toml`, the velocities and
+    /// accelerations of its MoveIt configuration), each segment from rest to rest, and a plan
+    /// made again for a moved goal starting from rest: how MoveIt executes its plans.
+    Moveit,
+}
+
+impl Timing {
+    /// The name in settings and reports (`moveit`, `urdf`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Timing::Moveit => "moveit",
+            Timing::Urdf => "urdf",
         }
     }
 }
@@ -135,6 +160,9 @@ pub struct PlannerController {
     steps: u64,
     seed: u64,
     execution: Execution,
+    timing: Timing,
+    /// The robot's planning limits (for [`Timing::Moveit`]).
+    limits: PlanningLimits,
     goal: Option<TcpTarget>,
     motion: Option<Motion>,
     /// What the controller did, since the last reset.
@@ -151,6 +179,7 @@ impl PlannerController {
         let scene = Scene::new(spec, 0, EffectorMode::Arm)?;
         let checker = ArmCollisionChecker::for_scene(&scene, CLEARANCE_M);
         let space = robot_joint_space(checker.robot()).map_err(|e| crate::Error::invalid("planner", e))?;
+        let limits = PlanningLimits::builtin(checker.robot()).map_err(|e| crate::Error::invalid("planner", e))?;
         let config = PlannerConfig {
             time_limit: Duration::from_secs(3600),
             max_iterations: 3000,
@@ -168,6 +197,8 @@ impl PlannerController {
             steps: 0,
             seed,
             execution: Execution::PerStep,
+            timing: Timing::Urdf,
+            limits,
             goal: None,
             motion: None,
             counters: PlannerCounters::default(),
@@ -178,6 +209,17 @@ impl PlannerController {
     pub fn with_execution(mut self, execution: Execution) -> PlannerController {
         self.execution = execution;
         self
+    }
+
+    /// The same controller timing its sub-task motions as `timing` says.
+    pub fn with_timing(mut self, timing: Timing) -> PlannerController {
+        self.timing = timing;
+        self
+    }
+
+    /// How it times its sub-task motions.
+    pub fn timing(&self) -> Timing {
+        self.timing
     }
 
     /// How it follows the actor.
@@ -291,11 +333,14 @@ impl PlannerController {
             }
             self.motion = Some(Motion { goal, path, elapsed: 0.0 });
         }
-        let velocity: Vec<f64> = robot.limits().iter().map(|l| l.velocity).collect();
+        let (velocity, acceleration) = match self.timing {
+            Timing::Moveit => (self.limits.velocity.clone(), Some(self.limits.acceleration.as_slice())),
+            Timing::Urdf => (robot.limits().iter().map(|l| l.velocity).collect(), None),
+        };
         let m = self.motion.as_mut().expect("set above");
         let Some(path) = &m.path else { return Ok(None) };
         m.elapsed += CONTROL_PERIOD;
-        Ok(Some(point_at(path, &velocity, m.elapsed)))
+        Ok(Some(point_at(path, &velocity, acceleration, m.elapsed)))
     }
 
     fn resolution(&self) -> f64 {
@@ -374,19 +419,6 @@ impl StateValidity for Workspace<'_> {
     }
 }
 
-/// The point of `path` the joints reach after `seconds` at their velocity limits.
-fn point_at(path: &[Vec<f64>], velocity: &[f64], seconds: f64) -> Vec<f64> {
-    let t = time_parameterize(path, velocity);
-    for i in 1..path.len() {
-        if t[i] >= seconds {
-            let span = t[i] - t[i - 1];
-            let f = if span > 0.0 { (seconds - t[i - 1]) / span } else { 1.0 };
-            return path[i - 1].iter().zip(&path[i]).map(|(a, b)| a + (b - a) * f).collect();
-        }
-    }
-    path.last().expect("a path has points").clone()
-}
-
 impl ArmController for PlannerController {
     fn joint_command(
         &mut self,
@@ -432,7 +464,7 @@ impl ArmController for PlannerController {
             path
         };
         let velocity: Vec<f64> = robot.limits().iter().map(|l| l.velocity).collect();
-        Ok(point_at(&path, &velocity, CONTROL_PERIOD))
+        Ok(point_at(&path, &velocity, None, CONTROL_PERIOD))
     }
 
     fn reset(&mut self) {

@@ -11,7 +11,8 @@
 //!   exactly at the start and goal, or [`PlanOutcome::NoSolution`] with the reason; an invalid
 //!   start or goal is a [`PlanError`] naming which.
 //! - [`simplify`]: shortcutting and smoothing (the job of OMPL's `simplifySolution`).
-//! - [`time_parameterize`]: timestamps for a path under the joints' velocity limits.
+//! - [`time_parameterize`]: timestamps for a path under the joints' velocity limits;
+//!   [`time_parameterize_limited`] and [`point_at`] with acceleration limits too.
 //! - [`controller`]: RRT (workspace) and RRT-Connect (joint space) as arm controllers of the task
 //!   environments (the paper's baselines in arm rollouts).
 //! - [`chain`]: the analytic chain-of-spheres-against-boxes problem (checker 1); checker 2 is
@@ -28,7 +29,7 @@ use std::time::Duration;
 use serde::Serialize;
 
 pub use rrt::{rrt, rrt_connect};
-pub use simplify::{simplify, time_parameterize};
+pub use simplify::{point_at, simplify, time_parameterize, time_parameterize_limited};
 
 /// Whether a joint configuration is valid (collision-free, within any extra constraints).
 pub trait StateValidity {

@@ -323,6 +323,16 @@ pub enum PlanningName {
     Subtask,
 }
 
+/// How the planning baselines time a sub-task's path (`--planning subtask`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PlannerLimits {
+    /// The URDF's velocity limits, no acceleration limit: the hardware's full speed.
+    Urdf,
+    /// The robot's MoveIt limits (velocity and acceleration, robots/planning/), each segment
+    /// from rest to rest, as MoveIt executes a plan.
+    Moveit,
+}
+
 /// Where a learned policy sees the tool in arm mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum PolicySees {
@@ -344,6 +354,9 @@ pub struct RolloutArgs {
     /// How RRT and RRT-Connect follow the actor.
     #[arg(long, value_enum, default_value = "step")]
     planning: PlanningName,
+    /// How RRT and RRT-Connect time a sub-task's path (with `--planning subtask`).
+    #[arg(long, value_enum, default_value = "urdf")]
+    planner_limits: PlannerLimits,
     /// Episodes per controller.
     #[arg(long, default_value_t = 5, allow_hyphen_values = true)]
     episodes: usize,
@@ -436,13 +449,22 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         let (name, controller): (&str, Box<dyn virl_env::ArmController + Send>) = match c {
             ControllerName::Dls => ("dls", Box::new(virl_env::DlsIkController::default())),
             ControllerName::Rrt | ControllerName::RrtConnect => {
-                use virl_agents::planning::controller::{Execution, PlannerController, PlannerKind};
+                use virl_agents::planning::controller::{Execution, PlannerController, PlannerKind, Timing};
                 let k = if *c == ControllerName::Rrt { PlannerKind::Rrt } else { PlannerKind::RrtConnect };
                 let execution = match args.planning {
                     PlanningName::Subtask => Execution::SubTask,
                     PlanningName::Step => Execution::PerStep,
                 };
-                (k.name(), Box::new(PlannerController::new(k, &spec, args.seed)?.with_execution(execution)))
+                let timing = match args.planner_limits {
+                    PlannerLimits::Moveit => Timing::Moveit,
+                    PlannerLimits::Urdf => Timing::Urdf,
+                };
+                (
+                    k.name(),
+                    Box::new(
+                        PlannerController::new(k, &spec, args.seed)?.with_execution(execution).with_timing(timing),
+                    ),
+                )
             }
             ControllerName::Mapper => {
                 let Some(fk_dir) = &args.fk else {
