@@ -5,6 +5,7 @@
 //! burn 0.22's API is runtime-dispatched: tensors and modules carry their device, and a device
 //! made with [`device`] records gradients (autodiff on the `flex` CPU backend).
 
+pub mod adam;
 pub mod lstm;
 pub mod native;
 pub mod train;

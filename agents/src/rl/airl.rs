@@ -516,13 +516,9 @@ pub fn train_airl_from<E: Env + Observed>(
             h: net.init_seeded(seed.wrapping_add(2), device),
         }
     };
-    let mut gen_optim = match cfg.generator {
-        GeneratorKind::Ppo => AdamConfig::new()
-            .with_epsilon(1e-5)
-            .with_grad_clipping(Some(burn::grad_clipping::GradientClippingConfig::Norm(cfg.ppo.max_grad_norm as f32)))
-            .init(),
-        GeneratorKind::Trpo => AdamConfig::new().with_epsilon(1e-5).init(),
-    };
+    // The PPO generator's Adam works on plain numbers; TRPO's value regression uses burn's.
+    let mut ppo_adam = cfg.ppo.adam();
+    let mut gen_optim = AdamConfig::new().with_epsilon(1e-5).init();
     let (n_steps, gen_gamma, gae_lambda) = match cfg.generator {
         GeneratorKind::Ppo => (cfg.ppo.n_steps, cfg.ppo.gamma, cfg.ppo.gae_lambda),
         GeneratorKind::Trpo => (cfg.trpo.n_steps, cfg.trpo.gamma, cfg.trpo.gae_lambda),
@@ -573,7 +569,10 @@ pub fn train_airl_from<E: Env + Observed>(
                 let path = round.join(name);
                 o.load(&path).map_err(|e| Error::file(&path, format!("not an optimiser state: {e:?}")))
             };
-            gen_optim = optim(gen_optim, "generator_optimizer.bpk")?;
+            match cfg.generator {
+                GeneratorKind::Ppo => ppo_adam = ppo_adam.load(&round.join("generator_adam.bin"))?,
+                GeneratorKind::Trpo => gen_optim = optim(gen_optim, "generator_optimizer.bpk")?,
+            }
             disc_optim = optim(disc_optim, "discriminator_optimizer.bpk")?;
             rng = saved.rng.restore(&state_path)?;
             noise_rng = saved.noise_rng.restore(&state_path)?;
@@ -686,7 +685,7 @@ pub fn train_airl_from<E: Env + Observed>(
         generator = match generator {
             Generator::Ppo(model) => Generator::Ppo(update(
                 model,
-                &mut gen_optim,
+                &mut ppo_adam,
                 &cfg.ppo,
                 &r.states,
                 &r.actions,
@@ -694,7 +693,6 @@ pub fn train_airl_from<E: Env + Observed>(
                 &adv,
                 &returns,
                 &mut rng,
-                device,
             )?),
             Generator::Trpo { actor, critic } => {
                 // sb3-contrib's step: advantages normalised over the rollout, then the value regression.
@@ -724,7 +722,10 @@ pub fn train_airl_from<E: Env + Observed>(
         if let (Some(c), Some(d)) = (checkpoint, &round_dir) {
             crate::nn::train::save_weights(&model, &d.join("generator.bpk"))?;
             crate::nn::train::save_weights(&disc, &d.join("discriminator.bpk"))?;
-            save_optimizer(&gen_optim, &d.join("generator_optimizer.bpk"))?;
+            match cfg.generator {
+                GeneratorKind::Ppo => ppo_adam.save(&d.join("generator_adam.bin"))?,
+                GeneratorKind::Trpo => save_optimizer(&gen_optim, &d.join("generator_optimizer.bpk"))?,
+            }
             save_optimizer(&disc_optim, &d.join("discriminator_optimizer.bpk"))?;
             let state = AirlLoopState {
                 config: cfg.clone(),

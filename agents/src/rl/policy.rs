@@ -3,9 +3,10 @@
 //! 64-64 tanh for both, log σ initialised to 0).
 //!
 //! Rollouts run the networks in plain Rust from a snapshot of the weights ([`Snapshot`]), one
-//! state at a time, without building an autodiff graph. The updates keep the weights, Adam and
-//! its state in burn; PPO's and cloning's gradients are computed directly
-//! ([`crate::nn::native`]), checked against burn's autodiff in the tests.
+//! state at a time, without building an autodiff graph. PPO's and cloning's gradients are
+//! computed directly ([`crate::nn::native`]), checked against burn's autodiff in the tests;
+//! PPO's updates also step the weights directly ([`PpoNets`], [`crate::nn::adam::Adam`]:
+//! burn's Adam, number for number), cloning's with burn's Adam.
 
 use burn::module::Param;
 use burn::nn::{Linear, LinearConfig};
@@ -205,12 +206,61 @@ pub(crate) struct PpoBatch<'a> {
     pub rows: usize,
 }
 
+/// The actor-critic's weights as plain numbers, for PPO's updates: the policy mean and value
+/// networks and log σ, stepped by [`crate::nn::adam::Adam`] between the rollouts without a
+/// burn tensor per operation.
+pub(crate) struct PpoNets {
+    actor: crate::nn::native::NativeMlp,
+    critic: crate::nn::native::NativeMlp,
+    log_std: Vec<f32>,
+}
+
+/// The gradients of PPO's loss for [`PpoNets`]: per layer of each network, and of log σ.
+pub(crate) struct PpoGrads {
+    actor: Vec<crate::nn::native::Dense>,
+    critic: Vec<crate::nn::native::Dense>,
+    log_std: Vec<f32>,
+}
+
 impl ActorCritic {
-    /// PPO's loss on a minibatch (the clipped surrogate's negative mean, plus `vf_coef` times the
-    /// value's mean squared error, minus `ent_coef` times the entropy) and its gradients as
-    /// burn's optimisers take them (tensors on `grad_device`, the training device without
-    /// autodiff), computed directly instead of through the autodiff graph. Where the clipped
-    /// term is the smaller, its gradient is zero (the ratio is then outside the clip range).
+    /// The weights as [`PpoNets`].
+    pub(crate) fn ppo_nets(&self) -> Result<PpoNets> {
+        use crate::nn::native::{Activation, NativeMlp};
+        let net = |layers: &[Linear]| -> Result<NativeMlp> {
+            Ok(NativeMlp {
+                layers: layers.iter().map(crate::nn::dense_of).collect::<Result<Vec<_>>>()?,
+                activation: Activation::Tanh,
+            })
+        };
+        Ok(PpoNets {
+            actor: net(&self.actor)?,
+            critic: net(&self.critic)?,
+            log_std: crate::nn::native::read(&self.log_std)?,
+        })
+    }
+
+    /// These networks with the weights of `nets` (of the same sizes).
+    pub(crate) fn with_ppo_nets(mut self, nets: &PpoNets) -> ActorCritic {
+        let device = self.log_std.val().device();
+        let put = |layers: &mut [Linear], net: &crate::nn::native::NativeMlp| {
+            for (l, d) in layers.iter_mut().zip(&net.layers) {
+                l.weight =
+                    Param::from_tensor(Tensor::from_data(TensorData::new(d.w.clone(), [d.d_in, d.d_out]), &device));
+                l.bias = Some(Param::from_tensor(Tensor::from_data(TensorData::new(d.b.clone(), [d.d_out]), &device)));
+            }
+        };
+        put(&mut self.actor, &nets.actor);
+        put(&mut self.critic, &nets.critic);
+        let d = nets.log_std.len();
+        self.log_std = Param::from_tensor(Tensor::from_data(TensorData::new(nets.log_std.clone(), [d]), &device));
+        self
+    }
+}
+
+#[cfg(test)]
+impl ActorCritic {
+    /// PPO's loss on a minibatch and its gradients as burn's optimisers take them (tensors on
+    /// `grad_device`), as [`PpoNets::loss_and_grads`] computes them.
     pub(crate) fn ppo_loss_and_grads(
         &self,
         b: &PpoBatch,
@@ -219,15 +269,32 @@ impl ActorCritic {
         ent_coef: f64,
         grad_device: &Device,
     ) -> Result<(f64, burn::optim::GradientsParams)> {
-        use crate::nn::native::{Activation, NativeMlp};
-        let net = |layers: &[Linear]| -> Result<NativeMlp> {
-            Ok(NativeMlp {
-                layers: layers.iter().map(crate::nn::dense_of).collect::<Result<Vec<_>>>()?,
-                activation: Activation::Tanh,
-            })
-        };
-        let (actor, critic) = (net(&self.actor)?, net(&self.critic)?);
-        let log_std = crate::nn::native::read(&self.log_std)?;
+        let (loss, g) = self.ppo_nets()?.loss_and_grads(b, clip, vf_coef, ent_coef)?;
+        let mut grads = burn::optim::GradientsParams::new();
+        for (layers, g) in [(&self.actor, g.actor), (&self.critic, g.critic)] {
+            for (l, g) in layers.iter().zip(g) {
+                crate::nn::put_dense(&mut grads, l, g, grad_device);
+            }
+        }
+        let d = g.log_std.len();
+        crate::nn::native::register(&mut grads, self.log_std.id, g.log_std, [d], grad_device);
+        Ok((loss, grads))
+    }
+}
+
+impl PpoNets {
+    /// PPO's loss on a minibatch (the clipped surrogate's negative mean, plus `vf_coef` times the
+    /// value's mean squared error, minus `ent_coef` times the entropy) and its gradients,
+    /// computed directly instead of through an autodiff graph. Where the clipped term is the
+    /// smaller, its gradient is zero (the ratio is then outside the clip range).
+    pub(crate) fn loss_and_grads(
+        &self,
+        b: &PpoBatch,
+        clip: f64,
+        vf_coef: f64,
+        ent_coef: f64,
+    ) -> Result<(f64, PpoGrads)> {
+        let (actor, critic, log_std) = (&self.actor, &self.critic, &self.log_std);
         let (n, d) = (b.rows, log_std.len());
         if n == 0
             || b.actions.len() != n * d
@@ -280,21 +347,26 @@ impl ActorCritic {
                 (vf_coef * 2.0 * e / rows) as f32
             })
             .collect();
-        let mut grads = burn::optim::GradientsParams::new();
-        for (layers, g) in [(&self.actor, actor.backward(&at, d_mean)?), (&self.critic, critic.backward(&ct, d_value)?)]
-        {
-            for (l, g) in layers.iter().zip(g) {
-                crate::nn::put_dense(&mut grads, l, g, grad_device);
+        let grads = PpoGrads {
+            actor: actor.backward(&at, d_mean)?,
+            critic: critic.backward(&ct, d_value)?,
+            log_std: d_log_std.iter().map(|g| *g as f32).collect(),
+        };
+        Ok((policy + vf_coef * value - ent_coef * entropy, grads))
+    }
+
+    /// One Adam step of every weight (slots: each layer's weights then bias, the policy's layers
+    /// first, then the value network's, then log σ).
+    pub(crate) fn adam_step(&mut self, adam: &mut crate::nn::adam::Adam, lr: f64, g: &PpoGrads) -> Result<()> {
+        let mut slot = 0;
+        for (net, grads) in [(&mut self.actor, &g.actor), (&mut self.critic, &g.critic)] {
+            for (l, gl) in net.layers.iter_mut().zip(grads) {
+                adam.step(slot, lr, &mut l.w, &gl.w)?;
+                adam.step(slot + 1, lr, &mut l.b, &gl.b)?;
+                slot += 2;
             }
         }
-        crate::nn::native::register(
-            &mut grads,
-            self.log_std.id,
-            d_log_std.iter().map(|g| *g as f32).collect(),
-            [d],
-            grad_device,
-        );
-        Ok((policy + vf_coef * value - ent_coef * entropy, grads))
+        adam.step(slot, lr, &mut self.log_std, &g.log_std)
     }
 }
 

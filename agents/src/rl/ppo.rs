@@ -8,8 +8,6 @@
 
 use std::time::Instant;
 
-use burn::grad_clipping::GradientClippingConfig;
-use burn::optim::AdamConfig;
 use burn::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -20,6 +18,7 @@ use virl_env::Env;
 use super::gae::gae;
 use super::policy::{ActorCritic, ActorCriticConfig, PpoBatch, Snapshot};
 use super::rollout::Runner;
+use crate::nn::adam::Adam;
 use crate::{Error, Result};
 
 /// PPO's settings (SB3's defaults).
@@ -66,6 +65,12 @@ impl Default for PpoConfig {
 }
 
 impl PpoConfig {
+    /// A fresh Adam for these settings: ε 1e-5, each parameter's gradient clipped to
+    /// `max_grad_norm`.
+    pub(crate) fn adam(&self) -> Adam {
+        Adam::new(1e-5, Some(self.max_grad_norm as f32))
+    }
+
     /// Checks every value, naming it.
     pub fn validate(&self) -> Result<()> {
         let unit = |name: &str, v: f64| {
@@ -121,10 +126,7 @@ pub fn train_ppo<E: Env>(
     let d_obs = env.observation_space().dim();
     let d_action = env.action_space().dim();
     let mut model = ActorCriticConfig::new(d_obs, d_action).init_seeded(seed, device);
-    let mut optim = AdamConfig::new()
-        .with_epsilon(1e-5)
-        .with_grad_clipping(Some(GradientClippingConfig::Norm(cfg.max_grad_norm as f32)))
-        .init();
+    let mut optim = cfg.adam();
     let mut rng = StdRng::seed_from_u64(seed ^ 0x9e37_79b9);
     let mut runner = Runner::new(env, seed)?;
     let mut finished = Vec::new();
@@ -154,7 +156,7 @@ pub fn train_ppo<E: Env>(
         let (adv, returns) = gae(&r.steps, r.last_value, cfg.gamma, cfg.gae_lambda);
         report.rollout_s += t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        model = update(model, &mut optim, cfg, &states, &actions, &logps, &adv, &returns, &mut rng, device)?;
+        model = update(model, &mut optim, cfg, &states, &actions, &logps, &adv, &returns, &mut rng)?;
         report.update_s += t1.elapsed().as_secs_f64();
         report.timesteps += cfg.n_steps;
         progress(report.timesteps);
@@ -166,12 +168,13 @@ pub fn train_ppo<E: Env>(
 }
 
 /// One PPO update of `model` on a rollout's states, actions, log-densities, advantages and
-/// returns. The minibatches' gradients are computed directly
-/// ([`ActorCritic::ppo_loss_and_grads`]); Adam and the clipping are burn's.
+/// returns. The minibatches' gradients are computed directly ([`PpoNets::loss_and_grads`]) and
+/// so are Adam's steps with the gradient clipping ([`crate::nn::adam::Adam`], burn's
+/// arithmetic): the weights are burn tensors again only once the update is done.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn update(
-    mut model: ActorCritic,
-    optim: &mut burn::optim::ModuleOptimizer,
+    model: ActorCritic,
+    optim: &mut Adam,
     cfg: &PpoConfig,
     states: &[Vec<f64>],
     actions: &[Vec<f64>],
@@ -179,13 +182,12 @@ pub(crate) fn update(
     adv: &[f64],
     returns: &[f64],
     rng: &mut (impl rand::Rng + ?Sized),
-    device: &Device,
 ) -> Result<ActorCritic> {
-    let grad_device = device.clone().without_autodiff();
     let rows = |v: &[Vec<f64>], idx: &[usize]| -> Vec<f32> {
         idx.iter().flat_map(|&i| v[i].iter().map(|x| *x as f32)).collect()
     };
     let col = |v: &[f64], idx: &[usize]| -> Vec<f64> { idx.iter().map(|&i| v[i]).collect() };
+    let mut nets = model.ppo_nets()?;
     let mut order: Vec<usize> = (0..states.len()).collect();
     for _ in 0..cfg.n_epochs {
         order.shuffle(rng);
@@ -201,12 +203,11 @@ pub(crate) fn update(
                 returns: &ret,
                 rows: idx.len(),
             };
-            let (_, grads) =
-                model.ppo_loss_and_grads(&batch, cfg.clip_range, cfg.vf_coef, cfg.ent_coef, &grad_device)?;
-            model = optim.step(cfg.learning_rate, model, grads);
+            let (_, grads) = nets.loss_and_grads(&batch, cfg.clip_range, cfg.vf_coef, cfg.ent_coef)?;
+            nets.adam_step(optim, cfg.learning_rate, &grads)?;
         }
     }
-    Ok(model)
+    Ok(model.with_ppo_nets(&nets))
 }
 
 /// A minibatch's advantages normalised to zero mean and unit (sample) standard deviation, as
