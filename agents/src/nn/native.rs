@@ -561,6 +561,31 @@ pub(crate) struct MlpTape {
 }
 
 impl NativeMlp {
+    /// One Adam step of every layer for the gradients `grads` (as [`NativeMlp::backward`] gives
+    /// them): the layers' weights and biases in slots `first_slot`, `first_slot + 1`, … of
+    /// `adam`, in order. Returns the next free slot.
+    pub fn adam_step(
+        &mut self,
+        adam: &mut super::adam::Adam,
+        lr: f64,
+        grads: &[Dense],
+        first_slot: usize,
+    ) -> Result<usize> {
+        if grads.len() != self.layers.len() {
+            return Err(Error::invalid(
+                "adam",
+                format!("{} layer gradients for {} layers", grads.len(), self.layers.len()),
+            ));
+        }
+        let mut slot = first_slot;
+        for (l, g) in self.layers.iter_mut().zip(grads) {
+            adam.step(slot, lr, &mut l.w, &g.w)?;
+            adam.step(slot + 1, lr, &mut l.b, &g.b)?;
+            slot += 2;
+        }
+        Ok(slot)
+    }
+
     /// The outputs for `rows` inputs `x` (row-major), with what the backward pass needs.
     pub fn forward_tape(&self, x: &[f32], rows: usize) -> Result<MlpTape> {
         let Some(first) = self.layers.first() else {

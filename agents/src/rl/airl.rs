@@ -516,9 +516,11 @@ pub fn train_airl_from<E: Env + Observed>(
             h: net.init_seeded(seed.wrapping_add(2), device),
         }
     };
-    // The PPO generator's Adam works on plain numbers; TRPO's value regression uses burn's.
-    let mut ppo_adam = cfg.ppo.adam();
-    let mut gen_optim = AdamConfig::new().with_epsilon(1e-5).init();
+    // The generator's Adam (PPO's, or TRPO's value regression), on plain numbers.
+    let mut gen_adam = match cfg.generator {
+        GeneratorKind::Ppo => cfg.ppo.adam(),
+        GeneratorKind::Trpo => super::trpo::value_adam(),
+    };
     let (n_steps, gen_gamma, gae_lambda) = match cfg.generator {
         GeneratorKind::Ppo => (cfg.ppo.n_steps, cfg.ppo.gamma, cfg.ppo.gae_lambda),
         GeneratorKind::Trpo => (cfg.trpo.n_steps, cfg.trpo.gamma, cfg.trpo.gae_lambda),
@@ -569,10 +571,7 @@ pub fn train_airl_from<E: Env + Observed>(
                 let path = round.join(name);
                 o.load(&path).map_err(|e| Error::file(&path, format!("not an optimiser state: {e:?}")))
             };
-            match cfg.generator {
-                GeneratorKind::Ppo => ppo_adam = ppo_adam.load(&round.join("generator_adam.bin"))?,
-                GeneratorKind::Trpo => gen_optim = optim(gen_optim, "generator_optimizer.bpk")?,
-            }
+            gen_adam = gen_adam.load(&round.join("generator_adam.bin"))?;
             disc_optim = optim(disc_optim, "discriminator_optimizer.bpk")?;
             rng = saved.rng.restore(&state_path)?;
             noise_rng = saved.noise_rng.restore(&state_path)?;
@@ -685,7 +684,7 @@ pub fn train_airl_from<E: Env + Observed>(
         generator = match generator {
             Generator::Ppo(model) => Generator::Ppo(update(
                 model,
-                &mut ppo_adam,
+                &mut gen_adam,
                 &cfg.ppo,
                 &r.states,
                 &r.actions,
@@ -706,7 +705,7 @@ pub fn train_airl_from<E: Env + Observed>(
                     policy_step(&actor, &cfg.trpo, &r.states, &r.actions, &r.log_probs, &normed)
                 };
                 report.step_kl.push(kl);
-                let critic = regress_values(critic, &mut gen_optim, &cfg.trpo, &r.states, &returns, &mut rng, device)?;
+                let critic = regress_values(critic, &mut gen_adam, &cfg.trpo, &r.states, &returns, &mut rng)?;
                 Generator::Trpo { actor, critic }
             }
         };
@@ -722,10 +721,7 @@ pub fn train_airl_from<E: Env + Observed>(
         if let (Some(c), Some(d)) = (checkpoint, &round_dir) {
             crate::nn::train::save_weights(&model, &d.join("generator.bpk"))?;
             crate::nn::train::save_weights(&disc, &d.join("discriminator.bpk"))?;
-            match cfg.generator {
-                GeneratorKind::Ppo => ppo_adam.save(&d.join("generator_adam.bin"))?,
-                GeneratorKind::Trpo => save_optimizer(&gen_optim, &d.join("generator_optimizer.bpk"))?,
-            }
+            gen_adam.save(&d.join("generator_adam.bin"))?;
             save_optimizer(&disc_optim, &d.join("discriminator_optimizer.bpk"))?;
             let state = AirlLoopState {
                 config: cfg.clone(),

@@ -11,7 +11,7 @@
 
 use std::path::Path;
 
-use burn::optim::AdamConfig;
+use crate::nn::adam::Adam;
 use burn::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use virl_env::demos::{Demonstration, StepRecord, read_demo, validate_dir};
 
 use super::lba::{DEADBAND, agreement, class_share, majority_class, random_lba};
-use super::policy::{ActorCritic, ActorCriticConfig, Snapshot};
+use super::policy::{ActorCritic, ActorCriticConfig, Part, Snapshot};
 use crate::nn::Normalizer;
 use crate::{Error, Result};
 
@@ -944,7 +944,7 @@ pub fn train_bc(episodes: &[Pairs], cfg: &BcConfig, seed: u64, device: &Device) 
 /// Where [`train_bc_with`] keeps its checkpoint, and whether it continues from it.
 #[derive(Clone, Copy, Debug)]
 pub struct BcCheckpoint<'a> {
-    /// The folder: `latest.bpk`, `best.bpk`, `optimizer.bpk` and `state.json`, written after
+    /// The folder: `latest.bpk`, `best.bpk`, `adam.bin` (Adam's state) and `state.json`, written after
     /// every epoch (each beside its name and renamed; `state.json` last).
     pub dir: &'a Path,
     /// Continue from the checkpoint there (an error if there is none, or if it was made with
@@ -1048,7 +1048,7 @@ fn train_one(
     let net_cfg = ActorCriticConfig::new(dim, 3).with_hidden(cfg.hidden.clone());
     let mut net = net_cfg.init_seeded(seed, device);
     let mut best = net.clone();
-    let mut optim = AdamConfig::new().init();
+    let mut optim = Adam::new(1e-5, None);
     let mut state = BcLoopState {
         config: cfg.clone(),
         seed,
@@ -1076,9 +1076,7 @@ fn train_one(
         }
         let load = |name: &str| crate::nn::train::load_module(net_cfg.init_seeded(0, device), &c.dir.join(name));
         (net, best) = (load("latest.bpk")?, load("best.bpk")?);
-        let optim_path = c.dir.join("optimizer.bpk");
-        optim =
-            optim.load(&optim_path).map_err(|e| Error::file(&optim_path, format!("not an optimiser state: {e:?}")))?;
+        optim = optim.load(&c.dir.join("adam.bin"))?;
         state = saved;
     }
     let tensor = |v: Vec<f32>, d: usize| -> Tensor<2> {
@@ -1087,7 +1085,6 @@ fn train_one(
     };
     let rows = |x: &[f32], idx: &[usize], d: usize| tensor(gather(x, idx, d), d);
     let val_idx: Vec<usize> = (0..val.len()).collect();
-    let grad_device = device.clone().without_autodiff();
     let mut shuffle = StdRng::seed_from_u64(seed ^ 0xbc);
     let mut idx: Vec<usize> = (0..train.len()).collect();
     // A resumed run replays the shuffles of the epochs done, so its minibatches are the
@@ -1095,6 +1092,9 @@ fn train_one(
     for _ in 0..state.epochs {
         idx.shuffle(&mut shuffle);
     }
+    // The policy mean network as plain numbers, stepped directly; burn's copy is brought up to
+    // date once an epoch, for the validation loss and the checkpoint.
+    let mut actor = net.native_net(Part::Actor)?;
     for _ in state.epochs..cfg.max_epochs {
         if state.stopped {
             break;
@@ -1111,9 +1111,10 @@ fn train_one(
             if cfg.corrective_noise > 0.0 {
                 augment(&mut x, &mut y, chunk, dim, &train, &input, &output, cfg, &mut noise);
             }
-            let (_, grads) = net.mean_mse_and_grads(&x, &y, chunk.len(), &grad_device)?;
-            net = optim.step(cfg.learning_rate, net, grads);
+            let (_, grads) = actor.mse_and_grads(&x, &y, chunk.len())?;
+            actor.adam_step(&mut optim, cfg.learning_rate, &grads, 0)?;
         }
+        net = net.with_native_net(Part::Actor, &actor);
         let v = (net.mean(rows(&xv, &val_idx, dim)) - rows(&yv, &val_idx, 3)).powi_scalar(2).mean();
         let v = v.into_scalar::<f32>() as f64;
         state.curve.push(v);
@@ -1175,18 +1176,12 @@ fn augment(
     }
 }
 
-fn save_checkpoint(
-    dir: &Path,
-    net: &ActorCritic,
-    best: &ActorCritic,
-    optim: &burn::optim::ModuleOptimizer,
-    state: &BcLoopState,
-) -> Result<()> {
+fn save_checkpoint(dir: &Path, net: &ActorCritic, best: &ActorCritic, optim: &Adam, state: &BcLoopState) -> Result<()> {
     use virl_env::fsio::{Existing, write_atomic};
     std::fs::create_dir_all(dir).map_err(|e| Error::file(dir, format!("cannot create: {e}")))?;
     crate::nn::train::save_weights(net, &dir.join("latest.bpk"))?;
     crate::nn::train::save_weights(best, &dir.join("best.bpk"))?;
-    crate::nn::train::save_optimizer(optim, &dir.join("optimizer.bpk"))?;
+    optim.save(&dir.join("adam.bin"))?;
     let text = serde_json::to_vec_pretty(state).expect("the loop state serialises");
     Ok(write_atomic(&dir.join("state.json"), &text, Existing::Replace)?)
 }

@@ -180,6 +180,7 @@ impl ActorCritic {
     }
 }
 
+#[cfg(test)]
 impl ActorCritic {
     /// The mean squared error of the values for `rows` observations `x` (row-major) against `y`,
     /// and its gradients (the value network's only) as burn's optimisers take them, computed
@@ -222,38 +223,61 @@ pub(crate) struct PpoGrads {
     log_std: Vec<f32>,
 }
 
+/// One of the actor-critic's two networks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Part {
+    /// The policy mean.
+    Actor,
+    /// The value.
+    Critic,
+}
+
 impl ActorCritic {
+    fn layers_of(&self, part: Part) -> &[Linear] {
+        match part {
+            Part::Actor => &self.actor,
+            Part::Critic => &self.critic,
+        }
+    }
+
+    /// One network's weights as plain numbers.
+    pub(crate) fn native_net(&self, part: Part) -> Result<crate::nn::native::NativeMlp> {
+        Ok(crate::nn::native::NativeMlp {
+            layers: self.layers_of(part).iter().map(crate::nn::dense_of).collect::<Result<Vec<_>>>()?,
+            activation: crate::nn::native::Activation::Tanh,
+        })
+    }
+
+    /// These networks with one of them given the weights of `net` (of the same sizes).
+    pub(crate) fn with_native_net(mut self, part: Part, net: &crate::nn::native::NativeMlp) -> ActorCritic {
+        let device = self.log_std.val().device();
+        let layers = match part {
+            Part::Actor => &mut self.actor,
+            Part::Critic => &mut self.critic,
+        };
+        for (l, d) in layers.iter_mut().zip(&net.layers) {
+            l.weight = Param::from_tensor(Tensor::from_data(TensorData::new(d.w.clone(), [d.d_in, d.d_out]), &device));
+            l.bias = Some(Param::from_tensor(Tensor::from_data(TensorData::new(d.b.clone(), [d.d_out]), &device)));
+        }
+        self
+    }
+
     /// The weights as [`PpoNets`].
     pub(crate) fn ppo_nets(&self) -> Result<PpoNets> {
-        use crate::nn::native::{Activation, NativeMlp};
-        let net = |layers: &[Linear]| -> Result<NativeMlp> {
-            Ok(NativeMlp {
-                layers: layers.iter().map(crate::nn::dense_of).collect::<Result<Vec<_>>>()?,
-                activation: Activation::Tanh,
-            })
-        };
         Ok(PpoNets {
-            actor: net(&self.actor)?,
-            critic: net(&self.critic)?,
+            actor: self.native_net(Part::Actor)?,
+            critic: self.native_net(Part::Critic)?,
             log_std: crate::nn::native::read(&self.log_std)?,
         })
     }
 
     /// These networks with the weights of `nets` (of the same sizes).
-    pub(crate) fn with_ppo_nets(mut self, nets: &PpoNets) -> ActorCritic {
-        let device = self.log_std.val().device();
-        let put = |layers: &mut [Linear], net: &crate::nn::native::NativeMlp| {
-            for (l, d) in layers.iter_mut().zip(&net.layers) {
-                l.weight =
-                    Param::from_tensor(Tensor::from_data(TensorData::new(d.w.clone(), [d.d_in, d.d_out]), &device));
-                l.bias = Some(Param::from_tensor(Tensor::from_data(TensorData::new(d.b.clone(), [d.d_out]), &device)));
-            }
-        };
-        put(&mut self.actor, &nets.actor);
-        put(&mut self.critic, &nets.critic);
+    pub(crate) fn with_ppo_nets(self, nets: &PpoNets) -> ActorCritic {
+        let mut net = self.with_native_net(Part::Actor, &nets.actor).with_native_net(Part::Critic, &nets.critic);
+        let device = net.log_std.val().device();
         let d = nets.log_std.len();
-        self.log_std = Param::from_tensor(Tensor::from_data(TensorData::new(nets.log_std.clone(), [d]), &device));
-        self
+        net.log_std = Param::from_tensor(Tensor::from_data(TensorData::new(nets.log_std.clone(), [d]), &device));
+        net
     }
 }
 
@@ -358,14 +382,8 @@ impl PpoNets {
     /// One Adam step of every weight (slots: each layer's weights then bias, the policy's layers
     /// first, then the value network's, then log σ).
     pub(crate) fn adam_step(&mut self, adam: &mut crate::nn::adam::Adam, lr: f64, g: &PpoGrads) -> Result<()> {
-        let mut slot = 0;
-        for (net, grads) in [(&mut self.actor, &g.actor), (&mut self.critic, &g.critic)] {
-            for (l, gl) in net.layers.iter_mut().zip(grads) {
-                adam.step(slot, lr, &mut l.w, &gl.w)?;
-                adam.step(slot + 1, lr, &mut l.b, &gl.b)?;
-                slot += 2;
-            }
-        }
+        let slot = self.actor.adam_step(adam, lr, &g.actor, 0)?;
+        let slot = self.critic.adam_step(adam, lr, &g.critic, slot)?;
         adam.step(slot, lr, &mut self.log_std, &g.log_std)
     }
 }

@@ -11,7 +11,6 @@
 
 use std::time::Instant;
 
-use burn::optim::AdamConfig;
 use burn::prelude::*;
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
@@ -21,8 +20,9 @@ use virl_env::Env;
 
 use super::actor::{FlatActor, conjugate_gradient};
 use super::gae::gae;
-use super::policy::{ActorCritic, ActorCriticConfig};
+use super::policy::{ActorCritic, ActorCriticConfig, Part};
 use super::rollout::Runner;
+use crate::nn::adam::Adam;
 use crate::{Error, Result};
 
 /// TRPO's settings (sb3-contrib's defaults).
@@ -186,7 +186,7 @@ pub fn train_trpo<E: Env>(
     let d_action = env.action_space().dim();
     let mut actor = initial_actor(d_obs, &cfg.hidden, d_action, seed);
     let mut critic = ActorCriticConfig::new(d_obs, d_action).with_hidden(cfg.hidden.clone()).init_seeded(seed, device);
-    let mut optim = AdamConfig::new().with_epsilon(1e-5).init();
+    let mut optim = value_adam();
     let mut rng = StdRng::seed_from_u64(seed ^ 0x1a2b);
     let mut runner = Runner::new(env, seed)?;
     let mut finished = Vec::new();
@@ -224,7 +224,7 @@ pub fn train_trpo<E: Env>(
         let (new, kl) = policy_step(&actor, cfg, &states, &actions, &logps, &normed);
         actor = new;
         report.step_kl.push(kl);
-        critic = regress_values(critic, &mut optim, cfg, &states, &returns, &mut rng, device)?;
+        critic = regress_values(critic, &mut optim, cfg, &states, &returns, &mut rng)?;
         report.update_s += t1.elapsed().as_secs_f64();
         report.timesteps += cfg.n_steps;
         progress(report.timesteps);
@@ -236,29 +236,33 @@ pub fn train_trpo<E: Env>(
 }
 
 /// `cfg.n_critic_updates` epochs of Adam on the value's mean squared error against `returns`,
-/// in shuffled minibatches; the gradients computed directly
-/// ([`ActorCritic::value_mse_and_grads`]).
+/// in shuffled minibatches; the gradients and Adam's steps computed directly
+/// ([`crate::nn::native::NativeMlp::mse_and_grads`], [`crate::nn::adam::Adam`]).
 pub(crate) fn regress_values(
-    mut critic: ActorCritic,
-    optim: &mut burn::optim::ModuleOptimizer,
+    critic: ActorCritic,
+    optim: &mut Adam,
     cfg: &TrpoConfig,
     states: &[Vec<f64>],
     returns: &[f64],
     rng: &mut (impl rand::Rng + ?Sized),
-    device: &Device,
 ) -> Result<ActorCritic> {
-    let grad_device = device.clone().without_autodiff();
+    let mut net = critic.native_net(Part::Critic)?;
     let mut order: Vec<usize> = (0..states.len()).collect();
     for _ in 0..cfg.n_critic_updates {
         order.shuffle(rng);
         for idx in order.chunks(cfg.batch_size) {
             let x: Vec<f32> = idx.iter().flat_map(|&i| states[i].iter().map(|v| *v as f32)).collect();
             let y: Vec<f32> = idx.iter().map(|&i| returns[i] as f32).collect();
-            let (_, grads) = critic.value_mse_and_grads(&x, &y, idx.len(), &grad_device)?;
-            critic = optim.step(cfg.learning_rate, critic, grads);
+            let (_, grads) = net.mse_and_grads(&x, &y, idx.len())?;
+            net.adam_step(optim, cfg.learning_rate, &grads, 0)?;
         }
     }
-    Ok(critic)
+    Ok(critic.with_native_net(Part::Critic, &net))
+}
+
+/// A fresh Adam for TRPO's value regression (ε 1e-5, no clipping).
+pub(crate) fn value_adam() -> Adam {
+    Adam::new(1e-5, None)
 }
 
 /// Mean return of `episodes` deterministic episodes of `actor` (seeds `seed + k`).
