@@ -435,6 +435,22 @@ impl Mlp {
         &self.layers
     }
 
+    /// The network with the weights of `net` (of the same sizes), on the same device.
+    pub(crate) fn with_native(mut self, net: &native::NativeMlp) -> Mlp {
+        for (l, d) in self.layers.iter_mut().zip(&net.layers) {
+            let device = l.weight.val().device();
+            l.weight = burn::module::Param::from_tensor(Tensor::from_data(
+                TensorData::new(d.w.clone(), [d.d_in, d.d_out]),
+                &device,
+            ));
+            l.bias = Some(burn::module::Param::from_tensor(Tensor::from_data(
+                TensorData::new(d.b.clone(), [d.d_out]),
+                &device,
+            )));
+        }
+        self
+    }
+
     /// The mean squared error of the outputs for `rows` inputs `x` (row-major) against `y`, and
     /// its gradients as burn's optimisers take them (tensors on `grad_device`, the training
     /// device without autodiff), computed directly by [`native`] instead of the autodiff graph.

@@ -9,7 +9,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::GradientsParams;
 use burn::prelude::*;
 use rand::rngs::ChaCha12Rng;
 use rand::{RngExt, SeedableRng};
@@ -23,7 +23,7 @@ use super::ppo::{PpoConfig, update};
 use super::rollout::{GaussianPolicy, Runner, RunnerPlace, normal};
 use super::trpo::{TrpoConfig, policy_step, regress_values};
 use crate::nn::native::{Activation, NativeMlp};
-use crate::nn::train::{load_module, save_optimizer};
+use crate::nn::train::load_module;
 use crate::nn::{Mlp, MlpConfig};
 use crate::{Error, Result};
 
@@ -228,30 +228,31 @@ impl Discriminator {
         self.g.forward(s).reshape([b])
     }
 
-    fn native(&self) -> Result<(NativeMlp, NativeMlp)> {
+    /// The two networks as plain numbers.
+    pub(crate) fn nets(&self) -> Result<DiscNets> {
         let net = |m: &Mlp| -> Result<NativeMlp> {
             Ok(NativeMlp {
                 layers: m.layers().iter().map(crate::nn::dense_of).collect::<Result<Vec<_>>>()?,
                 activation: Activation::Relu,
             })
         };
-        Ok((net(&self.g)?, net(&self.h)?))
+        Ok(DiscNets { g: net(&self.g)?, h: net(&self.h)? })
+    }
+
+    /// The discriminator with the weights of `nets` (of the same sizes).
+    pub(crate) fn with_nets(self, nets: &DiscNets) -> Discriminator {
+        Discriminator { g: self.g.with_native(&nets.g), h: self.h.with_native(&nets.h) }
     }
 
     /// f(s, s′) for `rows` rows of what the discriminator sees (`[rows, k]` row-major, twice),
     /// computed directly ([`crate::nn::native`]); the same function as [`Discriminator::f`] up
     /// to float rounding.
     pub fn f_rows(&self, s: &[f32], next: &[f32], rows: usize, gamma: f64) -> Result<Vec<f64>> {
-        let (g, h) = self.native()?;
-        let (gs, hs, hn) = (g.forward_tape(s, rows)?, h.forward_tape(s, rows)?, h.forward_tape(next, rows)?);
-        Ok((0..rows).map(|i| gs.out[i] as f64 + gamma * hn.out[i] as f64 - hs.out[i] as f64).collect())
+        self.nets()?.f_rows(s, next, rows, gamma)
     }
 
-    /// One discriminator step's logistic loss (expert logits labelled 1, the generator's 0:
-    /// −mean log σ(expert) − mean log σ(−generator)), its accuracy (expert logit > 0,
-    /// generator logit < 0), and the gradients as burn's optimisers take them (tensors on
-    /// `grad_device`, the training device without autodiff), computed directly instead of
-    /// through the autodiff graph. The logit is f(s, s′) − log π(a|s).
+    /// [`DiscNets::step`]'s loss, accuracy and gradients, the gradients as burn's optimisers
+    /// take them (tensors on `grad_device`, the training device without autodiff).
     pub fn loss_and_grads(
         &self,
         expert: &DiscRows<'_>,
@@ -259,7 +260,47 @@ impl Discriminator {
         gamma: f64,
         grad_device: &Device,
     ) -> Result<DiscStep> {
-        let (g, h) = self.native()?;
+        let step = self.nets()?.step(expert, generator, gamma)?;
+        let mut grads = GradientsParams::new();
+        for (mlp, g) in [(&self.g, step.g), (&self.h, step.h)] {
+            for (l, dl) in mlp.layers().iter().zip(g) {
+                crate::nn::put_dense(&mut grads, l, dl, grad_device);
+            }
+        }
+        Ok(DiscStep { loss: step.loss, accuracy: step.accuracy, grads })
+    }
+}
+
+/// The discriminator's networks g and h as plain numbers: its training steps them directly
+/// ([`crate::nn::adam::Adam`], burn's arithmetic), without a burn tensor per operation.
+pub(crate) struct DiscNets {
+    g: NativeMlp,
+    h: NativeMlp,
+}
+
+/// What [`DiscNets::step`] computes.
+pub(crate) struct NativeDiscStep {
+    loss: f64,
+    accuracy: f64,
+    /// Per layer of g, then of h.
+    g: Vec<crate::nn::native::Dense>,
+    h: Vec<crate::nn::native::Dense>,
+}
+
+impl DiscNets {
+    /// f(s, s′) for `rows` rows (see [`Discriminator::f_rows`]).
+    pub(crate) fn f_rows(&self, s: &[f32], next: &[f32], rows: usize, gamma: f64) -> Result<Vec<f64>> {
+        let (g, h) = (&self.g, &self.h);
+        let (gs, hs, hn) = (g.forward_tape(s, rows)?, h.forward_tape(s, rows)?, h.forward_tape(next, rows)?);
+        Ok((0..rows).map(|i| gs.out[i] as f64 + gamma * hn.out[i] as f64 - hs.out[i] as f64).collect())
+    }
+
+    /// One discriminator step's logistic loss (expert logits labelled 1, the generator's 0:
+    /// −mean log σ(expert) − mean log σ(−generator)), its accuracy (expert logit > 0,
+    /// generator logit < 0), and the gradients, computed directly instead of through the
+    /// autodiff graph. The logit is f(s, s′) − log π(a|s).
+    pub(crate) fn step(&self, expert: &DiscRows<'_>, generator: &DiscRows<'_>, gamma: f64) -> Result<NativeDiscStep> {
+        let (g, h) = (&self.g, &self.h);
         let k = g.layers.first().map_or(0, |l| l.d_in);
         let (ne, ng) = (expert.log_probs.len(), generator.log_probs.len());
         for (what, r) in [("expert", expert), ("generator", generator)] {
@@ -296,16 +337,23 @@ impl Discriminator {
         let d_g = g.backward(&gs, d.clone())?;
         let d_hs = h.backward(&hs, d.iter().map(|v| -v).collect())?;
         let d_hn = h.backward(&hn, d.iter().map(|v| (gamma * *v as f64) as f32).collect())?;
-        let mut grads = GradientsParams::new();
-        for (l, dl) in self.g.layers().iter().zip(d_g) {
-            crate::nn::put_dense(&mut grads, l, dl, grad_device);
-        }
-        for ((l, mut a), b) in self.h.layers().iter().zip(d_hs).zip(d_hn) {
-            a.w.iter_mut().zip(&b.w).for_each(|(x, y)| *x += y);
-            a.b.iter_mut().zip(&b.b).for_each(|(x, y)| *x += y);
-            crate::nn::put_dense(&mut grads, l, a, grad_device);
-        }
-        Ok(DiscStep { loss, accuracy: right as f64 / rows as f64, grads })
+        let d_h = d_hs
+            .into_iter()
+            .zip(d_hn)
+            .map(|(mut a, b)| {
+                a.w.iter_mut().zip(&b.w).for_each(|(x, y)| *x += y);
+                a.b.iter_mut().zip(&b.b).for_each(|(x, y)| *x += y);
+                a
+            })
+            .collect();
+        Ok(NativeDiscStep { loss, accuracy: right as f64 / rows as f64, g: d_g, h: d_h })
+    }
+
+    /// One Adam step of both networks (slots: g's layers, then h's).
+    pub(crate) fn adam_step(&mut self, adam: &mut crate::nn::adam::Adam, lr: f64, step: &NativeDiscStep) -> Result<()> {
+        let slot = self.g.adam_step(adam, lr, &step.g, 0)?;
+        self.h.adam_step(adam, lr, &step.h, slot)?;
+        Ok(())
     }
 }
 
@@ -529,7 +577,7 @@ pub fn train_airl_from<E: Env + Observed>(
         GeneratorKind::Ppo => Generator::Ppo(model),
         GeneratorKind::Trpo => Generator::Trpo { actor: model.to_flat()?, critic: model },
     };
-    let mut disc_optim = AdamConfig::new().init();
+    let mut disc_adam = crate::nn::adam::Adam::new(1e-5, None);
     // ChaCha12, the standard generator's algorithm (the same streams), whose state can be saved.
     let mut rng = ChaCha12Rng::seed_from_u64(seed ^ 0xa1e1);
     let mut noise_rng = ChaCha12Rng::seed_from_u64(seed ^ 0x5e45);
@@ -567,19 +615,14 @@ pub fn train_airl_from<E: Env + Observed>(
                 _ => return Err(Error::file(&state_path, "the checkpoint's generator is not this run's")),
             };
             disc = load_module(disc, &round.join("discriminator.bpk"))?;
-            let optim = |o: burn::optim::ModuleOptimizer, name: &str| {
-                let path = round.join(name);
-                o.load(&path).map_err(|e| Error::file(&path, format!("not an optimiser state: {e:?}")))
-            };
             gen_adam = gen_adam.load(&round.join("generator_adam.bin"))?;
-            disc_optim = optim(disc_optim, "discriminator_optimizer.bpk")?;
+            disc_adam = disc_adam.load(&round.join("discriminator_adam.bin"))?;
             rng = saved.rng.restore(&state_path)?;
             noise_rng = saved.noise_rng.restore(&state_path)?;
             report = saved.report;
             Runner::resume(env, seed, &saved.runner)?
         }
     };
-    let grad_device = device.clone().without_autodiff();
     let (expert_view, expert_view_next) =
         (disc_view(&demos.states, projection, k), disc_view(&demos.next_states, projection, k));
     let (start, resumed_at) = (Instant::now(), report.timesteps);
@@ -645,8 +688,9 @@ pub fn train_airl_from<E: Env + Observed>(
         };
         let (gen_view, gen_view_next) = (disc_view(&seen, projection, k), disc_view(&seen_next, projection, k));
         let (mut loss, mut acc) = (f64::NAN, f64::NAN);
+        let mut nets = disc.nets()?;
         for (e, g) in &draws {
-            let step = disc.loss_and_grads(
+            let step = nets.step(
                 &DiscRows {
                     s: &gather(&expert_view, e, k),
                     next: &gather(&expert_view_next, e, k),
@@ -658,15 +702,15 @@ pub fn train_airl_from<E: Env + Observed>(
                     log_probs: &g.iter().map(|&i| r.log_probs[i]).collect::<Vec<_>>(),
                 },
                 cfg.gamma,
-                &grad_device,
             )?;
             (loss, acc) = (step.loss, step.accuracy);
-            disc = disc_optim.step(cfg.disc_learning_rate, disc, step.grads);
+            nets.adam_step(&mut disc_adam, cfg.disc_learning_rate, &step)?;
         }
+        disc = disc.with_nets(&nets);
         report.disc_loss.push(loss);
         report.disc_accuracy.push(acc);
         // Relabel: the generator's reward is the discriminator's logit.
-        let learned: Vec<f64> = disc
+        let learned: Vec<f64> = nets
             .f_rows(&gen_view, &gen_view_next, r.states.len(), cfg.gamma)?
             .iter()
             .zip(&r.log_probs)
@@ -722,7 +766,7 @@ pub fn train_airl_from<E: Env + Observed>(
             crate::nn::train::save_weights(&model, &d.join("generator.bpk"))?;
             crate::nn::train::save_weights(&disc, &d.join("discriminator.bpk"))?;
             gen_adam.save(&d.join("generator_adam.bin"))?;
-            save_optimizer(&disc_optim, &d.join("discriminator_optimizer.bpk"))?;
+            disc_adam.save(&d.join("discriminator_adam.bin"))?;
             let state = AirlLoopState {
                 config: cfg.clone(),
                 seed,
@@ -864,16 +908,23 @@ mod tests {
             (se.iter().map(|x| x + 0.8).collect(), sne.iter().map(|x| x + 0.8).collect());
         let lp = vec![-1.0; n];
         let (e, g) = (DiscRows { s: &se, next: &sne, log_probs: &lp }, DiscRows { s: &sg, next: &sng, log_probs: &lp });
+        // The training's steps: the direct gradients and the direct Adam, and burn's Adam on the
+        // same gradients for comparison (the same weights, bit for bit).
+        let (mut nets, mut adam) = (d.nets().unwrap(), crate::nn::adam::Adam::new(1e-5, None));
         let grad_device = dev.clone().without_autodiff();
         let mut optim = burn::optim::AdamConfig::new().init();
-        let first = d.loss_and_grads(&e, &g, gamma, &grad_device).unwrap();
+        let first = nets.step(&e, &g, gamma).unwrap();
         let mut last = first.loss;
         for _ in 0..30 {
-            let step = d.loss_and_grads(&e, &g, gamma, &grad_device).unwrap();
+            let step = nets.step(&e, &g, gamma).unwrap();
             last = step.loss;
-            d = optim.step(1e-2, d, step.grads);
+            nets.adam_step(&mut adam, 1e-2, &step).unwrap();
+            let grads = d.loss_and_grads(&e, &g, gamma, &grad_device).unwrap().grads;
+            d = optim.step(1e-2, d, grads);
         }
         assert!(last < 0.8 * first.loss, "loss {} → {last}", first.loss);
+        let (ours, burns) = (nets.f_rows(&sg, &sng, n, gamma).unwrap(), d.f_rows(&sg, &sng, n, gamma).unwrap());
+        assert_eq!(ours, burns);
     }
 
     #[test]
