@@ -19,7 +19,7 @@ use virl_env::Env;
 use super::actor::FlatActor;
 use super::gae::gae;
 use super::policy::{ActorCritic, ActorCriticConfig, Snapshot};
-use super::ppo::{PpoConfig, update};
+use super::ppo::{BcTerm, PpoConfig, update};
 use super::rollout::{GaussianPolicy, Runner, RunnerPlace, normal};
 use super::trpo::{TrpoConfig, policy_step, regress_values};
 use crate::nn::native::{Activation, NativeMlp};
@@ -78,6 +78,12 @@ pub struct AirlConfig {
     /// policy does): expert states measured by a noisy sensor are otherwise told apart from a
     /// simulator's exact ones by their noise alone. Null: none.
     pub generator_state_noise: Option<Vec<f64>>,
+    /// With the PPO generator: the weight of a behaviour-cloning term in its loss, the mean
+    /// squared error of the policy's means at expert states against the expert's actions, on
+    /// as many expert pairs as each PPO minibatch has rows (0: none, imitation's AIRL). It keeps
+    /// a generator started from a cloned policy near the demonstrations while the learned
+    /// reward shapes it.
+    pub bc_weight: f64,
 }
 
 impl Default for AirlConfig {
@@ -102,6 +108,7 @@ impl Default for AirlConfig {
             disc_projection: None,
             value_warmup_rounds: 0,
             generator_state_noise: None,
+            bc_weight: 0.0,
         }
     }
 }
@@ -127,6 +134,12 @@ impl AirlConfig {
 
     /// Checks the generator's settings.
     pub fn validate(&self) -> Result<()> {
+        if !self.bc_weight.is_finite() || self.bc_weight < 0.0 {
+            return Err(Error::invalid("bc_weight", format!("{}: must be finite and not negative", self.bc_weight)));
+        }
+        if self.bc_weight > 0.0 && self.generator != GeneratorKind::Ppo {
+            return Err(Error::invalid("bc_weight", "works with the PPO generator only (generator: ppo)"));
+        }
         match self.generator {
             GeneratorKind::Ppo => self.ppo.validate(),
             GeneratorKind::Trpo => self.trpo.validate(),
@@ -735,6 +748,9 @@ pub fn train_airl_from<E: Env + Observed>(
                 &r.log_probs,
                 &adv,
                 &returns,
+                (cfg.bc_weight > 0.0)
+                    .then(|| BcTerm { states: &demos.states, actions: &demos.actions, weight: cfg.bc_weight })
+                    .as_ref(),
                 &mut rng,
             )?),
             Generator::Trpo { actor, critic } => {
@@ -895,6 +911,24 @@ mod tests {
         // Rows that do not fit the network are an error, not a panic.
         let short = DiscRows { s: &se[1..], next: &sne, log_probs: &lpe };
         assert!(d.loss_and_grads(&short, &DiscRows { s: &sg, next: &sng, log_probs: &lpg }, gamma, &dev).is_err());
+    }
+
+    #[test]
+    fn a_cloning_weight_is_checked() {
+        use super::{AirlConfig, GeneratorKind};
+        let ok = AirlConfig { bc_weight: 100.0, ..AirlConfig::default() };
+        assert!(ok.validate().is_ok());
+        for (cfg, want) in [
+            (AirlConfig { bc_weight: -1.0, ..AirlConfig::default() }, "bc_weight"),
+            (AirlConfig { bc_weight: f64::NAN, ..AirlConfig::default() }, "bc_weight"),
+            (
+                AirlConfig { bc_weight: 1.0, generator: GeneratorKind::Trpo, ..AirlConfig::default() },
+                "PPO generator only",
+            ),
+        ] {
+            let e = cfg.validate().unwrap_err().to_string();
+            assert!(e.contains(want), "{e}");
+        }
     }
 
     /// A few Adam steps on the direct gradients lower the loss on fixed data.

@@ -379,6 +379,25 @@ impl PpoNets {
         Ok((policy + vf_coef * value - ent_coef * entropy, grads))
     }
 
+    /// Adds `weight` times the gradient of the policy means' mean squared error at `rows`
+    /// observations `x` against `y` (row-major) to `grads`' policy part.
+    pub(crate) fn add_mean_mse(
+        &self,
+        x: &[f32],
+        y: &[f32],
+        rows: usize,
+        weight: f64,
+        grads: &mut PpoGrads,
+    ) -> Result<()> {
+        let (_, g) = self.actor.mse_and_grads(x, y, rows)?;
+        let w = weight as f32;
+        for (a, b) in grads.actor.iter_mut().zip(g) {
+            a.w.iter_mut().zip(&b.w).for_each(|(p, q)| *p += w * q);
+            a.b.iter_mut().zip(&b.b).for_each(|(p, q)| *p += w * q);
+        }
+        Ok(())
+    }
+
     /// One Adam step of every weight (slots: each layer's weights then bias, the policy's layers
     /// first, then the value network's, then log σ).
     pub(crate) fn adam_step(&mut self, adam: &mut crate::nn::adam::Adam, lr: f64, g: &PpoGrads) -> Result<()> {

@@ -9,9 +9,9 @@
 use std::time::Instant;
 
 use burn::prelude::*;
-use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
+use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 use virl_env::Env;
 
@@ -156,7 +156,7 @@ pub fn train_ppo<E: Env>(
         let (adv, returns) = gae(&r.steps, r.last_value, cfg.gamma, cfg.gae_lambda);
         report.rollout_s += t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        model = update(model, &mut optim, cfg, &states, &actions, &logps, &adv, &returns, &mut rng)?;
+        model = update(model, &mut optim, cfg, &states, &actions, &logps, &adv, &returns, None, &mut rng)?;
         report.update_s += t1.elapsed().as_secs_f64();
         report.timesteps += cfg.n_steps;
         progress(report.timesteps);
@@ -165,6 +165,15 @@ pub fn train_ppo<E: Env>(
     report.train_return_last10 = (!last.is_empty()).then(|| last.iter().sum::<f64>() / last.len() as f64);
     report.timesteps_per_second = report.timesteps as f64 / start.elapsed().as_secs_f64();
     Ok((model, report))
+}
+
+/// A behaviour-cloning term added to PPO's loss: `weight` times the mean squared error of the
+/// policy's means at expert `states` against the expert's `actions` (the mean over every
+/// component), on as many pairs as the minibatch has rows, drawn for each minibatch.
+pub(crate) struct BcTerm<'a> {
+    pub states: &'a [Vec<f64>],
+    pub actions: &'a [Vec<f64>],
+    pub weight: f64,
 }
 
 /// One PPO update of `model` on a rollout's states, actions, log-densities, advantages and
@@ -181,6 +190,7 @@ pub(crate) fn update(
     logps: &[f64],
     adv: &[f64],
     returns: &[f64],
+    bc: Option<&BcTerm>,
     rng: &mut (impl rand::Rng + ?Sized),
 ) -> Result<ActorCritic> {
     let rows = |v: &[Vec<f64>], idx: &[usize]| -> Vec<f32> {
@@ -203,7 +213,12 @@ pub(crate) fn update(
                 returns: &ret,
                 rows: idx.len(),
             };
-            let (_, grads) = nets.loss_and_grads(&batch, cfg.clip_range, cfg.vf_coef, cfg.ent_coef)?;
+            let (_, mut grads) = nets.loss_and_grads(&batch, cfg.clip_range, cfg.vf_coef, cfg.ent_coef)?;
+            if let Some(bc) = bc.filter(|b| b.weight > 0.0 && !b.states.is_empty()) {
+                let pick: Vec<usize> = (0..idx.len()).map(|_| rng.random_range(0..bc.states.len())).collect();
+                let (x, y) = (rows(bc.states, &pick), rows(bc.actions, &pick));
+                nets.add_mean_mse(&x, &y, pick.len(), bc.weight, &mut grads)?;
+            }
             nets.adam_step(optim, cfg.learning_rate, &grads)?;
         }
     }
@@ -320,6 +335,36 @@ mod tests {
                 assert!((x - y).abs() <= 2e-4 * scale, "gradient {x} against {y} (scale {scale})");
             }
         }
+    }
+
+    /// With a behaviour-cloning term the update moves the policy means towards the expert's
+    /// actions; without advantages, PPO alone leaves the means where they were.
+    #[test]
+    fn a_cloning_term_pulls_the_means_towards_the_expert() {
+        let device = crate::nn::device(1);
+        let net = ActorCriticConfig::new(3, 1).init_seeded(3, &device);
+        let cfg = PpoConfig { n_epochs: 4, batch_size: 32, learning_rate: 1e-3, ..PpoConfig::default() };
+        let states: Vec<Vec<f64>> =
+            (0..64).map(|i| vec![(i as f64 * 0.37).sin(), (i as f64 * 0.11).cos(), 0.1]).collect();
+        let actions: Vec<Vec<f64>> = states.iter().map(|s| vec![0.5 * s[0] - 0.2]).collect();
+        let snap = net.snapshot().unwrap();
+        let logps: Vec<f64> = states.iter().zip(&actions).map(|(s, a)| snap.log_prob(s, a)).collect();
+        let (adv, returns) = (vec![0.0; 64], vec![0.0; 64]);
+        let mse = |m: &ActorCritic| -> f64 {
+            let snap = m.snapshot().unwrap();
+            states.iter().zip(&actions).map(|(s, a)| (snap.mean(s)[0] - a[0]).powi(2)).sum::<f64>() / 64.0
+        };
+        let run = |bc: Option<&BcTerm>| {
+            let mut rng = StdRng::seed_from_u64(5);
+            update(net.clone(), &mut cfg.adam(), &cfg, &states, &actions, &logps, &adv, &returns, bc, &mut rng).unwrap()
+        };
+        let term = BcTerm { states: &states, actions: &actions, weight: 10.0 };
+        let (before, plain, cloned) = (mse(&net), mse(&run(None)), mse(&run(Some(&term))));
+        assert!(
+            (plain - before).abs() < 1e-6 * before.max(1e-6),
+            "PPO without advantages moved the means: {before} → {plain}"
+        );
+        assert!(cloned < 0.5 * before, "the cloning term: {before} → {cloned}");
     }
 
     #[test]

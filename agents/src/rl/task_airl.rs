@@ -104,6 +104,7 @@ impl Default for TaskAirlConfig {
                 disc_projection: None,
                 value_warmup_rounds: 5,
                 generator_state_noise: None,
+                bc_weight: 0.0,
             },
             bc: BcConfig::default(),
             bc_init: true,
