@@ -84,6 +84,7 @@ fn rrt_connect_planning_each_reach_whole_sorts_every_onion_faster_than_per_step(
     assert_ne!(whole.displacement_m.mean, step.displacement_m.mean);
     // Within the Sawyer's MoveIt limits (0.75–1 rad/s, 2 rad/s²) the same plans take longer.
     let moveit =
-        rollout(&spec, Box::new(planner(Execution::SubTask).with_timing(Timing::Moveit)), 2, SEED, |_| {}).unwrap();
+        rollout(&spec, Box::new(planner(Execution::SubTask).with_timing(Timing::Moveit).unwrap()), 2, SEED, |_| {})
+            .unwrap();
     assert!(moveit.time_s.mean > whole.time_s.mean, "MoveIt's limits {moveit:?}\nthe URDF's {whole:?}");
 }

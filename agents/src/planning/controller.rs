@@ -161,8 +161,8 @@ pub struct PlannerController {
     seed: u64,
     execution: Execution,
     timing: Timing,
-    /// The robot's planning limits (for [`Timing::Moveit`]).
-    limits: PlanningLimits,
+    /// The robot's planning limits (for [`Timing::Moveit`]; `None`: no file shipped for it).
+    limits: Option<PlanningLimits>,
     goal: Option<TcpTarget>,
     motion: Option<Motion>,
     /// What the controller did, since the last reset.
@@ -179,7 +179,7 @@ impl PlannerController {
         let scene = Scene::new(spec, 0, EffectorMode::Arm)?;
         let checker = ArmCollisionChecker::for_scene(&scene, CLEARANCE_M);
         let space = robot_joint_space(checker.robot()).map_err(|e| crate::Error::invalid("planner", e))?;
-        let limits = PlanningLimits::builtin(checker.robot()).map_err(|e| crate::Error::invalid("planner", e))?;
+        let limits = PlanningLimits::builtin(checker.robot()).ok();
         let config = PlannerConfig {
             time_limit: Duration::from_secs(3600),
             max_iterations: 3000,
@@ -211,10 +211,18 @@ impl PlannerController {
         self
     }
 
-    /// The same controller timing its sub-task motions as `timing` says.
-    pub fn with_timing(mut self, timing: Timing) -> PlannerController {
+    /// The same controller timing its sub-task motions as `timing` says; [`Timing::Moveit`]
+    /// needs the robot's shipped planning limits (`robots/planning/<robot>.toml`).
+    pub fn with_timing(mut self, timing: Timing) -> crate::Result<PlannerController> {
+        if timing == Timing::Moveit && self.limits.is_none() {
+            let robot = self.checker.robot().name();
+            return Err(crate::Error::invalid(
+                "--planner-limits moveit",
+                format!("no planning limits are shipped for the {robot} (robots/planning/{robot}.toml)"),
+            ));
+        }
         self.timing = timing;
-        self
+        Ok(self)
     }
 
     /// How it times its sub-task motions.
@@ -334,7 +342,10 @@ impl PlannerController {
             self.motion = Some(Motion { goal, path, elapsed: 0.0 });
         }
         let (velocity, acceleration) = match self.timing {
-            Timing::Moveit => (self.limits.velocity.clone(), Some(self.limits.acceleration.as_slice())),
+            Timing::Moveit => {
+                let l = self.limits.as_ref().expect("with_timing checks that Moveit has limits");
+                (l.velocity.clone(), Some(l.acceleration.as_slice()))
+            }
             Timing::Urdf => (robot.limits().iter().map(|l| l.velocity).collect(), None),
         };
         let m = self.motion.as_mut().expect("set above");

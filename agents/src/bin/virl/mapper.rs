@@ -462,7 +462,7 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
                 (
                     k.name(),
                     Box::new(
-                        PlannerController::new(k, &spec, args.seed)?.with_execution(execution).with_timing(timing),
+                        PlannerController::new(k, &spec, args.seed)?.with_execution(execution).with_timing(timing)?,
                     ),
                 )
             }
