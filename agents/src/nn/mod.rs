@@ -245,6 +245,16 @@ impl SeqRegressor {
     }
 }
 
+/// Gives the layer `l` the weights and bias of `d` (of the same sizes), on `l`'s device: the
+/// inverse of [`dense_of`].
+pub(crate) fn set_dense(l: &mut Linear, d: &native::Dense) {
+    let device = l.weight.val().device();
+    l.weight =
+        burn::module::Param::from_tensor(Tensor::from_data(TensorData::new(d.w.clone(), [d.d_in, d.d_out]), &device));
+    l.bias =
+        Some(burn::module::Param::from_tensor(Tensor::from_data(TensorData::new(d.b.clone(), [d.d_out]), &device)));
+}
+
 pub(crate) fn dense_of(l: &Linear) -> Result<native::Dense> {
     let [d_in, d_out] = l.weight.shape().dims::<2>();
     let b = match &l.bias {
@@ -438,15 +448,7 @@ impl Mlp {
     /// The network with the weights of `net` (of the same sizes), on the same device.
     pub(crate) fn with_native(mut self, net: &native::NativeMlp) -> Mlp {
         for (l, d) in self.layers.iter_mut().zip(&net.layers) {
-            let device = l.weight.val().device();
-            l.weight = burn::module::Param::from_tensor(Tensor::from_data(
-                TensorData::new(d.w.clone(), [d.d_in, d.d_out]),
-                &device,
-            ));
-            l.bias = Some(burn::module::Param::from_tensor(Tensor::from_data(
-                TensorData::new(d.b.clone(), [d.d_out]),
-                &device,
-            )));
+            set_dense(l, d);
         }
         self
     }

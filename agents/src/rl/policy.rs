@@ -250,14 +250,12 @@ impl ActorCritic {
 
     /// These networks with one of them given the weights of `net` (of the same sizes).
     pub(crate) fn with_native_net(mut self, part: Part, net: &crate::nn::native::NativeMlp) -> ActorCritic {
-        let device = self.log_std.val().device();
         let layers = match part {
             Part::Actor => &mut self.actor,
             Part::Critic => &mut self.critic,
         };
         for (l, d) in layers.iter_mut().zip(&net.layers) {
-            l.weight = Param::from_tensor(Tensor::from_data(TensorData::new(d.w.clone(), [d.d_in, d.d_out]), &device));
-            l.bias = Some(Param::from_tensor(Tensor::from_data(TensorData::new(d.b.clone(), [d.d_out]), &device)));
+            crate::nn::set_dense(l, d);
         }
         self
     }
@@ -442,8 +440,8 @@ impl ActorCritic {
             v
         };
         for (l, w) in self.actor.iter_mut().zip(flat.widths.windows(2)) {
-            l.weight = Param::from_tensor(Tensor::from_data(TensorData::new(take(w[0] * w[1]), [w[0], w[1]]), &device));
-            l.bias = Some(Param::from_tensor(Tensor::from_data(TensorData::new(take(w[1]), [w[1]]), &device)));
+            let d = crate::nn::native::Dense { d_in: w[0], d_out: w[1], w: take(w[0] * w[1]), b: take(w[1]) };
+            crate::nn::set_dense(l, &d);
         }
         let d = flat.d_action();
         self.log_std = Param::from_tensor(Tensor::from_data(TensorData::new(take(d), [d]), &device));
