@@ -273,3 +273,153 @@ fn the_planning_baselines_drive_the_arm_reproducibly() {
         .to_string();
     assert!(e.contains("sawyer") && e.contains("lbr_iisy"), "{e}");
 }
+
+/// The pouring arm at home, the TCP target `offset` from its tool there (the tool as at home),
+/// and that target's IK solution.
+struct PourMotion {
+    scene: virl_scenes::Scene,
+    spec: virl_scenes::SceneSpec,
+    robot: virl_robots::Robot,
+    world_from_root: nalgebra::Isometry3<f64>,
+    tcp_link: usize,
+    home: Vec<f64>,
+    target: virl_env::controller::TcpTarget,
+    goal: Vec<f64>,
+}
+
+impl PourMotion {
+    fn new(offset: nalgebra::Vector3<f64>) -> PourMotion {
+        use virl_scenes::{EffectorMode, Scene, SceneKind, SceneSpec};
+        let spec = SceneSpec::defaults(SceneKind::Pour);
+        let scene = Scene::new(&spec, 0, EffectorMode::Arm).unwrap();
+        let arm = scene.arm().unwrap();
+        let (robot, world_from_root) = (arm.robot.clone(), arm.world_from_root);
+        let tcp_link = robot.link_index(arm.which.tcp_link()).unwrap();
+        let home = spec.arm().home_q();
+        let tcp = scene.tcp_pose();
+        let target = virl_env::controller::TcpTarget {
+            position: tcp.translation.vector + offset,
+            orientation: virl_robots::Orientation::Full(tcp.rotation),
+            last_joint_offset: 0.0,
+        };
+        let options = virl_env::DlsIkController::default().options;
+        let ik = virl_env::controller::tcp_ik(&robot, tcp_link, &world_from_root, &target, &home, &options).unwrap();
+        assert!(ik.converged);
+        PourMotion { scene, spec, robot, world_from_root, tcp_link, home, target, goal: ik.q }
+    }
+
+    fn tcp_at(&self, q: &[f64]) -> nalgebra::Isometry3<f64> {
+        self.world_from_root * self.robot.link_poses_unchecked(q)[self.tcp_link]
+    }
+
+    /// Bottle `i`'s bounding cylinder standing upright at `at`.
+    fn upright(&self, i: usize, at: nalgebra::Vector3<f64>) -> virl_scenes::collision::Obstacle {
+        let o = self.scene.obstacle(i);
+        let pose = nalgebra::Isometry3::from_parts(nalgebra::Translation3::from(at), o.pose.rotation);
+        virl_scenes::collision::Obstacle { pose, ..o }
+    }
+
+    /// The commands of a sub-task planner given `objects`, and its counters.
+    fn drive(
+        &self,
+        objects: &[virl_env::controller::SceneObject],
+        steps: usize,
+    ) -> (Vec<Vec<f64>>, virl_agents::planning::controller::PlannerCounters) {
+        use virl_agents::planning::controller::{Execution, PlannerController, PlannerKind};
+        use virl_env::controller::ArmController;
+        let mut planner =
+            PlannerController::new(PlannerKind::RrtConnect, &self.spec, 3).unwrap().with_execution(Execution::SubTask);
+        planner.set_goal(Some(self.target));
+        planner.set_objects(objects);
+        let mut q = self.home.clone();
+        let mut out = vec![q.clone()];
+        for _ in 0..steps {
+            q = planner.joint_command(&self.robot, self.tcp_link, &self.world_from_root, &q, &self.target).unwrap();
+            out.push(q.clone());
+        }
+        (out, planner.counters)
+    }
+}
+
+/// Every state on the straight lines between consecutive commands, 20 to a line.
+fn densely(commands: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    commands
+        .windows(2)
+        .flat_map(|w| {
+            (0..=20).map(move |k| w[0].iter().zip(&w[1]).map(|(a, b)| a + (b - a) * k as f64 / 20.0).collect())
+        })
+        .collect()
+}
+
+#[test]
+fn a_sub_task_plan_goes_round_an_object_in_its_way() {
+    use virl_env::controller::SceneObject;
+    use virl_scenes::collision::ArmCollisionChecker;
+    let m = PourMotion::new(nalgebra::Vector3::new(0.0, 0.35, 0.0));
+    let mid: Vec<f64> = m.home.iter().zip(&m.goal).map(|(a, b)| (a + b) / 2.0).collect();
+    let mut check = ArmCollisionChecker::for_scene(&m.scene, 0.001);
+    // A bottle where a link of the arm is half-way along the straight joint motion (the first
+    // from the tool that blocks it there and not at its ends).
+    let in_the_way = ["link_6", "link_5", "link_4", "link_3"]
+        .iter()
+        .map(|l| {
+            let at = m.world_from_root * m.robot.link_poses_unchecked(&mid)[m.robot.link_index(l).unwrap()];
+            m.upright(1, at.translation.vector)
+        })
+        .find(|o| {
+            check.set_obstacles(vec![o.clone()]);
+            check.is_free(&m.home) && check.is_free(&m.goal) && !check.is_free(&mid)
+        })
+        .expect("a link half-way to block");
+    let other = SceneObject {
+        obstacle: in_the_way,
+        held: false,
+        tcp_from_object: None,
+        holds_liquid: true,
+        of_interest: false,
+    };
+    let (commands, counters) = m.drive(&[other], 150);
+    assert!(counters.subtask_plans == 1 && counters.subtask_failed == 0, "{counters:?}");
+    // Every command is a point of the planned path, clear of the bottle (the planner keeps
+    // 1 cm; the straight line between two commands may cut a corner of the path).
+    for p in &commands {
+        assert!(check.is_free(p), "touches the other bottle at {p:?}");
+    }
+    let off = (m.tcp_at(commands.last().unwrap()).translation.vector - m.target.position).norm();
+    assert!(off < 0.01, "the tool ends {off} m from the goal");
+}
+
+#[test]
+fn a_sub_task_plan_keeps_a_bottle_with_liquid_upright() {
+    use virl_env::controller::SceneObject;
+    let m = PourMotion::new(nalgebra::Vector3::new(-0.05, 0.35, -0.1));
+    let tcp = m.tcp_at(&m.home);
+    let held = m.upright(0, tcp.translation.vector);
+    let tcp_from_object = tcp.inverse() * held.pose;
+    let lean = |q: &[f64]| {
+        let up = (m.tcp_at(q) * tcp_from_object).rotation * nalgebra::Vector3::y();
+        up.z.clamp(-1.0, 1.0).acos()
+    };
+    let bottle = |holds_liquid| SceneObject {
+        obstacle: held.clone(),
+        held: true,
+        tcp_from_object: Some(tcp_from_object),
+        holds_liquid,
+        of_interest: true,
+    };
+    // The straight joint motion leans the bottle on the way; an empty one may be carried so.
+    let straight = densely(&[m.home.clone(), m.goal.clone()]);
+    let most = straight.iter().map(|q| lean(q)).fold(0.0, f64::max);
+    assert!(most > 0.2, "the straight motion leans it {most} rad at most");
+    let (empty, _) = m.drive(&[bottle(false)], 150);
+    assert!(densely(&empty).iter().any(|q| lean(q) > 0.2));
+    // With liquid in it: upright within 0.1 rad at the states the planner checks (the straight
+    // line between two commands, 100 ms apart along the path, may cut a corner of it).
+    let (full, counters) = m.drive(&[bottle(true)], 150);
+    assert!(counters.subtask_plans == 1 && counters.subtask_failed == 0, "{counters:?}");
+    for q in densely(&full) {
+        assert!(lean(&q) < 0.15, "leans the bottle by {:.3} rad at {q:?}", lean(&q));
+    }
+    let off = (m.tcp_at(full.last().unwrap()).translation.vector - m.target.position).norm();
+    assert!(off < 0.01, "the tool ends {off} m from the goal");
+}

@@ -29,6 +29,23 @@ impl TcpTarget {
     }
 }
 
+/// A movable object of the scene as an arm controller sees it, where it is now.
+#[derive(Clone, Debug)]
+pub struct SceneObject {
+    /// Its bounding shape and pose.
+    pub obstacle: virl_scenes::collision::Obstacle,
+    /// Whether the gripper holds it.
+    pub held: bool,
+    /// Held, where it is in the TCP's frame.
+    pub tcp_from_object: Option<Isometry3<f64>>,
+    /// A bottle with liquid left in it (it spills when it leans).
+    pub holds_liquid: bool,
+    /// Whether it is the task's object of interest, as the observation's rules choose it (the
+    /// object within 20 cm of the hand, else the lowest in y; while one is held it may be
+    /// another).
+    pub of_interest: bool,
+}
+
 /// Turns a TCP target into joint commands for a robot.
 pub trait ArmController {
     /// Joint command for `target`, given the current command `q` (the controller may warm-start
@@ -54,6 +71,11 @@ pub trait ArmController {
     /// ([`crate::TaskEnv::set_goal`]). Controllers that plan whole motions use it; the default
     /// ignores it.
     fn set_goal(&mut self, _goal: Option<TcpTarget>) {}
+
+    /// The scene's movable objects where they are now, called by the environment before every
+    /// [`ArmController::joint_command`] in arm mode. Controllers that plan around them (a
+    /// planner's sub-task motions) use them; the default ignores them.
+    fn set_objects(&mut self, _objects: &[SceneObject]) {}
 
     /// A short name for logs.
     fn name(&self) -> &'static str;

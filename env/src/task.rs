@@ -52,7 +52,7 @@ use serde::Serialize;
 use virl_robots::Orientation;
 use virl_scenes::{EffectorMode, ObjectKind, Region, Scene, SceneKind, SceneSpec};
 
-use crate::controller::{ArmController, DlsIkController, TcpTarget};
+use crate::controller::{ArmController, DlsIkController, SceneObject, TcpTarget};
 use crate::label::Label;
 use crate::observation::Observation;
 use crate::reward::{Liquid, ObjectState, Progress, TaskSnapshot};
@@ -733,6 +733,12 @@ impl Env for TaskEnv {
         let angle = self.routine_angle(1);
         let rot = self.tcp_rotation(angle);
         let ooi = self.object_of_interest();
+        let liquid: Vec<bool> = match (&self.scene, self.mode) {
+            (Some(scene), EffectorMode::Arm) => {
+                (0..scene.objects().len()).map(|i| self.fill(scene, i) > self.config.rules.empty_fill).collect()
+            }
+            _ => Vec::new(),
+        };
         let scene = self.scene.as_mut().expect("checked");
         let substeps = (self.config.control_period / scene.dt()).round().max(1.0) as usize;
         let result = match self.mode {
@@ -769,6 +775,21 @@ impl Env for TaskEnv {
                     last_joint_offset: 0.0,
                 });
                 self.controller.set_goal(goal);
+                let objects: Vec<SceneObject> = (0..scene.objects().len())
+                    .map(|i| {
+                        let obstacle = scene.obstacle(i);
+                        let held = scene.held() == Some(i);
+                        let tcp_from_object = held.then(|| scene.tcp_pose().inverse() * obstacle.pose);
+                        SceneObject {
+                            obstacle,
+                            held,
+                            tcp_from_object,
+                            holds_liquid: liquid[i],
+                            of_interest: ooi == Some(i),
+                        }
+                    })
+                    .collect();
+                self.controller.set_objects(&objects);
                 // A tool whose axis is not along +x tilts the bottle about that axis: the TCP
                 // then moves so that the bottle's mouth goes where the hand's tilt about world x
                 // takes it (it pours where the hand's would).

@@ -10,6 +10,10 @@
 //!   assistant does for "default" collisions (the primitive shapes overlap at the joints);
 //! - the root group (pedestal / mount) is not tested against the fixtures (it stands on the floor).
 //!
+//! The movable objects are not fixtures; a planner that treats some of them as obstacles where
+//! they are now sets them with [`ArmCollisionChecker::set_obstacles`] (each object's bounding
+//! cylinder, [`Scene::obstacle`]), and they are tested like fixtures until set again.
+//!
 //! Candidate fixtures come from the broad phase (`intersect_aabb_conservative` on the shape's
 //! AABB grown by the margin); the exact test is Parry's distance query.
 
@@ -40,6 +44,50 @@ pub struct ArmCollisionChecker {
     self_pairs: Vec<(usize, usize)>,
     root_group: usize,
     margin: f64,
+    obstacles: Vec<Obstacle>,
+    attached: Option<Attached>,
+}
+
+/// An object carried by a link (a held object): tested against the obstacles, not the
+/// fixtures or the arm, and, with `max_lean`, kept upright.
+#[derive(Clone, Debug)]
+pub struct Attached {
+    /// The link carrying it (the robot model's index).
+    pub link: usize,
+    /// The object's bounding shape, placed in the link's frame.
+    pub obstacle: Obstacle,
+    /// The most its own z axis may lean from the world's vertical, rad (an orientation path
+    /// constraint, as for carrying an open container); `None`: any.
+    pub max_lean: Option<f64>,
+}
+
+/// A movable object as an obstacle: its bounding shape where it is.
+#[derive(Clone)]
+pub struct Obstacle {
+    /// The object's name.
+    pub name: String,
+    /// Its bounding shape, in its own frame.
+    pub shape: SharedShape,
+    /// Where it is (world).
+    pub pose: Isometry3<f64>,
+}
+
+impl std::fmt::Debug for Obstacle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Obstacle").field("name", &self.name).field("pose", &self.pose).finish_non_exhaustive()
+    }
+}
+
+impl Scene {
+    /// Object `i` as an obstacle: its bounding cylinder (the object's half extents, along its
+    /// own z) where it is now.
+    pub fn obstacle(&self, i: usize) -> Obstacle {
+        let o = &self.objects()[i];
+        let [r, _, hz] = o.half_extents;
+        let (shape, fix) =
+            shared_shape(&Geometry::Cylinder { radius: r, length: 2.0 * hz }).expect("a cylinder has a shape");
+        Obstacle { name: o.name.clone(), shape, pose: self.object_pose(i) * fix }
+    }
 }
 
 pub(crate) fn shared_shape(g: &Geometry) -> Option<(SharedShape, Isometry3<f64>)> {
@@ -114,6 +162,8 @@ impl ArmCollisionChecker {
             self_pairs: Vec::new(),
             root_group: 0,
             margin,
+            obstacles: Vec::new(),
+            attached: None,
         };
         me.root_group = group[me.robot.root_link()];
         let zero = vec![0.0; me.robot.dof()];
@@ -142,6 +192,27 @@ impl ArmCollisionChecker {
     /// The clearance margin, m.
     pub fn margin(&self) -> f64 {
         self.margin
+    }
+
+    /// Tests the arm against these objects too, from now on (an empty list: none).
+    pub fn set_obstacles(&mut self, obstacles: Vec<Obstacle>) {
+        self.obstacles = obstacles;
+    }
+
+    /// The objects tested as obstacles.
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+
+    /// The object carried, if any.
+    pub fn attached(&self) -> Option<&Attached> {
+        self.attached.as_ref()
+    }
+
+    /// Carries `attached` with its link from now on (`None`: nothing), tested against the
+    /// obstacles.
+    pub fn set_attached(&mut self, attached: Option<Attached>) {
+        self.attached = attached;
     }
 
     /// Number of link-shape pairs tested for self-collision.
@@ -173,6 +244,12 @@ impl ArmCollisionChecker {
                     return false;
                 }
             }
+            for o in &self.obstacles {
+                let d = query::distance(pose, s.shape.as_ref(), &to_pose(&o.pose), o.shape.as_ref());
+                if d.map_or(true, |d| d.distance < m) {
+                    return false;
+                }
+            }
         }
         for &(i, j) in &self.self_pairs {
             let d = query::distance(&poses[i], self.shapes[i].shape.as_ref(), &poses[j], self.shapes[j].shape.as_ref());
@@ -180,10 +257,25 @@ impl ArmCollisionChecker {
                 return false;
             }
         }
+        if let Some(a) = &self.attached {
+            let world = self.world_from_root * self.robot.link_poses_unchecked(q)[a.link] * a.obstacle.pose;
+            // The object's z axis is its bounding cylinder's, Rapier's y.
+            let axis = world.rotation * nalgebra::Vector3::y();
+            if a.max_lean.is_some_and(|max| axis.z.clamp(-1.0, 1.0).acos() > max) {
+                return false;
+            }
+            let pose = to_pose(&world);
+            for o in &self.obstacles {
+                let d = query::distance(&pose, a.obstacle.shape.as_ref(), &to_pose(&o.pose), o.shape.as_ref());
+                if d.map_or(true, |d| d.distance < m) {
+                    return false;
+                }
+            }
+        }
         true
     }
 
-    /// The smallest distance from any tested link shape to any fixture or other tested link, by
+    /// The smallest distance from any tested link shape to any fixture, obstacle or other tested link, by
     /// testing every pair (no broad phase), m. The reference the checker is tested against.
     pub fn min_distance_brute_force(&self, q: &[f64]) -> f64 {
         let poses = self.shape_poses(q);
@@ -195,6 +287,11 @@ impl ArmCollisionChecker {
             for (_, c) in self.world.colliders.iter() {
                 let d =
                     query::distance(pose, s.shape.as_ref(), c.position(), c.shape()).map_or(0.0, |d| d.distance as f64);
+                best = best.min(d);
+            }
+            for o in &self.obstacles {
+                let d = query::distance(pose, s.shape.as_ref(), &to_pose(&o.pose), o.shape.as_ref())
+                    .map_or(0.0, |d| d.distance as f64);
                 best = best.min(d);
             }
         }
@@ -214,7 +311,7 @@ pub struct ClosestPair {
     pub distance: f64,
     /// The arm link's name.
     pub link: String,
-    /// What it is closest to: a fixture's name, or another link's name.
+    /// What it is closest to: a fixture's name, an obstacle's (an object's), or another link's.
     pub other: String,
 }
 
@@ -240,6 +337,11 @@ impl ArmCollisionChecker {
                 let d =
                     query::distance(pose, s.shape.as_ref(), c.position(), c.shape()).map_or(0.0, |d| d.distance as f64);
                 consider(d, s.link, name);
+            }
+            for o in &self.obstacles {
+                let d = query::distance(pose, s.shape.as_ref(), &to_pose(&o.pose), o.shape.as_ref())
+                    .map_or(0.0, |d| d.distance as f64);
+                consider(d, s.link, &o.name);
             }
         }
         for &(i, j) in &self.self_pairs {

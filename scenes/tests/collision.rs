@@ -52,3 +52,53 @@ fn checker_agrees_with_brute_force_distances() {
         assert!(free > 20 && blocked > 20, "{kind}: {free} free, {blocked} blocked of 400");
     }
 }
+
+#[test]
+fn an_object_set_as_an_obstacle_blocks_the_arm_and_a_carried_bottle_is_kept_upright() {
+    use nalgebra::{Isometry3, Translation3};
+    use virl_scenes::collision::Attached;
+    let spec = SceneSpec::defaults(SceneKind::Pour);
+    let scene = Scene::new(&spec, 0, EffectorMode::Arm).unwrap();
+    let mut c = ArmCollisionChecker::for_scene(&scene, 0.01);
+    let home = spec.arm().home_q();
+    assert!(c.is_free(&home));
+    // The first bottle moved to where the forearm is: the home collides with it, named.
+    let tcp = scene.tcp_pose();
+    let mut bottle = scene.obstacle(0);
+    assert_eq!(bottle.name, "bottle_0");
+    let forearm = c.robot().link_index("link_4").unwrap();
+    let at = virl_scenes::robot_root_pose(&spec) * c.robot().link_poses_unchecked(&home)[forearm];
+    bottle.pose = Isometry3::from_parts(Translation3::from(at.translation.vector), bottle.pose.rotation);
+    c.set_obstacles(vec![bottle.clone()]);
+    assert!(!c.is_free(&home));
+    assert!(c.min_distance_brute_force(&home) < c.margin());
+    assert_eq!(c.closest(&home).unwrap().other, "bottle_0");
+    c.set_obstacles(Vec::new());
+    assert!(c.is_free(&home));
+    // Carried upright at the tool: free; the last joint turned half a radian about the level
+    // tool's axis leans it by as much, beyond a 0.1 rad constraint, and within none.
+    let tcp_link = c.robot().link_index(scene.arm().unwrap().which.tcp_link()).unwrap();
+    let upright = Isometry3::from_parts(Translation3::from(tcp.translation.vector), bottle.pose.rotation);
+    let carried = virl_scenes::collision::Obstacle { pose: tcp.inverse() * upright, ..bottle };
+    let attach = |max_lean| Some(Attached { link: tcp_link, obstacle: carried.clone(), max_lean });
+    let mut turned = home.clone();
+    *turned.last_mut().unwrap() += 0.5;
+    c.set_attached(attach(Some(0.1)));
+    assert!(c.is_free(&home));
+    assert!(!c.is_free(&turned));
+    c.set_attached(attach(None));
+    assert!(c.is_free(&turned));
+    // A carried object is tested against the obstacles: the second bottle just below the one
+    // carried, clear of the arm itself.
+    let hz = scene.objects()[1].half_extents[2];
+    let mut other = scene.obstacle(1);
+    other.pose = Isometry3::from_parts(
+        Translation3::from(tcp.translation.vector - nalgebra::Vector3::new(0.0, 0.0, 1.5 * hz)),
+        other.pose.rotation,
+    );
+    c.set_obstacles(vec![other]);
+    c.set_attached(None);
+    assert!(c.is_free(&home));
+    c.set_attached(attach(None));
+    assert!(!c.is_free(&home));
+}

@@ -88,3 +88,49 @@ fn rrt_connect_planning_each_reach_whole_sorts_every_onion_faster_than_per_step(
             .unwrap();
     assert!(moveit.time_s.mean > whole.time_s.mean, "MoveIt's limits {moveit:?}\nthe URDF's {whole:?}");
 }
+
+#[test]
+fn rrt_connect_planning_each_reach_whole_pours_without_knocking_the_other_bottle() {
+    // The sub-task plans avoid the bottle not yet taken, keep a bottle with liquid in it
+    // upright along the way, and tilt it where the arm got to (it gets there before the hand's
+    // pace would). Before, the first carry swept the other bottle 30 cm along the table and
+    // knocked it over, and the tilt went 12 cm off the pouring spot.
+    use virl_agents::planning::controller::{Execution, PlannerController, PlannerKind};
+    use virl_env::{Env, TaskConfig, TaskEnv};
+    let spec = SceneSpec::defaults(SceneKind::Pour);
+    let planner =
+        PlannerController::new(PlannerKind::RrtConnect, &spec, SEED).unwrap().with_execution(Execution::SubTask);
+    let config = TaskConfig { early_termination: true, ..TaskConfig::default() };
+    let mut env =
+        TaskEnv::new(spec, virl_scenes::EffectorMode::Arm, config).unwrap().with_controller(Box::new(planner));
+    env.reset(Some(SEED)).unwrap();
+    let mut expert = virl_env::expert::HumanExpert::new(virl_env::expert::subjects()[0].clone());
+    let start: Vec<_> = {
+        let s = env.scene().unwrap();
+        (0..s.objects().len()).map(|i| s.object_pose(i).translation.vector).collect()
+    };
+    let mut taken = vec![false; start.len()];
+    let mut pushed = vec![0.0f64; start.len()];
+    let end = loop {
+        let (a, _) = expert.act(&env);
+        env.set_goal(expert.goal());
+        let step = env.step(&a).unwrap();
+        let s = env.scene().unwrap();
+        if let Some(h) = s.held() {
+            taken[h] = true;
+        }
+        for i in 0..start.len() {
+            if !taken[i] {
+                pushed[i] = pushed[i].max((s.object_pose(i).translation.vector - start[i]).norm());
+            }
+        }
+        if step.terminated || step.truncated {
+            break step;
+        }
+    };
+    assert!(pushed.iter().all(|d| *d < 0.02), "bottles moved before they were taken: {pushed:?} m");
+    assert_eq!(end.info.dealt_with, end.info.objects, "{:?}", end.info);
+    let poured = &env.progress().poured;
+    let right = poured.iter().map(|(r, _)| r).sum::<f64>() / poured.len() as f64;
+    assert!(right >= 0.9 && poured.iter().all(|(r, _)| *r >= 0.85), "liquid right per bottle: {poured:?}");
+}

@@ -9,7 +9,7 @@
 //!   warm-started at its parent's, each edge checked in joint space.
 //!
 //! Both check configurations against the scene's fixtures and the arm itself with
-//! [`ArmCollisionChecker`] (clearance 1 cm; the held object is not part of the check), simplify
+//! [`ArmCollisionChecker`] (clearance 1 cm; per step the held object is not part of the check), simplify
 //! the path (OMPL's `simplifySolution`; MoveIt does the same before executing), and return the
 //! point of the path the joints reach within one control step at their velocity limits, so
 //! the motors follow the path and never cut a corner of it. Planning again every step follows a
@@ -39,23 +39,39 @@
 //!   targets are then ignored. While the task's routines turn the last joint (inspecting, pouring), and
 //!   when the actor gives no goal (a learned policy) or the goal cannot be planned to, it
 //!   works per step. A goal that collides or that the IK misses is replaced by the nearest
-//!   point short of it, in tenths of the way from the tool.
+//!   point short of it, in tenths of the way from the tool. The sub-task plans avoid the
+//!   scene's movable objects where they are when the plan is made (each object's bounding
+//!   cylinder, as a MoveIt planning scene holds them), except the held object and the object
+//!   of interest, the one the motion goes to take (MoveIt's pick allows the gripper to touch
+//!   it); the held object goes with the tool and is kept clear of the others. A bottle with
+//!   liquid in it is kept upright along the path (an orientation path constraint: its axis
+//!   within [`MAX_LEAN_RAD`] of the vertical at every state checked), and RRT-Connect then
+//!   draws its samples as MoveIt's constraint samplers do, through the IK: a tool position in
+//!   the box around the motion, with the orientation the task asks for (uniform joint samples
+//!   almost never satisfy the constraint). A routine starts where the sub-task motion left the
+//!   tool: the arm, timed by the planner, gets to a goal before the actor's targets do, so the
+//!   routine's targets are shifted by how far the tool was from the first of them, until the
+//!   next sub-task motion. [`PlannerController::with_speed`] scales the limits a sub-task
+//!   motion is timed with (MoveIt's velocity and acceleration scaling factors).
 //! - [`Execution::PerStep`] (the default): every step towards that step's target, as described
 //!   above.
 
 use std::time::Duration;
 
 use nalgebra::{Isometry3, Vector3};
-use virl_env::controller::{ArmController, DlsIkController, TcpTarget, tcp_ik};
+use virl_env::controller::{ArmController, DlsIkController, SceneObject, TcpTarget, tcp_ik};
 use virl_env::{CONTROL_PERIOD, EnvError};
 use virl_robots::planning_limits::PlanningLimits;
 use virl_robots::{IkOptions, Robot};
-use virl_scenes::collision::ArmCollisionChecker;
+use virl_scenes::collision::{ArmCollisionChecker, Attached, Obstacle};
 use virl_scenes::{EffectorMode, Scene, SceneSpec};
+
+use rand::RngExt;
+use rand::rngs::StdRng;
 
 use super::{
     JointSpace, PlanOutcome, PlannerConfig, StateValidity, motion_valid, point_at, robot_joint_space, rrt, rrt_connect,
-    simplify,
+    rrt_connect_sampled, simplify,
 };
 
 /// Which planner.
@@ -161,13 +177,25 @@ pub struct PlannerController {
     seed: u64,
     execution: Execution,
     timing: Timing,
+    /// The share of the limits a sub-task motion uses (MoveIt's velocity and acceleration
+    /// scaling factors), in (0, 1].
+    speed: f64,
     /// The robot's planning limits (for [`Timing::Moveit`]; `None`: no file shipped for it).
     limits: Option<PlanningLimits>,
     goal: Option<TcpTarget>,
     motion: Option<Motion>,
+    /// The scene's movable objects, as the environment last gave them.
+    objects: Vec<SceneObject>,
+    /// In sub-task execution, how far the per-step targets are shifted since the routine
+    /// under way began (the tool minus its first target).
+    routine_shift: Option<Vector3<f64>>,
     /// What the controller did, since the last reset.
     pub counters: PlannerCounters,
 }
+
+/// In a sub-task motion, the most a held bottle with liquid in it may lean from upright, rad
+/// (MoveIt's orientation path constraints are commonly given a 0.1 rad tolerance).
+pub const MAX_LEAN_RAD: f64 = 0.1;
 
 /// The clearance the baselines keep from fixtures and between links, m.
 pub const CLEARANCE_M: f64 = 0.01;
@@ -198,9 +226,12 @@ impl PlannerController {
             seed,
             execution: Execution::PerStep,
             timing: Timing::Urdf,
+            speed: 1.0,
             limits,
             goal: None,
             motion: None,
+            objects: Vec::new(),
+            routine_shift: None,
             counters: PlannerCounters::default(),
         })
     }
@@ -222,6 +253,16 @@ impl PlannerController {
             ));
         }
         self.timing = timing;
+        Ok(self)
+    }
+
+    /// The same controller moving along its sub-task paths at `speed` times its velocity and
+    /// acceleration limits (MoveIt's scaling factors), `speed` in (0, 1].
+    pub fn with_speed(mut self, speed: f64) -> crate::Result<PlannerController> {
+        if !(speed > 0.0 && speed <= 1.0) {
+            return Err(crate::Error::invalid("--planner-speed", format!("{speed}: must be in (0, 1]")));
+        }
+        self.speed = speed;
         Ok(self)
     }
 
@@ -278,6 +319,27 @@ impl PlannerController {
     ) -> Option<Vec<Vec<f64>>> {
         let step = self.resolution();
         let raw = match self.kind {
+            PlannerKind::RrtConnect if self.checker.attached().is_some_and(|a| a.max_lean.is_some()) => {
+                // Carrying liquid: the samples are drawn as MoveIt's constraint samplers draw
+                // them, a tool position in the box around the motion with the orientation the
+                // task asks for, through the IK from the start (uniform joint samples almost
+                // never keep the bottle upright).
+                let from = (world_from_root * robot.link_poses_unchecked(q)[tcp_link]).translation.vector;
+                let (lo, hi) = (
+                    from.inf(&target.position) - Vector3::repeat(0.4),
+                    from.sup(&target.position) + Vector3::repeat(0.4),
+                );
+                let sampler = |rng: &mut StdRng| {
+                    let p = Vector3::from_fn(|i, _| rng.random_range(lo[i]..=hi[i]));
+                    let to = TcpTarget { position: p, ..*target };
+                    let s = tcp_ik(robot, tcp_link, world_from_root, &to, q, &self.ik).ok()?;
+                    s.converged.then_some(s.q)
+                };
+                match rrt_connect_sampled(&self.space, &self.checker, q, goal, cfg, Some(&sampler)) {
+                    Ok(PlanOutcome::Solved { path, .. }) => Some(path),
+                    _ => None,
+                }
+            }
             PlannerKind::RrtConnect => self.joint_path(q, goal, cfg),
             PlannerKind::Rrt => {
                 // The workspace path ends at the target's IK from the last node: join the goal.
@@ -314,11 +376,28 @@ impl PlannerController {
             // tray with the gripper's clearance) is replaced by the nearest point short of it on
             // the way from the tool that it can, in tenths of the way.
             let tcp = (world_from_root * robot.link_poses_unchecked(q)[tcp_link]).translation.vector;
+            // Holding one, every other object is an obstacle (the object of interest may then
+            // be another one, within 20 cm of the hand).
+            let holding = self.objects.iter().any(|o| o.held);
+            let obstacles = self
+                .objects
+                .iter()
+                .filter(|o| !o.held && (holding || !o.of_interest))
+                .map(|o| o.obstacle.clone())
+                .collect();
+            self.checker.set_obstacles(obstacles);
+            let attached = self.objects.iter().find_map(|o| {
+                let pose = o.tcp_from_object?;
+                let max_lean = o.holds_liquid.then_some(MAX_LEAN_RAD);
+                Some(Attached { link: tcp_link, obstacle: Obstacle { pose, ..o.obstacle.clone() }, max_lean })
+            });
+            self.checker.set_attached(attached);
             let mut reachable = None;
             for tenth in (1..=10).rev() {
                 let p = tcp + (goal - tcp) * (tenth as f64 / 10.0);
                 let to = TcpTarget { position: p, ..goal_target };
-                if let Some(g) = self.goal_configuration(robot, tcp_link, world_from_root, q, &to)? {
+                let g = self.goal_configuration(robot, tcp_link, world_from_root, q, &to);
+                if let Some(g) = g.inspect_err(|_| self.forget_objects())? {
                     reachable = Some((g, to));
                     break;
                 }
@@ -334,6 +413,7 @@ impl PlannerController {
                 }
                 None => None,
             };
+            self.forget_objects();
             if path.is_some() {
                 self.counters.subtask_plans += 1;
             } else {
@@ -341,17 +421,27 @@ impl PlannerController {
             }
             self.motion = Some(Motion { goal, path, elapsed: 0.0 });
         }
-        let (velocity, acceleration) = match self.timing {
+        let speed = self.speed;
+        let (velocity, acceleration): (Vec<f64>, Option<Vec<f64>>) = match self.timing {
             Timing::Moveit => {
                 let l = self.limits.as_ref().expect("with_timing checks that Moveit has limits");
-                (l.velocity.clone(), Some(l.acceleration.as_slice()))
+                (
+                    l.velocity.iter().map(|v| v * speed).collect(),
+                    Some(l.acceleration.iter().map(|a| a * speed).collect()),
+                )
             }
-            Timing::Urdf => (robot.limits().iter().map(|l| l.velocity).collect(), None),
+            Timing::Urdf => (robot.limits().iter().map(|l| l.velocity * speed).collect(), None),
         };
         let m = self.motion.as_mut().expect("set above");
         let Some(path) = &m.path else { return Ok(None) };
         m.elapsed += CONTROL_PERIOD;
-        Ok(Some(point_at(path, &velocity, acceleration, m.elapsed)))
+        Ok(Some(point_at(path, &velocity, acceleration.as_deref(), m.elapsed)))
+    }
+
+    /// Plans without the objects again (the per-step work does).
+    fn forget_objects(&mut self) {
+        self.checker.set_obstacles(Vec::new());
+        self.checker.set_attached(None);
     }
 
     fn resolution(&self) -> f64 {
@@ -448,11 +538,20 @@ impl ArmController for PlannerController {
             )));
         }
         self.steps += 1;
-        if self.execution == Execution::SubTask
-            && let Some(cmd) = self.subtask_command(robot, tcp_link, world_from_root, q, target)?
-        {
-            return Ok(cmd);
+        let mut shifted = *target;
+        if self.execution == Execution::SubTask {
+            if let Some(cmd) = self.subtask_command(robot, tcp_link, world_from_root, q, target)? {
+                self.routine_shift = None;
+                return Ok(cmd);
+            }
+            if target.last_joint_offset != 0.0 || self.routine_shift.is_some() {
+                let shift = *self.routine_shift.get_or_insert_with(|| {
+                    (world_from_root * robot.link_poses_unchecked(q)[tcp_link]).translation.vector - target.position
+                });
+                shifted.position += shift;
+            }
         }
+        let target = &shifted;
         let Some(goal) = self.goal_configuration(robot, tcp_link, world_from_root, q, target)? else {
             self.counters.held += 1;
             return Ok(q.to_vec());
@@ -484,11 +583,19 @@ impl ArmController for PlannerController {
         self.steps = 0;
         self.goal = None;
         self.motion = None;
+        self.objects.clear();
+        self.routine_shift = None;
+        self.forget_objects();
         self.counters = PlannerCounters::default();
     }
 
     fn set_goal(&mut self, goal: Option<TcpTarget>) {
         self.goal = goal;
+    }
+
+    fn set_objects(&mut self, objects: &[SceneObject]) {
+        self.objects.clear();
+        self.objects.extend_from_slice(objects);
     }
 
     fn name(&self) -> &'static str {

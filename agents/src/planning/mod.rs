@@ -28,7 +28,7 @@ use std::time::Duration;
 
 use serde::Serialize;
 
-pub use rrt::{rrt, rrt_connect};
+pub use rrt::{Sampler, rrt, rrt_connect, rrt_connect_sampled};
 pub use simplify::{point_at, simplify, time_parameterize, time_parameterize_limited};
 
 /// Whether a joint configuration is valid (collision-free, within any extra constraints).

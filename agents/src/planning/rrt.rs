@@ -58,7 +58,15 @@ struct Setup<'a, C: StateValidity + ?Sized> {
     start_time: Instant,
     cfg: &'a PlannerConfig,
     rng: StdRng,
+    sampler: Option<&'a Sampler<'a>>,
 }
+
+/// A state sampler in place of the uniform one: a state drawn with the planner's generator,
+/// or `None` when this draw gave none (a constraint sampler whose IK missed).
+pub type Sampler<'a> = dyn Fn(&mut StdRng) -> Option<Vec<f64>> + 'a;
+
+/// Draws a constraint sampler may take before the planner samples uniformly once instead.
+const SAMPLER_TRIES: usize = 10;
 
 fn prepare<'a, C: StateValidity + ?Sized>(
     space: &'a JointSpace,
@@ -118,11 +126,21 @@ fn prepare<'a, C: StateValidity + ?Sized>(
         start_time: Instant::now(),
         cfg,
         rng: StdRng::seed_from_u64(cfg.seed),
+        sampler: None,
     })
 }
 
 impl<C: StateValidity + ?Sized> Setup<'_, C> {
     fn sample(&mut self) -> Vec<f64> {
+        if let Some(sampler) = self.sampler {
+            for _ in 0..SAMPLER_TRIES {
+                if let Some(q) =
+                    sampler(&mut self.rng).filter(|q| q.len() == self.space.dof() && self.space.contains(q))
+                {
+                    return q;
+                }
+            }
+        }
         self.space.low.iter().zip(&self.space.high).map(|(l, h)| self.rng.random_range(*l..=*h)).collect()
     }
 
@@ -219,7 +237,21 @@ pub fn rrt_connect(
     goal: &[f64],
     cfg: &PlannerConfig,
 ) -> Result<PlanOutcome, PlanError> {
+    rrt_connect_sampled(space, checker, start, goal, cfg, None)
+}
+
+/// [`rrt_connect`] drawing its samples from `sampler` when given (as MoveIt's constraint
+/// samplers draw states that satisfy a path constraint, through the IK), uniformly otherwise.
+pub fn rrt_connect_sampled(
+    space: &JointSpace,
+    checker: &(impl StateValidity + ?Sized),
+    start: &[f64],
+    goal: &[f64],
+    cfg: &PlannerConfig,
+    sampler: Option<&Sampler<'_>>,
+) -> Result<PlanOutcome, PlanError> {
     let mut s = prepare(space, checker, start, goal, cfg)?;
+    s.sampler = sampler;
     let mut trees = [Tree::new(start.to_vec()), Tree::new(goal.to_vec())];
     if start == goal {
         return Ok(PlanOutcome::Solved { path: vec![start.to_vec(), goal.to_vec()], stats: s.stats(0, 2) });

@@ -357,6 +357,10 @@ pub struct RolloutArgs {
     /// How RRT and RRT-Connect time a sub-task's path (with `--planning subtask`).
     #[arg(long, value_enum, default_value = "urdf")]
     planner_limits: PlannerLimits,
+    /// The share of those limits a sub-task motion uses (MoveIt's velocity and acceleration
+    /// scaling factors), in (0, 1].
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    planner_speed: f64,
     /// Episodes per controller.
     #[arg(long, default_value_t = 5, allow_hyphen_values = true)]
     episodes: usize,
@@ -462,7 +466,10 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
                 (
                     k.name(),
                     Box::new(
-                        PlannerController::new(k, &spec, args.seed)?.with_execution(execution).with_timing(timing)?,
+                        PlannerController::new(k, &spec, args.seed)?
+                            .with_execution(execution)
+                            .with_timing(timing)?
+                            .with_speed(args.planner_speed)?,
                     ),
                 )
             }
