@@ -72,6 +72,11 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
         let (right, total) = (r["objects_right"].as_u64().unwrap(), r["objects_total"].as_u64().unwrap());
         assert!(right + u64::from(c == "mapper") >= total, "{c}: {right} of {total} onions right: {r}");
     }
+    // The paper's set-up for the baseline, each reach planned whole: every onion sorted.
+    let whole = &m["subtask_controllers"]["rrt"];
+    assert!(whole["objects_total"].as_u64().unwrap() > 0, "{whole}");
+    assert_eq!(whole["objects_right"], whole["objects_total"], "{whole}");
+    assert!(report_has(&out, "rrt per sub-task"));
     let lba = &m["lba"]["new_seeds"];
     assert!(lba["lba"].as_f64().unwrap() > lba["majority_lba"].as_f64().unwrap(), "{lba}");
     // The paper's baseline learner beside it (measured: MAP-BIRL 59.7 %, majority 30.5 %).
@@ -163,4 +168,13 @@ fn the_quick_pour_pipeline_pours_right_and_the_mapper_beats_rrt_connect() {
         let (a, b) = (mapper[k]["mean"].as_f64().unwrap(), rrtc[k]["mean"].as_f64().unwrap());
         assert!(a < b, "{k}: mapper {a} vs RRT-Connect {b}");
     }
+    // Each reach planned whole and slowed to pour: every bottle dealt with, the liquid poured.
+    let whole = &m["subtask_controllers"]["rrt_connect"];
+    assert_eq!(whole["objects"], whole["objects_total"], "{whole}");
+    assert!(whole["liquid_right_fraction"].as_f64().unwrap() >= 0.9, "{whole}");
+    assert!(report_has(&out, "rrt_connect per sub-task"));
+}
+
+fn report_has(out: &std::path::Path, text: &str) -> bool {
+    std::fs::read_to_string(out.join("report.md")).is_ok_and(|r| r.contains(text))
 }

@@ -70,6 +70,11 @@ const ONION_ENSEMBLE_VOTE: &str = "median";
 /// expert, a feedback controller that redoes what the arm did not do.
 const ONION_POLICY_ARM_SETTLE: usize = 3;
 
+/// The share of the iisy's velocity limits the pouring baseline moves at when it plans each
+/// sub-task whole: at full speed it throws the liquid out of the bottle on the way (chosen
+/// among 1, 0.5 and 0.35 on seeds 1000–2009; README, arm rollouts).
+const SUBTASK_POUR_SPEED: f64 = 0.35;
+
 /// `virl pipeline`.
 #[derive(Args, Debug)]
 pub struct PipelineArgs {
@@ -370,8 +375,34 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         }
         l
     };
-    let rollouts =
-        stage(&out, "rollouts", (5, n), &[rollout("expert"), rollout("policy")], Order::SideBySide, &mut walls)?;
+    // And the paper's set-up for the baseline: the expert's reaches each planned once and
+    // followed whole (a learned policy gives no sub-task goals), on pouring slowed to the speed
+    // at which it pours (SUBTASK_POUR_SPEED).
+    let mut subtask = line(&[
+        "rollout",
+        "--task",
+        task,
+        "--controller",
+        baseline,
+        "--planning",
+        "subtask",
+        "--episodes",
+        &num(b.rollout_episodes),
+        "--seed",
+        &seed_plus(1000),
+        "--json",
+    ]);
+    if kind == virl_scenes::SceneKind::Pour {
+        subtask.extend(["--planner-speed".to_string(), SUBTASK_POUR_SPEED.to_string()]);
+    }
+    let rollouts = stage(
+        &out,
+        "rollouts",
+        (5, n),
+        &[rollout("expert"), rollout("policy"), subtask],
+        Order::SideBySide,
+        &mut walls,
+    )?;
 
     // 6. The in-fill sweep: the keypoint in-fill's error against the detector's miss rate and
     // burst length, on the in-fill's test episodes of the training folder (held out of its
@@ -417,6 +448,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         "seed": seed,
         "controllers": rollouts[0]["controllers"],
         "policy_controllers": rollouts[1]["controllers"],
+        "subtask_controllers": rollouts[2]["controllers"],
         "lba": lba,
         "infill": infill[0],
         "infill_sweep": sweep[0],
@@ -767,11 +799,24 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     }
     r += " (`figures/joints_policy.png`):\n\n";
     r += &rollout_table(&m["policy_controllers"]);
+    let name = baseline.replace('-', "_");
+    let speed = if m["task"] == "pour" {
+        format!(", at {SUBTASK_POUR_SPEED} of the URDF's velocity limits")
+    } else {
+        String::new()
+    };
+    r += &format!(
+        "\nThe paper's set-up for the baseline: the expert's actions again, {baseline} planning each of its reaches once and following it whole{speed}, avoiding the objects (`virl rollout --planning subtask`), beside the mapper's row above:\n\n"
+    );
+    let mut pair = serde_json::Map::new();
+    pair.insert("mapper".into(), m["controllers"]["mapper"].clone());
+    pair.insert(format!("{name} per sub-task"), m["subtask_controllers"][&name].clone());
+    r += &rollout_table(&Value::Object(pair));
     r += "\nThe paper's numbers (real robots, MoveIt baselines planned per sub-task):\n\n| controller | time / object (s) | jerkiness / object (°) | displacement / object (m) |\n| --- | --- | --- | --- |\n";
     for (c, t, j, d) in paper_rows(task) {
         r += &format!("| {c} | {t:.2} | {j:.0} | {d:.2} |\n");
     }
-    r += "\nHere the baselines plan every 100 ms towards the policy's next target and take the straight joint motion when it is free; see the README (arm rollouts) for what that means for the comparison.\n\n";
+    r += "\nIn the first two tables of this section the baselines plan every 100 ms towards the next target and take the straight joint motion when it is free; see the README (arm rollouts) for what that means for the comparison.\n\n";
     r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), MAP-BIRL's (`birl/`), AIRL's generator and discriminator (`airl/`, with its curves `returns.png`, `validation_lba.png`, `discriminator.png`), the FK network (`fk/`, with its loss curve `fk_loss.png`).
 - `figures/`: the joint angles over time of each controller's first rollout episode, beside the human's arm angles in the same episode (the paper's trajectory figure); `infill_sweep/`: the in-fill sweep (`sweep.png`, `sweep.json`).\n- `recordings/`: the first rollout episode of each controller (`expert-<controller>.rrd`, `policy-<controller>.rrd`) and the human demonstrating that episode (`expert-human.rrd`: the skeleton, the keypoints the camera saw and missed, the scene); open one with `rerun FILE`, or all together, `rerun recordings/*.rrd`, to play them side by side in one recording (the human 2 m before the first controller, the controllers 2 m apart, the cloned policy's row 2.5 m behind the expert's, the joint angles of all in one plot; align on the `sim_time` timeline).\n- `stages/`: each stage's commands and reports.\n";
     r
