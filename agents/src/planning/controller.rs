@@ -201,8 +201,9 @@ pub const MAX_LEAN_RAD: f64 = 0.1;
 pub const CLEARANCE_M: f64 = 0.01;
 
 impl PlannerController {
-    /// A baseline for the arm of the scene `spec` describes (its fixtures; the objects move and
-    /// are not obstacles), planning with `seed`.
+    /// A baseline for the arm of the scene `spec` describes (its fixtures; the objects, which
+    /// move, are obstacles only to sub-task plans, as the environment gives them), planning
+    /// with `seed`.
     pub fn new(kind: PlannerKind, spec: &SceneSpec, seed: u64) -> crate::Result<PlannerController> {
         let scene = Scene::new(spec, 0, EffectorMode::Arm)?;
         let checker = ArmCollisionChecker::for_scene(&scene, CLEARANCE_M);
