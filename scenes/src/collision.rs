@@ -221,7 +221,11 @@ impl ArmCollisionChecker {
     }
 
     fn shape_poses(&self, q: &[f64]) -> Vec<Pose> {
-        let fk = self.robot.link_poses_unchecked(q);
+        self.shape_poses_of(&self.robot.link_poses_unchecked(q))
+    }
+
+    /// The link shapes' world poses, from the links' poses in the root frame.
+    fn shape_poses_of(&self, fk: &[Isometry3<f64>]) -> Vec<Pose> {
         self.shapes.iter().map(|s| to_pose(&(self.world_from_root * fk[s.link] * s.link_from_shape))).collect()
     }
 
@@ -230,7 +234,8 @@ impl ArmCollisionChecker {
         if self.robot.check_limits(q).is_err() {
             return false;
         }
-        let poses = self.shape_poses(q);
+        let fk = self.robot.link_poses_unchecked(q);
+        let poses = self.shape_poses_of(&fk);
         let qp = self.world.query_pipeline();
         let m = self.margin as f32;
         for (s, pose) in self.shapes.iter().zip(&poses) {
@@ -258,7 +263,7 @@ impl ArmCollisionChecker {
             }
         }
         if let Some(a) = &self.attached {
-            let world = self.world_from_root * self.robot.link_poses_unchecked(q)[a.link] * a.obstacle.pose;
+            let world = self.world_from_root * fk[a.link] * a.obstacle.pose;
             // The object's z axis is its bounding cylinder's, Rapier's y.
             let axis = world.rotation * nalgebra::Vector3::y();
             if a.max_lean.is_some_and(|max| axis.z.clamp(-1.0, 1.0).acos() > max) {
