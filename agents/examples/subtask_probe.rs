@@ -4,12 +4,13 @@
 //! --planning subtask` does) and prints every step where something changes: the expert's phase
 //! and goal, the TCP, the routine, the rule events, and any object that is not held moving by
 //! more than 5 mm in the step (the arm pushing it); on pouring, the liquid particles in each
-//! bottle and container. `PROBE_ALL=1` prints every step;
+//! bottle and container. `PROBE_ALL=1` prints every step; `PROBE_HAND=1` runs the episode in hand mode; `PROBE_STEP=1` plans per step instead;
 //! `PROBE_SPEED=F` scales the planner's limits (`--planner-speed`), `PROBE_MOVEIT=1` times its
-//! motions with the robot's MoveIt limits (`--planner-limits moveit`).
+//! motions with the robot's MoveIt limits (`--planner-limits moveit`). With `mapper` the same
+//! trace for the neuro-symbolic mapper, whose FK network is `PROBE_FK=DIR` (`virl train fk`).
 //!
 //! ```text
-//! cargo run --release -p virl-agents --example subtask_probe -- onion|pour SEED [rrt|rrt-connect]
+//! cargo run --release -p virl-agents --example subtask_probe -- onion|pour SEED [rrt|rrt-connect|mapper]
 //! ```
 
 use std::sync::{Arc, Mutex};
@@ -18,8 +19,22 @@ use virl_agents::planning::controller::{Execution, PlannerController, PlannerKin
 use virl_env::controller::{ArmController, SceneObject, TcpTarget};
 use virl_env::{Env, TaskConfig, TaskEnv};
 
-/// The planner shared with the probe, which reads its counters at the end.
-struct Shared(Arc<Mutex<PlannerController>>);
+/// The controller shared with the probe, which reads the planner's counters at the end.
+enum Probed {
+    Planner(PlannerController),
+    Mapper(virl_agents::mapper::controller::MapperController),
+}
+
+impl Probed {
+    fn get(&mut self) -> &mut dyn ArmController {
+        match self {
+            Probed::Planner(p) => p,
+            Probed::Mapper(m) => m,
+        }
+    }
+}
+
+struct Shared(Arc<Mutex<Probed>>);
 
 impl ArmController for Shared {
     fn joint_command(
@@ -30,19 +45,25 @@ impl ArmController for Shared {
         q: &[f64],
         target: &TcpTarget,
     ) -> Result<Vec<f64>, virl_env::EnvError> {
-        self.0.lock().unwrap_or_else(|p| p.into_inner()).joint_command(robot, tcp_link, world_from_root, q, target)
+        self.0.lock().unwrap_or_else(|p| p.into_inner()).get().joint_command(
+            robot,
+            tcp_link,
+            world_from_root,
+            q,
+            target,
+        )
     }
 
     fn reset(&mut self) {
-        self.0.lock().unwrap_or_else(|p| p.into_inner()).reset()
+        self.0.lock().unwrap_or_else(|p| p.into_inner()).get().reset()
     }
 
     fn set_goal(&mut self, goal: Option<TcpTarget>) {
-        self.0.lock().unwrap_or_else(|p| p.into_inner()).set_goal(goal)
+        self.0.lock().unwrap_or_else(|p| p.into_inner()).get().set_goal(goal)
     }
 
     fn set_objects(&mut self, objects: &[SceneObject]) {
-        self.0.lock().unwrap_or_else(|p| p.into_inner()).set_objects(objects)
+        self.0.lock().unwrap_or_else(|p| p.into_inner()).get().set_objects(objects)
     }
 
     fn name(&self) -> &'static str {
@@ -54,7 +75,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let task = args.first().ok_or("usage: subtask_probe onion|pour SEED [rrt|rrt-connect]")?;
     let seed: u64 = args.get(1).ok_or("a seed")?.parse()?;
-    let kind = match args.get(2).map(String::as_str) {
+    let choice = args.get(2).map(String::as_str);
+    let kind = match choice {
         Some("rrt") => PlannerKind::Rrt,
         _ => PlannerKind::RrtConnect,
     };
@@ -62,14 +84,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::from_name(task)?);
     let speed: f64 = std::env::var("PROBE_SPEED").ok().map(|s| s.parse()).transpose()?.unwrap_or(1.0);
     let timing = if std::env::var_os("PROBE_MOVEIT").is_some() { Timing::Moveit } else { Timing::Urdf };
-    let planner = PlannerController::new(kind, &spec, seed)?
-        .with_execution(Execution::SubTask)
-        .with_timing(timing)?
-        .with_speed(speed)?;
+    let probed = if choice == Some("mapper") {
+        let dir = std::env::var_os("PROBE_FK").ok_or("mapper: PROBE_FK=DIR, the robot's FK network")?;
+        let fk = virl_agents::mapper::fk::FkModel::load(dir.as_ref(), &virl_agents::nn::device(0))?;
+        Probed::Mapper(virl_agents::mapper::controller::MapperController::new(fk, None))
+    } else {
+        Probed::Planner(
+            PlannerController::new(kind, &spec, seed)?
+                .with_execution(if std::env::var_os("PROBE_STEP").is_some() {
+                    Execution::PerStep
+                } else {
+                    Execution::SubTask
+                })
+                .with_timing(timing)?
+                .with_speed(speed)?,
+        )
+    };
     let config = TaskConfig { early_termination: true, ..TaskConfig::default() };
-    let shared = Arc::new(Mutex::new(planner));
-    let mut env =
-        TaskEnv::new(spec, virl_scenes::EffectorMode::Arm, config)?.with_controller(Box::new(Shared(shared.clone())));
+    let shared = Arc::new(Mutex::new(probed));
+    // PROBE_HAND=1: the same episode in hand mode (no controller), for comparison.
+    let mode = if std::env::var_os("PROBE_HAND").is_some() {
+        virl_scenes::EffectorMode::Hand
+    } else {
+        virl_scenes::EffectorMode::Arm
+    };
+    let mut env = TaskEnv::new(spec, mode, config)?.with_controller(Box::new(Shared(shared.clone())));
     env.reset(Some(seed))?;
     let mut expert = virl_env::expert::HumanExpert::new(virl_env::expert::subjects()[0].clone());
     let positions = |env: &TaskEnv| -> Vec<nalgebra::Vector3<f64>> {
@@ -135,8 +174,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         last_phase = Some(phase);
         last_goal = goal.map(|g| (g * 1000.0).map(f64::round));
         if step.terminated || step.truncated {
-            let counters = shared.lock().unwrap_or_else(|p| p.into_inner()).counters;
-            println!("planner: {counters:?}");
+            if let Probed::Planner(p) = &*shared.lock().unwrap_or_else(|p| p.into_inner()) {
+                println!("planner: {:?}", p.counters);
+            }
             println!(
                 "end at step {k}: success {}, dealt with {} of {}, right {}, poured {:?}",
                 step.info.success,

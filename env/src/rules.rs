@@ -33,7 +33,8 @@ pub struct TaskRules {
     pub tilt_angle: f64,
     /// Longest hold of the tilt, steps (30 = 3 s).
     pub pour_max_steps: usize,
-    /// The hand counts as still when the last action was shorter than this, m per step (0.01).
+    /// The hand counts as still when the last action was shorter than this, m per step (0.01);
+    /// in arm mode a held bottle must also move less than this per control period.
     pub still_step: f64,
     /// The tilted mouth must be this far inside a container's walls, m (0.03).
     pub container_margin: f64,

@@ -496,7 +496,12 @@ impl TaskEnv {
                             let mouth = pose * nalgebra::Point3::new(0.0, 0.0, scene.objects()[h].half_extents[2]);
                             let tilt = UnitQuaternion::from_euler_angles(rules.tilt_angle, 0.0, 0.0);
                             let mouth = tcp + tilt * (mouth.coords - tcp);
-                            let still = self.last_action_norm < rules.still_step;
+                            // The hand still: its last action short and, in arm mode, the bottle
+                            // itself no longer carried (the arm may still be on its way to where
+                            // it was sent).
+                            let still = self.last_action_norm < rules.still_step
+                                && (self.mode != EffectorMode::Arm
+                                    || scene.object_velocity(h).norm() * self.config.control_period < rules.still_step);
                             let over_container = still
                                 && [Region::BlueContainer, Region::BlackContainer].iter().any(|r| {
                                     let b = scene.region_box(*r).expect("the pour scene has both containers");
@@ -741,6 +746,9 @@ impl Env for TaskEnv {
         };
         let scene = self.scene.as_mut().expect("checked");
         let substeps = (self.config.control_period / scene.dt()).round().max(1.0) as usize;
+        // Arm mode: each command is reached at the end of the control period, the joints moving
+        // uniformly towards it (within their velocity limits), as a streamed set-point is.
+        let period = substeps as f64 * scene.dt();
         let result = match self.mode {
             EffectorMode::Hand => {
                 let from = scene.tcp_pose();
@@ -804,7 +812,7 @@ impl Env for TaskEnv {
                 let target = TcpTarget { position, orientation, last_joint_offset: self.tilt_sign * angle };
                 self.command =
                     self.controller.joint_command(&robot, tcp_link, &world_from_root, &self.command, &target)?;
-                scene.set_arm_command(&self.command)?;
+                scene.set_arm_command_over(&self.command, period)?;
                 // One control period, then (arm_settle) physics steps until the arm is where it
                 // was sent, at most arm_settle periods more; sampled on the episode's 100 ms grid.
                 let extra = if self.routine == Routine::Free { self.config.arm_settle * substeps } else { 0 };
@@ -830,6 +838,8 @@ impl Env for TaskEnv {
                         if moved < 1e-4 {
                             break;
                         }
+                        // A correction within the step, finishing the motion commanded: at the
+                        // velocity limits.
                         self.command = next;
                         scene.set_arm_command(&self.command)?;
                     }

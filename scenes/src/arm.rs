@@ -4,8 +4,9 @@
 //! `urdf_rs::Robot`, so both sides see the same numbers). Its root is fixed in the world. Every
 //! actuated joint gets an acceleration-based position motor whose force is capped at the joint's
 //! URDF effort limit; commands are joint targets, clamped to the position limits, and the motor
-//! target moves towards the command no faster than the joint's velocity limit, all joints slowed
-//! together when one would exceed it (`rapier3d-urdf`
+//! target moves towards the command (uniformly over the time given with it, as a position-streaming
+//! interface interpolates between set-points, or at once) no faster than the joint's velocity
+//! limit, all joints slowed together when one would exceed it (`rapier3d-urdf`
 //! ignores both limits, so they are enforced here). The arm's links have gravity scale 0: the
 //! controller is taken to compensate gravity exactly, as cobot controllers do. Self-contacts between the arm's own links
 //! are disabled in the physics (the planners check self-collision themselves).
@@ -57,6 +58,9 @@ pub struct Arm {
     command: Vec<f64>,
     /// Current motor targets (rate-limited towards `command`), rad.
     motor_target: Vec<f64>,
+    /// Time left (s) over which the motor targets move uniformly to the command, as a
+    /// position-streaming interface interpolates between set-points; 0: at the velocity limits.
+    interpolation_left: f64,
     stiffness: f32,
     damping: f32,
 }
@@ -117,6 +121,7 @@ impl Arm {
             dof_links,
             command: q0.clone(),
             motor_target: q0.clone(),
+            interpolation_left: 0.0,
             stiffness: stiffness as f32,
             damping: damping as f32,
         };
@@ -154,12 +159,24 @@ impl Arm {
         mb.update_rigid_bodies(&mut world.bodies, false);
         self.command = q.to_vec();
         self.motor_target = q.to_vec();
+        self.interpolation_left = 0.0;
         self.apply_motors(world);
     }
 
-    /// Sets the commanded joint positions (clamped into the position limits).
+    /// Sets the commanded joint positions (clamped into the position limits); the motor targets
+    /// move towards them at the velocity limits.
     pub fn set_command(&mut self, q: &[f64]) -> Result<()> {
+        self.set_command_over(q, 0.0)
+    }
+
+    /// Sets the commanded joint positions (clamped into the position limits), to be reached
+    /// `duration` seconds from now: the motor targets move towards them uniformly over that time
+    /// (a joint-space straight line at constant speed, as a robot's position-streaming interface
+    /// interpolates between set-points sent once per control period), never faster than the
+    /// velocity limits allow; 0: at those limits, as [`Arm::set_command`].
+    pub fn set_command_over(&mut self, q: &[f64], duration: f64) -> Result<()> {
         self.command = self.robot.clamp_to_limits(q)?;
+        self.interpolation_left = if duration.is_finite() { duration.max(0.0) } else { 0.0 };
         Ok(())
     }
 
@@ -175,19 +192,22 @@ impl Arm {
     }
 
     /// Moves the motor targets towards the command, and writes them to the motors. Called once
-    /// per physics step, before the step.
+    /// per physics step, before the step. While a command set with [`Arm::set_command_over`] is
+    /// being interpolated, each step covers its share of the time left.
     ///
     /// The motion is synchronised, as a cobot controller's is: when some joint would exceed its
     /// velocity limit × `dt`, every joint's step is scaled by the same factor, so the targets move
     /// along the straight line in joint space towards the command (a per-joint clamp would bend
     /// that line, and with it the tool's path).
     pub fn update_motors(&mut self, dt: f64, world: &mut PhysicsWorld) {
-        let mut scale: f64 = 1.0;
+        // Interpolating: the share of the way left that this step covers (1 on its last step).
+        let mut scale: f64 = if self.interpolation_left > dt { dt / self.interpolation_left } else { 1.0 };
+        self.interpolation_left = (self.interpolation_left - dt).max(0.0);
         for (k, joint) in self.robot.actuated_joints().enumerate() {
             let step = joint.limits.expect("limits").velocity * dt;
             let delta = (self.command[k] - self.motor_target[k]).abs();
-            if delta > step {
-                scale = scale.min(step / delta);
+            if delta * scale > step {
+                scale = step / delta;
             }
         }
         for k in 0..self.motor_target.len() {

@@ -110,6 +110,50 @@ fn joint_step_settles_within_one_second() {
     }
 }
 
+/// The largest speed of joint `k` while the arm steps for `seconds`.
+fn peak_speed(world: &mut PhysicsWorld, arm: &mut Arm, k: usize, seconds: f64) -> f64 {
+    let dt = world.integration_parameters.dt as f64;
+    let mut peak: f64 = 0.0;
+    for _ in 0..(seconds / dt).round() as usize {
+        step_arm(world, arm, dt);
+        peak = peak.max(arm.joint_velocities(world)[k].abs());
+    }
+    peak
+}
+
+#[test]
+fn a_command_given_a_duration_is_reached_uniformly_over_it() {
+    for kind in SceneKind::ALL {
+        let (mut world, mut arm) = bare_arm(kind);
+        step_arm(&mut world, &mut arm, 0.5);
+        let period = 0.1;
+        let delta = 0.05;
+        let wanted = delta / period;
+        // The same step at once (the motor target at the velocity limit, then still) and over
+        // one period: streamed set-points move the joint at their own pace, without the spike.
+        let mut q = arm.joint_positions(&world);
+        q[1] += delta;
+        arm.set_command(&q).unwrap();
+        let at_once = peak_speed(&mut world, &mut arm, 1, 0.6);
+        q[1] += delta;
+        arm.set_command_over(&q, period).unwrap();
+        let half = peak_speed(&mut world, &mut arm, 1, period / 2.0);
+        let midway = arm.joint_positions(&world)[1];
+        let over = half.max(peak_speed(&mut world, &mut arm, 1, 0.6 - period / 2.0));
+        assert!(arm.command_reached(), "{kind}: the motor target is not at the command after the period");
+        let end = arm.joint_positions(&world)[1];
+        assert!((end - q[1]).abs() < 0.5f64.to_radians(), "{kind}: joint 1 at {end:.4}, commanded {:.4}", q[1]);
+        assert!(
+            over < 1.5 * wanted && over > 0.5 * wanted,
+            "{kind}: peak {over:.3} rad/s over one period, for a pace of {wanted:.3} rad/s"
+        );
+        assert!(at_once > 1.5 * over, "{kind}: peak {at_once:.3} rad/s at once against {over:.3} interpolated");
+        // Half-way through the period the joint is short of the command, on its way.
+        let from = q[1] - delta;
+        assert!(midway > from + 0.1 * delta && midway < q[1] - 0.1 * delta, "{kind}: at mid-period {midway:.4}");
+    }
+}
+
 #[test]
 fn belt_carries_onions_at_the_set_speed() {
     for speed in [0.05, 0.12] {

@@ -5,8 +5,9 @@
 //! that throws the object out of the bin or tray, an IK that folds the arm against its limits,
 //! a gripper driven into a fixture. Baseline: every onion sorted by the mapper (a quick FK
 //! network; the IK checks and refines with the true FK) and by the DLS IK; the mapper puts every
-//! bottle in the bin, pours at least 90 % of the liquid into the right containers, and takes
-//! less time, less jerkiness and a shorter tool path per bottle than RRT-Connect. A failure
+//! bottle in the bin, every episode with at least 95 % of the liquid in the right containers,
+//! and takes less time, less jerkiness and a shorter tool path per bottle than RRT-Connect, per
+//! step and planning each reach whole (at 0.35 of the limits, as the pipeline). A failure
 //! names the controller; replay it with
 //! `virl rollout --task onion --controller mapper,dls --episodes 6 --seed 2000 --fk DIR`; the
 //! planners planning each reach whole with `--controller rrt-connect --planning subtask`
@@ -50,22 +51,36 @@ fn every_onion_is_sorted_in_arm_mode() {
 
 #[test]
 fn the_mapper_pours_right_and_beats_rrt_connect_on_time_jerkiness_and_path() {
-    use virl_agents::planning::controller::{PlannerController, PlannerKind};
+    use virl_agents::planning::controller::{Execution, PlannerController, PlannerKind};
     let dir = tempfile::tempdir().unwrap();
     let fk = quick_fk("lbr_iisy", dir.path());
     let m = run(SceneKind::Pour, Box::new(MapperController::new(fk, None)));
-    assert_eq!(m.objects, m.objects_total, "{m:?}");
+    assert_eq!(m.objects_right, m.objects_total, "{m:?}");
+    assert_eq!(m.success_rate, 1.0, "{m:?}");
     let liquid = m.liquid_right_fraction.expect("pouring measures the liquid");
-    assert!(liquid >= 0.9, "{m:?}");
+    assert!(liquid >= 0.95, "{m:?}");
     let spec = SceneSpec::defaults(SceneKind::Pour);
-    let b = run(SceneKind::Pour, Box::new(PlannerController::new(PlannerKind::RrtConnect, &spec, SEED).unwrap()));
-    assert!(b.objects >= 1, "{b:?}");
-    for (what, mine, theirs) in [
-        ("time", m.time_s.mean, b.time_s.mean),
-        ("jerkiness", m.jerkiness_deg.mean, b.jerkiness_deg.mean),
-        ("displacement", m.displacement_m.mean, b.displacement_m.mean),
-    ] {
-        assert!(mine < theirs, "{what}: mapper {mine} vs RRT-Connect {theirs}\n{m:?}\n{b:?}");
+    let step = run(SceneKind::Pour, Box::new(PlannerController::new(PlannerKind::RrtConnect, &spec, SEED).unwrap()));
+    // The paper's set-up: each reach planned whole, at the speed at which the plans pour.
+    let whole = run(
+        SceneKind::Pour,
+        Box::new(
+            PlannerController::new(PlannerKind::RrtConnect, &spec, SEED)
+                .unwrap()
+                .with_execution(Execution::SubTask)
+                .with_speed(0.35)
+                .unwrap(),
+        ),
+    );
+    for (how, b) in [("per step", &step), ("per sub-task", &whole)] {
+        assert!(b.objects >= 1, "{how}: {b:?}");
+        for (what, mine, theirs) in [
+            ("time", m.time_s.mean, b.time_s.mean),
+            ("jerkiness", m.jerkiness_deg.mean, b.jerkiness_deg.mean),
+            ("displacement", m.displacement_m.mean, b.displacement_m.mean),
+        ] {
+            assert!(mine < theirs, "{what}: mapper {mine} vs RRT-Connect {how} {theirs}\n{m:?}\n{b:?}");
+        }
     }
 }
 
@@ -93,13 +108,17 @@ fn rrt_connect_planning_each_reach_whole_sorts_every_onion_faster_than_per_step(
 fn rrt_connect_planning_each_reach_whole_pours_without_knocking_the_other_bottle() {
     // The sub-task plans avoid the bottle not yet taken, keep a bottle with liquid in it
     // upright along the way, and tilt it where the arm got to (it gets there before the hand's
-    // pace would). Before, the first carry swept the other bottle 30 cm along the table and
-    // knocked it over, and the tilt went 12 cm off the pouring spot.
+    // pace would), at 0.35 of the iisy's velocity limits, as the pipeline runs it (at full speed
+    // the liquid is thrown out on the way). Before, the first carry swept the other bottle 30 cm
+    // along the table and knocked it over, and the tilt went 12 cm off the pouring spot.
     use virl_agents::planning::controller::{Execution, PlannerController, PlannerKind};
     use virl_env::{Env, TaskConfig, TaskEnv};
     let spec = SceneSpec::defaults(SceneKind::Pour);
-    let planner =
-        PlannerController::new(PlannerKind::RrtConnect, &spec, SEED).unwrap().with_execution(Execution::SubTask);
+    let planner = PlannerController::new(PlannerKind::RrtConnect, &spec, SEED)
+        .unwrap()
+        .with_execution(Execution::SubTask)
+        .with_speed(0.35)
+        .unwrap();
     let config = TaskConfig { early_termination: true, ..TaskConfig::default() };
     let mut env =
         TaskEnv::new(spec, virl_scenes::EffectorMode::Arm, config).unwrap().with_controller(Box::new(planner));

@@ -42,8 +42,13 @@ impl MapperController {
         MapperController {
             fk,
             human,
-            // A control step has 100 ms: a short fallback, then the true-FK refinement.
-            cfg: FastIkConfig { fallback_iterations: 300, ..FastIkConfig::default() },
+            // A control step has 100 ms: a short fallback, then the true-FK refinement, to the
+            // tolerance of the baselines' full-chain IK (the network alone stops within 1 cm).
+            cfg: FastIkConfig {
+                fallback_iterations: 300,
+                refine_tolerance_m: virl_robots::IkOptions::default().tol_position,
+                ..FastIkConfig::default()
+            },
             warm: None,
             scratch: Scratch::default(),
             misses: 0,
@@ -133,7 +138,8 @@ impl ArmController for MapperController {
                 let (theta, _, _, _) =
                     fast_ik(&self.fk, &p_base, &theta0, &start, &self.cfg, &mut self.scratch).map_err(err)?;
                 let (theta, e, _) =
-                    refine(&self.fk.robot, &self.fk.map, &theta, &p_base, self.cfg.tolerance_m, 100).map_err(err)?;
+                    refine(&self.fk.robot, &self.fk.map, &theta, &p_base, self.cfg.refine_tolerance_m, 100)
+                        .map_err(err)?;
                 (theta, e)
             }
         };

@@ -78,6 +78,9 @@ pub struct FastIkConfig {
     pub posture_gain: f64,
     /// Most iterations of the gradient IK when it takes over.
     pub fallback_iterations: usize,
+    /// Where [`pitch_locked_ik`]'s refinement on the true FK stops, m (the network's
+    /// tolerance by default; the mapper's controller goes on to the baselines' IK tolerance).
+    pub refine_tolerance_m: f64,
 }
 
 impl Default for FastIkConfig {
@@ -88,6 +91,7 @@ impl Default for FastIkConfig {
             damping: 1e-4,
             posture_gain: 0.5,
             fallback_iterations: 10_000,
+            refine_tolerance_m: 0.01,
         }
     }
 }
@@ -523,7 +527,7 @@ pub fn pitch_locked_ik(
     let mut err = distance(&p, target);
     let mut mu = 1e-4;
     let mut refine_steps = 0;
-    while err >= cfg.tolerance_m && refine_steps < 100 {
+    while err >= cfg.refine_tolerance_m && refine_steps < 100 {
         refine_steps += 1;
         let r = Vector3::new(p[0] - target[0], p[1] - target[1], p[2] - target[2]);
         let Some(step) = locked_step(&j, &chain, &r, mu) else {

@@ -20,8 +20,11 @@
 //!   sampling (what a planner converges to in free space after simplification);
 //! - the goal's IK starts from the last goal's solution, and again from the episode's first
 //!   configuration when that does not converge (the planner may go to any solution);
-//! - a goal the IK cannot reach or that collides is not planned to: the arm holds its command for
-//!   that step (a planner rejects such a goal); so is a failed plan;
+//! - a goal the IK cannot reach or that collides is replaced by the nearest point short of it on
+//!   the way from the tool that the arm can take, in tenths of the way (the bottom of the tray
+//!   with the gripper's clearance: the arm goes as low as it can, where it used to hold its
+//!   command); with no such point the arm holds its command for that step, as it does when a
+//!   plan fails;
 //! - when the current command itself is in collision (the arm pushed into a fixture), the arm
 //!   moves straight to the goal, as the DLS controller does;
 //! - planning is bounded by iterations, not wall time, so a seed gives the same path on any
@@ -153,6 +156,8 @@ pub struct PlannerCounters {
     pub subtask_plans: usize,
     /// Sub-task goals not planned to (unreachable, colliding, or no path): per step instead.
     pub subtask_failed: usize,
+    /// Per-step goals the arm could not take, replaced by the nearest point short of them.
+    pub shortened: usize,
 }
 
 /// A sub-task's motion: its goal and the planned path (`None`: it could not be planned).
@@ -306,6 +311,27 @@ impl PlannerController {
         Ok(Some(goal))
     }
 
+    /// The goal configuration of the point nearest to `target` on the way from the tool that
+    /// the arm can take, in tenths of the way (the whole way first), with that point's target.
+    fn nearest_short_of(
+        &mut self,
+        robot: &Robot,
+        tcp_link: usize,
+        world_from_root: &Isometry3<f64>,
+        q: &[f64],
+        target: &TcpTarget,
+    ) -> Result<Option<(Vec<f64>, TcpTarget)>, EnvError> {
+        let tcp = (world_from_root * robot.link_poses_unchecked(q)[tcp_link]).translation.vector;
+        for tenth in (1..=10).rev() {
+            let p = tcp + (target.position - tcp) * (tenth as f64 / 10.0);
+            let to = TcpTarget { position: p, ..*target };
+            if let Some(g) = self.goal_configuration(robot, tcp_link, world_from_root, q, &to)? {
+                return Ok(Some((g, to)));
+            }
+        }
+        Ok(None)
+    }
+
     /// A planned, simplified joint path from `q` to `goal`, or `None`.
     #[allow(clippy::too_many_arguments)]
     fn plan(
@@ -376,7 +402,6 @@ impl PlannerController {
             // A goal the arm cannot take (it collides, or the IK misses it: the bottom of the
             // tray with the gripper's clearance) is replaced by the nearest point short of it on
             // the way from the tool that it can, in tenths of the way.
-            let tcp = (world_from_root * robot.link_poses_unchecked(q)[tcp_link]).translation.vector;
             // Holding one, every other object is an obstacle (the object of interest may then
             // be another one, within 20 cm of the hand).
             let holding = self.objects.iter().any(|o| o.held);
@@ -393,16 +418,9 @@ impl PlannerController {
                 Some(Attached { link: tcp_link, obstacle: Obstacle { pose, ..o.obstacle.clone() }, max_lean })
             });
             self.checker.set_attached(attached);
-            let mut reachable = None;
-            for tenth in (1..=10).rev() {
-                let p = tcp + (goal - tcp) * (tenth as f64 / 10.0);
-                let to = TcpTarget { position: p, ..goal_target };
-                let g = self.goal_configuration(robot, tcp_link, world_from_root, q, &to);
-                if let Some(g) = g.inspect_err(|_| self.forget_objects())? {
-                    reachable = Some((g, to));
-                    break;
-                }
-            }
+            let reachable = self
+                .nearest_short_of(robot, tcp_link, world_from_root, q, &goal_target)
+                .inspect_err(|_| self.forget_objects())?;
             let path = match reachable {
                 Some((g, _)) if !self.checker.is_free(q) => {
                     self.counters.stuck += 1;
@@ -552,11 +570,22 @@ impl ArmController for PlannerController {
                 shifted.position += shift;
             }
         }
-        let target = &shifted;
-        let Some(goal) = self.goal_configuration(robot, tcp_link, world_from_root, q, target)? else {
-            self.counters.held += 1;
-            return Ok(q.to_vec());
+        // A goal the arm cannot take (it collides, or the IK misses it) is replaced by the
+        // nearest point short of it on the way from the tool, as a sub-task goal is.
+        let (goal, target) = match self.goal_configuration(robot, tcp_link, world_from_root, q, &shifted)? {
+            Some(goal) => (goal, shifted),
+            None => match self.nearest_short_of(robot, tcp_link, world_from_root, q, &shifted)? {
+                Some(found) => {
+                    self.counters.shortened += 1;
+                    found
+                }
+                None => {
+                    self.counters.held += 1;
+                    return Ok(q.to_vec());
+                }
+            },
         };
+        let target = &target;
         if !self.checker.is_free(q) {
             self.counters.stuck += 1;
             return Ok(goal);

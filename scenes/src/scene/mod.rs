@@ -417,8 +417,16 @@ impl Scene {
     /// Sets the arm's joint command (arm mode; clamped to the position limits, rate-limited to
     /// the velocity limits as the physics steps).
     pub fn set_arm_command(&mut self, q: &[f64]) -> Result<()> {
+        self.set_arm_command_over(q, 0.0)
+    }
+
+    /// Sets the arm's joint command to be reached `duration` seconds from now, the joints moving
+    /// uniformly towards it meanwhile within their velocity limits (arm mode; see
+    /// [`crate::arm::Arm::set_command_over`]): how a controller streaming one set-point per
+    /// control period drives the arm.
+    pub fn set_arm_command_over(&mut self, q: &[f64], duration: f64) -> Result<()> {
         match self.arm.as_mut() {
-            Some(arm) => Ok(arm.set_command(q)?),
+            Some(arm) => Ok(arm.set_command_over(q, duration)?),
             None => Err(Error::WrongMode { wanted: EffectorMode::Arm, mode: self.mode }),
         }
     }
