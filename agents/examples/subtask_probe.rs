@@ -4,13 +4,14 @@
 //! --planning subtask` does) and prints every step where something changes: the expert's phase
 //! and goal, the TCP, the routine, the rule events, and any object that is not held moving by
 //! more than 5 mm in the step (the arm pushing it); on pouring, the liquid particles in each
-//! bottle and container. `PROBE_ALL=1` prints every step; `PROBE_HAND=1` runs the episode in hand mode; `PROBE_STEP=1` plans per step instead;
+//! bottle and container. `PROBE_ALL=1` prints every step; `PROBE_HAND=1` runs the episode in hand mode; `PROBE_STEP=1` plans per step instead; `PROBE_SET=KEY=VALUE,…` overrides scene keys;
 //! `PROBE_SPEED=F` scales the planner's limits (`--planner-speed`), `PROBE_MOVEIT=1` times its
 //! motions with the robot's MoveIt limits (`--planner-limits moveit`). With `mapper` the same
-//! trace for the neuro-symbolic mapper, whose FK network is `PROBE_FK=DIR` (`virl train fk`).
+//! trace for the neuro-symbolic mapper, whose FK network is `PROBE_FK=DIR` (`virl train fk`); with
+//! `dls` for the environments' DLS IK.
 //!
 //! ```text
-//! cargo run --release -p virl-agents --example subtask_probe -- onion|pour SEED [rrt|rrt-connect|mapper]
+//! cargo run --release -p virl-agents --example subtask_probe -- onion|pour SEED [rrt|rrt-connect|mapper|dls]
 //! ```
 
 use std::sync::{Arc, Mutex};
@@ -21,15 +22,17 @@ use virl_env::{Env, TaskConfig, TaskEnv};
 
 /// The controller shared with the probe, which reads the planner's counters at the end.
 enum Probed {
-    Planner(PlannerController),
-    Mapper(virl_agents::mapper::controller::MapperController),
+    Planner(Box<PlannerController>),
+    Mapper(Box<virl_agents::mapper::controller::MapperController>),
+    Dls(virl_env::DlsIkController),
 }
 
 impl Probed {
     fn get(&mut self) -> &mut dyn ArmController {
         match self {
-            Probed::Planner(p) => p,
-            Probed::Mapper(m) => m,
+            Probed::Planner(p) => p.as_mut(),
+            Probed::Mapper(m) => m.as_mut(),
+            Probed::Dls(d) => d,
         }
     }
 }
@@ -73,7 +76,7 @@ impl ArmController for Shared {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let task = args.first().ok_or("usage: subtask_probe onion|pour SEED [rrt|rrt-connect]")?;
+    let task = args.first().ok_or("usage: subtask_probe onion|pour SEED [rrt|rrt-connect|mapper|dls]")?;
     let seed: u64 = args.get(1).ok_or("a seed")?.parse()?;
     let choice = args.get(2).map(String::as_str);
     let kind = match choice {
@@ -81,15 +84,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         _ => PlannerKind::RrtConnect,
     };
     let all = std::env::var_os("PROBE_ALL").is_some();
-    let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::from_name(task)?);
+    let mut spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::from_name(task)?);
+    // PROBE_SET=KEY=VALUE[,KEY=VALUE…]: scene overrides, as `--set`.
+    if let Ok(sets) = std::env::var("PROBE_SET") {
+        for set in sets.split(',').filter(|s| !s.is_empty()) {
+            spec.apply_override(set)?;
+        }
+    }
     let speed: f64 = std::env::var("PROBE_SPEED").ok().map(|s| s.parse()).transpose()?.unwrap_or(1.0);
     let timing = if std::env::var_os("PROBE_MOVEIT").is_some() { Timing::Moveit } else { Timing::Urdf };
-    let probed = if choice == Some("mapper") {
+    let probed = if choice == Some("dls") {
+        Probed::Dls(virl_env::DlsIkController::default())
+    } else if choice == Some("mapper") {
         let dir = std::env::var_os("PROBE_FK").ok_or("mapper: PROBE_FK=DIR, the robot's FK network")?;
         let fk = virl_agents::mapper::fk::FkModel::load(dir.as_ref(), &virl_agents::nn::device(0))?;
-        Probed::Mapper(virl_agents::mapper::controller::MapperController::new(fk, None))
+        Probed::Mapper(Box::new(virl_agents::mapper::controller::MapperController::new(fk, None)))
     } else {
-        Probed::Planner(
+        Probed::Planner(Box::new(
             PlannerController::new(kind, &spec, seed)?
                 .with_execution(if std::env::var_os("PROBE_STEP").is_some() {
                     Execution::PerStep
@@ -98,7 +109,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 })
                 .with_timing(timing)?
                 .with_speed(speed)?,
-        )
+        ))
     };
     let config = TaskConfig { early_termination: true, ..TaskConfig::default() };
     let shared = Arc::new(Mutex::new(probed));

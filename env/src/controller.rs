@@ -108,19 +108,44 @@ pub fn tcp_ik(
     Ok(robot.solve_ik(&ik_target, start, options)?)
 }
 
+/// [`tcp_ik`] from `start` and, when that does not converge (caught against a joint limit, or
+/// on the wrong side of a singularity), again from `fallback` (the episode's first
+/// configuration): the converged answer, else the best effort from `start`.
+pub fn tcp_ik_with_fallback(
+    robot: &Robot,
+    tcp_link: usize,
+    world_from_root: &Isometry3<f64>,
+    target: &TcpTarget,
+    start: &[f64],
+    fallback: &[f64],
+    options: &IkOptions,
+) -> Result<IkSolution, EnvError> {
+    let solution = tcp_ik(robot, tcp_link, world_from_root, target, start, options)?;
+    if solution.converged || fallback.len() != start.len() {
+        return Ok(solution);
+    }
+    let again = tcp_ik(robot, tcp_link, world_from_root, target, fallback, options)?;
+    Ok(if again.converged { again } else { solution })
+}
+
 /// The "standard URDF IK": damped least squares on the full chain from our FK (see
-/// [`virl_robots::ik`]), warm-started from the previous command, joint limits enforced.
+/// [`virl_robots::ik`]), warm-started from the previous command, joint limits enforced. When
+/// the solve from there does not converge (caught against a joint limit), it is solved again
+/// from the episode's first configuration and that answer taken if it converges, as the
+/// planners' goal IK does; otherwise the best effort from the warm start.
 #[derive(Clone, Debug)]
 pub struct DlsIkController {
     /// Solver settings.
     pub options: IkOptions,
     /// The IK solution without the last-joint offset.
     base: Option<Vec<f64>>,
+    /// The configuration of the episode's first command.
+    home: Option<Vec<f64>>,
 }
 
 impl Default for DlsIkController {
     fn default() -> Self {
-        DlsIkController { options: IkOptions { max_iters: 60, ..IkOptions::default() }, base: None }
+        DlsIkController { options: IkOptions { max_iters: 60, ..IkOptions::default() }, base: None, home: None }
     }
 }
 
@@ -134,8 +159,9 @@ impl ArmController for DlsIkController {
         target: &TcpTarget,
     ) -> Result<Vec<f64>, EnvError> {
         let start = self.base.clone().filter(|b| b.len() == q.len()).unwrap_or_else(|| q.to_vec());
+        let home = self.home.get_or_insert_with(|| q.to_vec()).clone();
         // The solver returns its best effort when it does not converge; an error means bad input.
-        let mut sol = tcp_ik(robot, tcp_link, world_from_root, target, &start, &self.options)?.q;
+        let mut sol = tcp_ik_with_fallback(robot, tcp_link, world_from_root, target, &start, &home, &self.options)?.q;
         self.base = Some(sol.clone());
         target.turn_last_joint(robot, &mut sol);
         Ok(sol)
@@ -143,6 +169,7 @@ impl ArmController for DlsIkController {
 
     fn reset(&mut self) {
         self.base = None;
+        self.home = None;
     }
 
     fn name(&self) -> &'static str {

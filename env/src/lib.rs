@@ -48,7 +48,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 pub use check::{CheckReport, CheckResult, check_env};
-pub use controller::{ArmController, DlsIkController, TcpTarget, tcp_ik};
+pub use controller::{ArmController, DlsIkController, TcpTarget, tcp_ik, tcp_ik_with_fallback};
 pub use label::{Label, LabelCode};
 pub use observation::Observation;
 pub use rules::TaskRules;

@@ -4,7 +4,8 @@
 //! Symptoms guarded against: an arm that lags behind its targets and winds them up, a release
 //! that throws the object out of the bin or tray, an IK that folds the arm against its limits,
 //! a gripper driven into a fixture. Baseline: every onion sorted by the mapper (a quick FK
-//! network; the IK checks and refines with the true FK) and by the DLS IK; the mapper puts every
+//! network; the IK checks and refines with the true FK) and by the DLS IK, which also pours every
+//! bottle right; the mapper puts every
 //! bottle in the bin, every episode with at least 95 % of the liquid in the right containers,
 //! and takes less time, less jerkiness and a shorter tool path per bottle than RRT-Connect, per
 //! step and planning each reach whole (at 0.35 of the limits, as the pipeline). A failure
@@ -59,6 +60,9 @@ fn the_mapper_pours_right_and_beats_rrt_connect_on_time_jerkiness_and_path() {
     assert_eq!(m.success_rate, 1.0, "{m:?}");
     let liquid = m.liquid_right_fraction.expect("pouring measures the liquid");
     assert!(liquid >= 0.95, "{m:?}");
+    // The environments' default controller pours every bottle right too.
+    let dls = run(SceneKind::Pour, Box::new(virl_env::DlsIkController::default()));
+    assert_eq!(dls.objects_right, dls.objects_total, "dls: {dls:?}");
     let spec = SceneSpec::defaults(SceneKind::Pour);
     let step = run(SceneKind::Pour, Box::new(PlannerController::new(PlannerKind::RrtConnect, &spec, SEED).unwrap()));
     // The paper's set-up: each reach planned whole, at the speed at which the plans pour.

@@ -62,7 +62,7 @@
 use std::time::Duration;
 
 use nalgebra::{Isometry3, Vector3};
-use virl_env::controller::{ArmController, DlsIkController, SceneObject, TcpTarget, tcp_ik};
+use virl_env::controller::{ArmController, DlsIkController, SceneObject, TcpTarget, tcp_ik, tcp_ik_with_fallback};
 use virl_env::{CONTROL_PERIOD, EnvError};
 use virl_robots::planning_limits::PlanningLimits;
 use virl_robots::{IkOptions, Robot};
@@ -294,14 +294,8 @@ impl PlannerController {
     ) -> Result<Option<Vec<f64>>, EnvError> {
         let start = self.base.clone().filter(|b| b.len() == q.len()).unwrap_or_else(|| q.to_vec());
         let home = self.home.get_or_insert_with(|| q.to_vec()).clone();
-        let mut solution = tcp_ik(robot, tcp_link, world_from_root, target, &start, &self.ik)?;
-        if !solution.converged {
-            // The goal may be any IK solution: the planner finds the way to it.
-            let again = tcp_ik(robot, tcp_link, world_from_root, target, &home, &self.ik)?;
-            if again.converged {
-                solution = again;
-            }
-        }
+        // The goal may be any IK solution: the planner finds the way to it.
+        let solution = tcp_ik_with_fallback(robot, tcp_link, world_from_root, target, &start, &home, &self.ik)?;
         let mut goal = solution.q.clone();
         target.turn_last_joint(robot, &mut goal);
         if !solution.converged || !self.checker.is_free(&goal) {
