@@ -22,9 +22,8 @@
 //!   configuration when that does not converge (the planner may go to any solution);
 //! - a goal the IK cannot reach or that collides is replaced by the nearest point short of it on
 //!   the way from the tool that the arm can take, in tenths of the way (the bottom of the tray
-//!   with the gripper's clearance: the arm goes as low as it can, where it used to hold its
-//!   command); with no such point the arm holds its command for that step, as it does when a
-//!   plan fails;
+//!   with the gripper's clearance: the arm goes as low as it can); with no such point the arm
+//!   holds its command for that step, as it does when a plan fails;
 //! - when the current command itself is in collision (the arm pushed into a fixture), the arm
 //!   moves straight to the goal, as the DLS controller does;
 //! - planning is bounded by iterations, not wall time, so a seed gives the same path on any
