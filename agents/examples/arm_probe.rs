@@ -1,8 +1,10 @@
 //! Where the arm controllers spend their steps on the onion line, the simulated expert acting
-//! (seeds 1000–1009): per controller, the steps in each of the expert's phases, the tracking
-//! error (the TCP after a step against where the action asked it to go), and how often a
-//! joint's command is more than its velocity limit allows in one control step (the motors then
-//! slow every joint together, and the arm lags the expert).
+//! (seeds 1000–1009): per controller (the mapper, the DLS IK, RRT per step), the steps in each
+//! of the expert's phases, the tracking error (the TCP after a step against where the action
+//! asked it to go), how often a joint's command is more than its velocity limit allows in one
+//! control step (the motors then slow every joint together, and the arm lags the expert), by
+//! joint and by phase, and the tool's path and the joints' motion by phase (the 100 ms
+//! samples the rollout metrics use).
 //!
 //! `cargo run --release -p virl-agents --example arm_probe -- FK_DIR` (a Sawyer FK network,
 //! `virl train fk`).
@@ -17,6 +19,9 @@ struct Tally {
     commands: usize,
     over_limit: usize,
     per_joint: BTreeMap<String, usize>,
+    /// The expert's phase of the step under way (set by the loop), and the over-limit joints by it.
+    phase: String,
+    per_phase: BTreeMap<String, usize>,
 }
 
 /// Delegates to a controller, counting the commands beyond a control step's velocity limits.
@@ -44,6 +49,8 @@ impl virl_env::ArmController for Watch {
                 && (cmd[d] - q[d]).abs() > l.velocity * self.dt
             {
                 *t.per_joint.entry(j.name.clone()).or_default() += 1;
+                let key = format!("{} {}", t.phase, j.name);
+                *t.per_phase.entry(key).or_default() += 1;
                 over = true;
             }
         }
@@ -64,12 +71,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let fk_dir = std::env::args().nth(1).ok_or("usage: arm_probe FK_DIR")?;
     let device = virl_agents::nn::device(0);
     let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
-    for name in ["mapper", "dls"] {
-        let inner: Box<dyn virl_env::ArmController + Send> = if name == "mapper" {
-            let fk = virl_agents::mapper::fk::FkModel::load(std::path::Path::new(&fk_dir), &device)?;
-            Box::new(virl_agents::mapper::controller::MapperController::new(fk, None))
-        } else {
-            Box::new(virl_env::DlsIkController::default())
+    for name in ["mapper", "dls", "rrt"] {
+        let inner: Box<dyn virl_env::ArmController + Send> = match name {
+            "mapper" => {
+                let fk = virl_agents::mapper::fk::FkModel::load(std::path::Path::new(&fk_dir), &device)?;
+                Box::new(virl_agents::mapper::controller::MapperController::new(fk, None))
+            }
+            "rrt" => Box::new(virl_agents::planning::controller::PlannerController::new(
+                virl_agents::planning::controller::PlannerKind::Rrt,
+                &spec,
+                0,
+            )?),
+            _ => Box::new(virl_env::DlsIkController::default()),
         };
         let tally = Arc::new(Mutex::new(Tally::default()));
         let config = TaskConfig { early_termination: true, ..TaskConfig::default() };
@@ -77,15 +90,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let watch = Box::new(Watch { inner, tally: tally.clone(), dt });
         let mut env = TaskEnv::new(spec.clone(), virl_scenes::EffectorMode::Arm, config)?.with_controller(watch);
         let mut phases = BTreeMap::<String, usize>::new();
+        // Per phase: the tool's path (m) and the joints' motion (degrees) over the 100 ms samples.
+        let mut motion = BTreeMap::<String, (f64, f64)>::new();
         let (mut error, mut steps) = (0.0, 0usize);
         for e in 0..10u64 {
             env.reset(Some(1000 + e))?;
             let mut expert = virl_env::expert::HumanExpert::new(virl_env::expert::subjects()[0].clone());
             loop {
                 let (a, phase) = expert.act(&env);
+                tally.lock().unwrap_or_else(|p| p.into_inner()).phase = format!("{phase:?}");
                 *phases.entry(format!("{phase:?}")).or_default() += 1;
                 let before = env.scene().ok_or("no scene")?.tcp_pose().translation.vector;
+                let q0 = env.scene().ok_or("no scene")?.arm_joints().unwrap_or_default();
+                let mut last = (q0, before);
                 let step = env.step(&a)?;
+                let m = motion.entry(format!("{phase:?}")).or_default();
+                for (q, p) in env.last_step_samples() {
+                    m.0 += (p - last.1).norm();
+                    m.1 += q.iter().zip(&last.0).map(|(a, b)| (a - b).abs().to_degrees()).sum::<f64>();
+                    last = (q.clone(), *p);
+                }
                 let after = env.scene().ok_or("no scene")?.tcp_pose().translation.vector;
                 error += (after - before - nalgebra::Vector3::new(a[0], a[1], a[2])).norm();
                 steps += 1;
@@ -104,6 +128,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             t.per_joint
         );
         println!("{name}: steps by the expert's phase {phases:?}");
+        println!("{name}: over-limit joints by phase {:?}", t.per_phase);
+        let total = motion.values().fold((0.0, 0.0), |t, m| (t.0 + m.0, t.1 + m.1));
+        println!(
+            "{name}: tool path (m) and joint motion (deg) by phase, total {:.2} m {:.0} deg: {}",
+            total.0,
+            total.1,
+            motion.iter().map(|(k, m)| format!("{k} {:.2} {:.0}", m.0, m.1)).collect::<Vec<_>>().join(", ")
+        );
     }
     Ok(())
 }

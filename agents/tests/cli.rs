@@ -203,7 +203,7 @@ fn demos_are_recorded_and_validated() {
 
 #[test]
 fn the_shipped_planner_problem_runs() {
-    // The README's `virl bench planners --problem agents/data/ompl_problem.json`, on a few queries.
+    // docs/benchmarks.md's `virl bench planners --problem agents/data/ompl_problem.json`, on a few queries.
     let problem = concat!(env!("CARGO_MANIFEST_DIR"), "/data/ompl_problem.json");
     let v = json(&["bench", "planners", "--problem", problem, "--queries", "3", "--json"]);
     assert_eq!(v["problem"]["queries"], 3);

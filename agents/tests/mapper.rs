@@ -95,7 +95,7 @@ fn a_quick_fk_network_learns_the_sawyer_and_the_ik_reaches_every_target() {
     let model = quick_model(dir.path(), 0);
     let test = &model.file.test;
     // 30k samples, 25 epochs over the four joints' whole ranges: a few centimetres (the
-    // default 200k samples and 300 epochs do much better; see the README).
+    // default 200k samples and 300 epochs do much better; see docs/mapper.md).
     assert!(test.mean_mm < 60.0 && test.samples == 3000, "{test:?}");
     let report = &model.file.report;
     assert!(report.validation_loss.last() < report.validation_loss.first(), "{report:?}");

@@ -496,7 +496,7 @@ fn hostile_inputs_get_clear_errors_in_bounded_time() {
     cases.extend(validate_cases(dir.path()));
     cases.extend(infill_cases(dir.path()));
     cases.extend(mapper_cases(dir.path()));
-    // The tests run from the workspace member's folder; the README's paths are the repository's.
+    // The tests run from the workspace member's folder; the paths in the README and docs/ are the repository's.
     std::env::set_current_dir(repo("")).unwrap();
     assert!(cases.len() >= 200, "only {} cases", cases.len());
     let start = Instant::now();

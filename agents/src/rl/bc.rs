@@ -679,7 +679,7 @@ pub struct BcConfig {
     /// A Markov extra beyond the paper's state: the onions lying in each quadrant of the good
     /// tray while the hand holds an onion ([`Extras::tray`]; onions only). Off by default (alone
     /// it lowers the cloned policy's completion; the onion pipeline gives it with
-    /// `tray_unblemished`; README).
+    /// `tray_unblemished`; docs/learning.md).
     pub tray: bool,
     /// With `tray`: the tray's quadrants only while the held onion is seen unblemished
     /// ([`Extras::tray_unblemished`]). Off by default.

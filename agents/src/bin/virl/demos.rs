@@ -36,7 +36,7 @@ pub struct DemosArgs {
     /// Also write a Rerun recording of each episode (episode_NNNN.rrd).
     #[arg(long)]
     record: bool,
-    /// Import a real recording (format `virl-keypoints`, see the README) into --out.
+    /// Import a real recording (format `virl-keypoints`, see docs/perception.md) into --out.
     #[arg(long, value_name = "FILE")]
     import: Option<PathBuf>,
     #[command(flatten)]

@@ -24,17 +24,17 @@ use virl_agents::infill::run::RunConfig;
 
 use crate::Report;
 
-/// The total-variation weight of the onion pipeline's cloned actions, m (README, `denoise`).
+/// The total-variation weight of the onion pipeline's cloned actions, m (docs/learning.md, `denoise`).
 const ONION_DENOISE_M: f64 = 0.001;
 
-/// The corrective noise of the onion pipeline's cloning, m (README, `corrective_noise`: across
+/// The corrective noise of the onion pipeline's cloning, m (docs/learning.md, `corrective_noise`: across
 /// four sets of ten networks it completes 88 % of the held-out episodes in hand mode against
 /// 80 %, at 5 points less LBA on new seeds and 10 on the other subject).
 const ONION_CORRECTIVE_NOISE_M: f64 = 0.003;
 
 /// The onion pipeline's training demonstrations also hold half as many episodes again with the
 /// belt at this speed, m/s (the scene's default is 0.05), seeds from S + [`ONION_FAST_SEED`]
-/// (README, the pipeline: the arm, slower than the hand, reaches the last onion further down
+/// (docs/pipeline.md: the arm, slower than the hand, reaches the last onion further down
 /// the belt than the demonstrator did; with these episodes the cloned policy of the seed-0 run
 /// from scratch completes 80–97 % of five sets of 30 arm-mode episodes, 86.7 % in all, against
 /// 43–83 % for networks cloned without them).
@@ -44,17 +44,17 @@ const ONION_FAST_SEED: u64 = 300;
 
 /// Frames a side the pipeline's offline keypoint in-fill sees (`infill.offline_window`; the
 /// command's default is 20). The pipeline scores its demonstrations on a subject never trained
-/// on, where 10 frames fill better than 20 (README, `virl infill train`: on a held-out subject
+/// on, where 10 frames fill better than 20 (docs/perception.md, `virl infill train`: on a held-out subject
 /// 10 frames are ahead on 8 of the 9 axes, by 11–29 %; 20 are ahead on new episodes of the
 /// trained subject), and the network costs half as much. The policy's state is the hand and
 /// the objects, which that network does not fill.
 const PIPELINE_OFFLINE_WINDOW: usize = 10;
 
-/// The pipeline's cloned networks (README, `ensemble`: one onion network's completion depends
+/// The pipeline's cloned networks (docs/learning.md, `ensemble`: one onion network's completion depends
 /// on its seed from 13 % to 70 %; on pouring ten networks put 95 % of the liquid right through
 /// the mapper on five sets of ten arm episodes, one 68–83 %).
 const ENSEMBLE: usize = 10;
-/// How the onion pipeline's networks act together (README, `ensemble_vote`): by the median of
+/// How the onion pipeline's networks act together (docs/learning.md, `ensemble_vote`): by the median of
 /// their actions on each axis. Through the mapper the networks of the onion runs of seeds 0
 /// and 2 complete 92.0 and 93.3 % of ten sets of 30 arm episodes each by their median, 85.0 and
 /// 87.3 % by their mean; in hand mode and on LBA the two are level. The pouring pipeline's act
@@ -65,14 +65,14 @@ const ONION_ENSEMBLE_VOTE: &str = "median";
 /// The cloned onion policy's arm rollouts: a step lasts up to this many control periods more
 /// while the arm has not finished the motion commanded (`virl rollout --arm-settle`): the
 /// policy, cloned from a hand that went where it was sent, decides again only once the arm got
-/// there (README: with it the mapper completes 53–67 % of two sets of 30 episodes instead of
+/// there (docs/mapper.md: with it the mapper completes 53–67 % of two sets of 30 episodes instead of
 /// none). Not on pouring, where it lowers the mapper's (4 → 0 of 10 episodes), nor for the
 /// expert, a feedback controller that redoes what the arm did not do.
 const ONION_POLICY_ARM_SETTLE: usize = 3;
 
 /// The share of the iisy's velocity limits the pouring baseline moves at when it plans each
 /// sub-task whole: at full speed it throws the liquid out of the bottle on the way (chosen
-/// among 1, 0.5 and 0.35 on seeds 1000–2009; README, arm rollouts).
+/// among 1, 0.5 and 0.35 on seeds 1000–2009; docs/mapper.md, arm rollouts).
 const SUBTASK_POUR_SPEED: f64 = 0.35;
 
 /// `virl pipeline`.
@@ -816,7 +816,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     for (c, t, j, d) in paper_rows(task) {
         r += &format!("| {c} | {t:.2} | {j:.0} | {d:.2} |\n");
     }
-    r += "\nIn the first two tables of this section the baselines plan every 100 ms towards the next target and take the straight joint motion when it is free; see the README (arm rollouts) for what that means for the comparison.\n\n";
+    r += "\nIn the first two tables of this section the baselines plan every 100 ms towards the next target and take the straight joint motion when it is free; see the virl documentation (docs/mapper.md, arm rollouts) for what that means for the comparison.\n\n";
     r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), MAP-BIRL's (`birl/`), AIRL's generator and discriminator (`airl/`, with its curves `returns.png`, `validation_lba.png`, `discriminator.png`), the FK network (`fk/`, with its loss curve `fk_loss.png`).
 - `figures/`: the joint angles over time of each controller's first rollout episode, beside the human's arm angles in the same episode (the paper's trajectory figure); `infill_sweep/`: the in-fill sweep (`sweep.png`, `sweep.json`).\n- `recordings/`: the first rollout episode of each controller (`expert-<controller>.rrd`, `policy-<controller>.rrd`) and the human demonstrating that episode (`expert-human.rrd`: the skeleton, the keypoints the camera saw and missed, the scene); open one with `rerun FILE`, or all together, `rerun recordings/*.rrd`, to play them side by side in one recording (the human 2 m before the first controller, the controllers 2 m apart, the cloned policy's row 2.5 m behind the expert's, the joint angles of all in one plot; align on the `sim_time` timeline).\n- `stages/`: each stage's commands and reports.\n";
     r
