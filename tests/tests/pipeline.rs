@@ -77,6 +77,15 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
     assert!(whole["objects_total"].as_u64().unwrap() > 0, "{whole}");
     assert_eq!(whole["objects_right"], whole["objects_total"], "{whole}");
     assert!(report_has(&out, "rrt per sub-task"));
+    // The human's own pace on the same seeds: it deals with every onion, in less time per onion
+    // than the arms, which lag its hand.
+    let human = &m["human"];
+    assert_eq!(human["objects"], m["controllers"]["mapper"]["objects_total"], "{human}");
+    let pace = human["time_s"]["mean"].as_f64().unwrap();
+    for c in ["mapper", "rrt", "dls"] {
+        assert!(pace > 0.0 && pace < m["controllers"][c]["time_s"]["mean"].as_f64().unwrap(), "{c}: {human}");
+    }
+    assert!(report_has(&out, "The human's own pace"));
     let lba = &m["lba"]["new_seeds"];
     assert!(lba["lba"].as_f64().unwrap() > lba["majority_lba"].as_f64().unwrap(), "{lba}");
     // The paper's baseline learner beside it (measured: MAP-BIRL 59.7 %, majority 30.5 %).

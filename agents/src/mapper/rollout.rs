@@ -79,10 +79,26 @@ pub struct ControllerMetrics {
     pub liquid_right_fraction: Option<f64>,
     /// Episodes.
     pub episodes: usize,
+    /// The human expert's own pace on the same seeds, in hand mode. Not in the controller's
+    /// JSON (the same for every controller; `virl rollout --json` gives it once, as `human`).
+    #[serde(skip)]
+    pub human: HumanPace,
     /// The first episode's joint angles at every control step: (time s, joints rad). Not in the
     /// JSON report (`virl rollout --plot` draws it).
     #[serde(skip)]
     pub first_episode: Vec<(f64, Vec<f64>)>,
+}
+
+/// The simulated human doing the task itself (hand mode, the same seeds and segmentation as the
+/// arms): what the arms' time and path per object compare with.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct HumanPace {
+    /// Time per object, s.
+    pub time_s: MeanStd,
+    /// Hand path length per object, m.
+    pub displacement_m: MeanStd,
+    /// Objects the human dealt with, over all episodes.
+    pub objects: usize,
 }
 
 /// The tool path of each object dealt with in an episode of `env` with the expert acting: the
@@ -196,8 +212,13 @@ pub fn rollout_with(
     let (mut objects, mut total, mut right, mut successes) = (0usize, 0usize, 0usize, 0usize);
     let mut liquid = vec![];
     let mut first = Vec::new();
+    let (mut human_times, mut human_paths) = (vec![], vec![]);
     for e in 0..episodes {
         let human = object_paths(&mut hand, seed + e as u64)?;
+        for h in &human {
+            human_times.push((h.len() - 1) as f64 * dt);
+            human_paths.push(h.windows(2).map(|w| distance(&w[0], &w[1])).sum());
+        }
         let (mut obs, _) = env.reset(Some(seed + e as u64))?;
         let mut previous = [0.0; 3];
         let mut recorder = match record {
@@ -327,6 +348,11 @@ pub fn rollout_with(
         success_rate: successes as f64 / episodes as f64,
         liquid_right_fraction: (!liquid.is_empty()).then(|| liquid.iter().sum::<f64>() / liquid.len() as f64),
         episodes,
+        human: HumanPace {
+            time_s: MeanStd::of(&human_times),
+            displacement_m: MeanStd::of(&human_paths),
+            objects: human_times.len(),
+        },
         first_episode: first,
     })
 }

@@ -541,8 +541,10 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
             .collect()
     };
     let mut out = serde_json::Map::new();
+    let mut human = None;
     for result in results {
         let (name, record, m) = result?;
+        human.get_or_insert(m.human);
         if let Some(r) = &record {
             recordings.push(r.display().to_string());
         }
@@ -602,7 +604,7 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
         virl_agents::plot::panels(&tmp, &charts, "time (s)", "joint angle (°)", 640)?;
         std::fs::rename(&tmp, p).map_err(|e| anyhow::anyhow!("--plot: {}: {e}", p.display()))?;
     }
-    let value = json!({"task": kind.name(), "plot": args.plot.as_ref().map(|p| p.display().to_string()), "policy": args.policy.as_ref().map_or("expert".to_string(), |p| p.display().to_string()), "episodes": args.episodes, "seed": args.seed, "arm_settle": args.arm_settle, "controllers": out, "recordings": recordings});
+    let value = json!({"task": kind.name(), "plot": args.plot.as_ref().map(|p| p.display().to_string()), "policy": args.policy.as_ref().map_or("expert".to_string(), |p| p.display().to_string()), "episodes": args.episodes, "seed": args.seed, "arm_settle": args.arm_settle, "controllers": out, "human": human, "recordings": recordings});
     Ok(Report::new(value, |v: &Value| {
         let mut s = format!(
             "{} in arm mode, {} acting, {} episodes from seed {}:\n",
@@ -638,6 +640,13 @@ pub fn rollout_cmd(args: RolloutArgs) -> Result<Report> {
                         .map_or(String::new(), |l| format!(", liquid right {:.0} %", 100.0 * l))
                 );
             }
+        }
+        let h = &v["human"];
+        if let (Some(t), Some(d)) = (h["time_s"]["mean"].as_f64(), h["displacement_m"]["mean"].as_f64()) {
+            s += &format!(
+                "  the human, in hand mode on the same seeds, per object: time {t:.2} s, hand path {d:.2} m; {} objects dealt with\n",
+                h["objects"]
+            );
         }
         if let Some(rs) = v["recordings"].as_array() {
             for r in rs.iter().filter_map(|r| r.as_str()) {

@@ -449,6 +449,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         "controllers": rollouts[0]["controllers"],
         "policy_controllers": rollouts[1]["controllers"],
         "subtask_controllers": rollouts[2]["controllers"],
+        "human": rollouts[0]["human"],
         "lba": lba,
         "infill": infill[0],
         "infill_sweep": sweep[0],
@@ -791,6 +792,15 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
         if !m["demos"]["train_fast_belt"].is_null() { 5 } else { 6 }
     );
     r += &rollout_table(&m["controllers"]);
+    let h = &m["human"];
+    if let (Some(t), Some(d)) = (h["time_s"]["mean"].as_f64(), h["displacement_m"]["mean"].as_f64()) {
+        r += &format!(
+            "\nThe human's own pace, doing the task in hand mode on the same seeds: {t:.2} ± {:.2} s and a hand path of {d:.2} ± {:.2} m per object ({} objects).\n",
+            h["time_s"]["std"].as_f64().unwrap_or(f64::NAN),
+            h["displacement_m"]["std"].as_f64().unwrap_or(f64::NAN),
+            h["objects"]
+        );
+    }
     r += "\nJoint angles of the first episode, per controller, beside the human's arm angles: `figures/joints_expert.png`.\n\n![joint angles](figures/joints_expert.png)\n\nThe cloned policy's actions";
     if task == "onion" {
         r += &format!(
