@@ -6,8 +6,12 @@
 //! joint and by phase, and the tool's path and the joints' motion by phase (the 100 ms
 //! samples the rollout metrics use).
 //!
-//! `cargo run --release -p virl-agents --example arm_probe -- FK_DIR` (a Sawyer FK network,
-//! `virl train fk`).
+//! With `open`, instead: the mapper's and the DLS IK's commands along the human's own hand path
+//! (hand mode), each from the last command as if the arm had followed it, and how often the path
+//! itself asks a joint for more than its velocity limit.
+//!
+//! `cargo run --release -p virl-agents --example arm_probe -- FK_DIR [open]` (a Sawyer FK
+//! network, `virl train fk`).
 
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
@@ -67,8 +71,82 @@ impl virl_env::ArmController for Watch {
     }
 }
 
+/// Each controller's commands along the human's own hand path (hand mode, the same seeds), each
+/// from the last command as if the arm had followed it: how often the path itself asks a joint
+/// for more than its velocity limit in a control step, whatever the arm's lag.
+fn open_loop(fk_dir: &str) -> Result<(), Box<dyn std::error::Error>> {
+    let device = virl_agents::nn::device(0);
+    let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
+    let config = TaskConfig { early_termination: true, ..TaskConfig::default() };
+    let dt = config.control_period;
+    // The arm's frame, link and home, from an arm-mode scene.
+    let mut arm_env = TaskEnv::new(spec.clone(), virl_scenes::EffectorMode::Arm, config.clone())?;
+    arm_env.reset(Some(1000))?;
+    let scene = arm_env.scene().ok_or("no scene")?;
+    let arm = scene.arm().ok_or("no arm")?;
+    let (robot, world_from_root) = (arm.robot.clone(), arm.world_from_root);
+    let tcp_link = robot.link_index(arm.which.tcp_link())?;
+    let home = scene.arm_joints().ok_or("no arm")?;
+    for name in ["mapper", "dls"] {
+        let mut c: Box<dyn virl_env::ArmController + Send> = if name == "mapper" {
+            let fk = virl_agents::mapper::fk::FkModel::load(std::path::Path::new(fk_dir), &device)?;
+            Box::new(virl_agents::mapper::controller::MapperController::new(fk, None))
+        } else {
+            Box::new(virl_env::DlsIkController::default())
+        };
+        let mut hand = TaskEnv::new(spec.clone(), virl_scenes::EffectorMode::Hand, config.clone())?;
+        let (mut commands, mut over) = (0usize, 0usize);
+        let mut per_joint = BTreeMap::<String, usize>::new();
+        let mut motion = 0.0;
+        for e in 0..10u64 {
+            hand.reset(Some(1000 + e))?;
+            c.reset();
+            let mut expert = virl_env::expert::HumanExpert::new(virl_env::expert::subjects()[0].clone());
+            let mut q = home.clone();
+            loop {
+                let (a, _) = expert.act(&hand);
+                let step = hand.step(&a)?;
+                let position = hand.scene().ok_or("no scene")?.tcp_pose().translation.vector;
+                let target = virl_env::controller::TcpTarget {
+                    position,
+                    orientation: virl_robots::Orientation::Axis {
+                        local: nalgebra::Vector3::z(),
+                        world: -nalgebra::Vector3::z(),
+                    },
+                    last_joint_offset: 0.0,
+                };
+                let cmd = c.joint_command(&robot, tcp_link, &world_from_root, &q, &target)?;
+                commands += 1;
+                let mut beyond = false;
+                for j in robot.joints() {
+                    if let (Some(d), Some(l)) = (j.dof_index, j.limits.as_ref())
+                        && (cmd[d] - q[d]).abs() > l.velocity * dt
+                    {
+                        *per_joint.entry(j.name.clone()).or_default() += 1;
+                        beyond = true;
+                    }
+                }
+                over += usize::from(beyond);
+                motion += cmd.iter().zip(&q).map(|(a, b)| (a - b).abs().to_degrees()).sum::<f64>();
+                q = cmd;
+                if step.terminated || step.truncated {
+                    break;
+                }
+            }
+        }
+        println!(
+            "{name}, along the human's own path: commands beyond a step's velocity limit {over} of {commands} ({:.1} %), by joint {per_joint:?}; joint motion {motion:.0} deg",
+            100.0 * over as f64 / commands.max(1) as f64
+        );
+    }
+    Ok(())
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let fk_dir = std::env::args().nth(1).ok_or("usage: arm_probe FK_DIR")?;
+    let fk_dir = std::env::args().nth(1).ok_or("usage: arm_probe FK_DIR [open]")?;
+    if std::env::args().nth(2).as_deref() == Some("open") {
+        return open_loop(&fk_dir);
+    }
     let device = virl_agents::nn::device(0);
     let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
     for name in ["mapper", "dls", "rrt"] {
