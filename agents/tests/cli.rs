@@ -692,3 +692,33 @@ fn the_mapper_networks_train_from_the_command_line_and_the_ik_reaches_its_target
     let yaw = h["angles_deg"]["hip_yaw"].as_array().unwrap();
     assert!(yaw.iter().all(|a| a.as_f64().unwrap().abs() <= 90.0), "{h}");
 }
+
+#[test]
+fn demos_reproduce_checks_a_folder_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demos");
+    let o = out.to_str().unwrap();
+    json(&["demos", "--task", "pour", "--episodes", "1", "--seed", "3", "--out", o, "--json"]);
+    let v = json(&["demos", "--reproduce", o, "--json"]);
+    assert_eq!((v["episodes"].as_u64(), v["reproduced"].as_u64()), (Some(1), Some(1)), "{v}");
+    assert_eq!(v["differences"], serde_json::json!([]));
+    // The file says another seed than the one it was recorded with (the hashes made to agree, so
+    // the folder validates): it does not reproduce, the exit status says so, the field is named.
+    let file = out.join("episode_0000.json");
+    let mut demo = virl_env::demos::read_demo(&file).unwrap();
+    demo.seed = 4;
+    let demo = demo.seal();
+    virl_env::demos::write_json_atomic(&file, &demo, virl_env::fsio::Existing::Replace).unwrap();
+    let index = out.join("index.json");
+    let mut ix: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&index).unwrap()).unwrap();
+    ix["episodes"][0]["hash"] = serde_json::Value::String(demo.hash.clone());
+    std::fs::write(&index, serde_json::to_string(&ix).unwrap()).unwrap();
+    json(&["demos", "--validate", o, "--json"]);
+    let (code, stdout, err) = virl(&["demos", "--reproduce", o, "--json"]);
+    assert_ne!(code, 0, "{stdout}");
+    assert!(err.contains("do not reproduce") && err.contains("episode_0000.json"), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["reproduced"], 0);
+    assert!(v["differences"][0]["field"].as_str().is_some_and(|f| !f.is_empty()), "{v}");
+    fails(&["demos", "--reproduce", dir.path().join("none").to_str().unwrap()], &["no such demonstration folder"]);
+}

@@ -266,3 +266,41 @@ fn the_index_is_checked() {
         assert!(e.contains("index.json") && e.contains("episodes[") && e.contains(want), "{e}");
     }
 }
+
+#[test]
+fn a_folder_reproduces_bit_for_bit_and_a_difference_is_named() {
+    use virl_env::demos::reproduce_dir;
+    let dir = tempfile::tempdir().unwrap();
+    // A scene key off its default, so the spec is read back from the files too.
+    let sp = spec(SceneKind::Onion, &["conveyor.speed=0.06"]);
+    let noise = NoiseModel::default();
+    write_demos(&sp, &subjects()[1], 40, 2, dir.path(), &noise, Existing::Refuse, |_| {}, |_, _| Ok(())).unwrap();
+    let mut told = Vec::new();
+    let r = reproduce_dir(dir.path(), |done, total| told.push((done, total))).unwrap();
+    assert_eq!((r.episodes, r.reproduced), (2, 2), "{r:?}");
+    assert!(r.exact() && r.skipped.is_empty(), "{r:?}");
+    assert_eq!(told.last(), Some(&(2, 2)));
+
+    // An episode whose recorded hand is off by a micrometre at one step, resealed so that the
+    // folder still validates: it no longer reproduces, and the step and field are named.
+    let file = dir.path().join("episode_0001.json");
+    let mut d = read_demo(&file).unwrap();
+    let k = d.steps.iter().position(|s| s.s.ee.is_some()).unwrap();
+    d.steps[k].s.ee.as_mut().unwrap()[0] += 1e-6;
+    let d = d.seal();
+    write_json_atomic(&file, &d, Existing::Replace).unwrap();
+    let index_path = dir.path().join("index.json");
+    let mut index: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&index_path).unwrap()).unwrap();
+    index["episodes"][1]["hash"] = serde_json::Value::String(d.hash.clone());
+    std::fs::write(&index_path, serde_json::to_string(&index).unwrap()).unwrap();
+    validate_dir(dir.path()).unwrap();
+    let r = reproduce_dir(dir.path(), |_, _| {}).unwrap();
+    assert_eq!(r.reproduced, 1, "{r:?}");
+    assert!(!r.exact());
+    let diff = &r.differences[0];
+    assert!(diff.file.ends_with("episode_0001.json"), "{diff:?}");
+    assert_eq!(diff.step, Some(k));
+    assert_eq!(diff.field, format!("steps[{k}].s.ee[0]"));
+    let (recorded, now) = (diff.recorded.as_f64().unwrap(), diff.now.as_f64().unwrap());
+    assert!((recorded - now - 1e-6).abs() < 1e-12, "{diff:?}");
+}

@@ -353,6 +353,8 @@ fn validate_cases(dir: &Path) -> Vec<Case> {
         std::fs::write(f.join("episode_0000.json"), e.to_string()).unwrap();
         std::fs::copy(d.join("episode_0001.json"), f.join("episode_0001.json")).unwrap();
         v.push(case(&["demos", "--validate", f.to_str().unwrap()], needles));
+        // Reproducing a folder validates it first: the same errors.
+        v.push(case(&["demos", "--reproduce", f.to_str().unwrap()], needles));
     };
     let none = |_: &mut serde_json::Value| {};
     variant(0, &|i| i["episodes"][1] = i["episodes"][0].clone(), &none, &["index.json", "listed twice"]);

@@ -21,6 +21,7 @@
 
 mod import;
 mod record;
+mod reproduce;
 
 use std::path::{Path, PathBuf};
 
@@ -30,6 +31,7 @@ use virl_scenes::SceneSpec;
 
 pub use import::{ImportedFrame, ImportedObject, ImportedPoint, ImportedRecording, import_recording, import_to_dir};
 pub use record::{Frame, Observer, StepView, record_episode, record_episode_with};
+pub use reproduce::{Difference, Reproduction, Skipped, reproduce_dir};
 
 use crate::expert::{ExpertPhase, Subject};
 use crate::fsio::{Existing, StagedDir, read_text, write_atomic};

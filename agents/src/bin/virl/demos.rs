@@ -14,7 +14,7 @@ use crate::args::{OutputArgs, SceneSettings, Task, progress_bar};
 #[derive(Args, Debug)]
 pub struct DemosArgs {
     /// The task.
-    #[arg(long, value_enum, required_unless_present_any = ["validate", "import"])]
+    #[arg(long, value_enum, required_unless_present_any = ["validate", "import", "reproduce"])]
     task: Option<Task>,
     /// Number of episodes (1 ..= 10000).
     #[arg(long, default_value_t = 10, allow_hyphen_values = true)]
@@ -23,7 +23,7 @@ pub struct DemosArgs {
     #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
     seed: u64,
     /// Output folder.
-    #[arg(long, required_unless_present = "validate")]
+    #[arg(long, required_unless_present_any = ["validate", "reproduce"])]
     out: Option<PathBuf>,
     #[command(flatten)]
     settings: SceneSettings,
@@ -33,6 +33,11 @@ pub struct DemosArgs {
     /// Validate the demonstration folder DIR instead of recording.
     #[arg(long, value_name = "DIR")]
     validate: Option<PathBuf>,
+    /// Record every simulated episode of the folder DIR again, from what its files say, and
+    /// compare it with its file bit for bit; the first difference is named (file, step, field,
+    /// both values) and the exit status is non-zero.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["validate", "import", "record"])]
+    reproduce: Option<PathBuf>,
     /// Also write a Rerun recording of each episode (episode_NNNN.rrd).
     #[arg(long)]
     record: bool,
@@ -45,8 +50,11 @@ pub struct DemosArgs {
 
 /// Records, validates or imports demonstrations.
 pub fn demos(args: DemosArgs) -> Result<Report> {
-    let DemosArgs { task, episodes, seed, out, settings, subject, validate, record, import, output } = args;
+    let DemosArgs { task, episodes, seed, out, settings, subject, validate, reproduce, record, import, output } = args;
     let existing = output.existing();
+    if let Some(dir) = reproduce {
+        return reproduce_folder(&dir);
+    }
     if let Some(file) = import {
         let Some(out) = out else { bail!("--import needs --out DIR") };
         let summary = demos::import_to_dir(&file, &out, existing)?;
@@ -107,4 +115,44 @@ pub fn demos(args: DemosArgs) -> Result<Report> {
             100.0 * summary.low_confidence_fraction
         )
     }))
+}
+
+/// `virl demos --reproduce DIR`.
+fn reproduce_folder(dir: &std::path::Path) -> Result<Report> {
+    let pb = progress_bar(0, "reproduce");
+    let r = demos::reproduce_dir(dir, |done, total| {
+        pb.set_length(total as u64);
+        pb.set_position(done as u64);
+    })?;
+    pb.finish_and_clear();
+    let failure = r.differences.first().map(|d| {
+        format!(
+            "{} of {} episodes of {} do not reproduce; the first: {}, field `{}`",
+            r.differences.len(),
+            r.episodes - r.skipped.len(),
+            r.folder,
+            d.file,
+            d.field
+        )
+    });
+    let text = {
+        let mut t = format!(
+            "{}: {} of {} episodes recorded again bit for bit",
+            r.folder,
+            r.reproduced,
+            r.episodes - r.skipped.len()
+        );
+        if !r.skipped.is_empty() {
+            t += &format!(" ({} skipped: {})", r.skipped.len(), r.skipped[0].reason);
+        }
+        for d in &r.differences {
+            t += &format!("\n  {} differs at `{}`: recorded {}, now {}", d.file, d.field, d.recorded, d.now);
+        }
+        t
+    };
+    let report = Report::new(serde_json::to_value(&r)?, |_| text);
+    Ok(match failure {
+        Some(why) => report.failed(why),
+        None => report,
+    })
 }
