@@ -469,6 +469,18 @@ fn perceived_obs(kind: SceneKind, s: &virl_env::demos::PerceivedState, ee: [f64;
     .to_vec()
 }
 
+/// Records every simulated episode of a demonstration folder again and compares it with its
+/// file, bit for bit (`virl_env::demos::reproduce_dir`, as `virl demos --reproduce`): the
+/// report as JSON text (`episodes`, `reproduced`, `differences`, `skipped`).
+#[pyfunction]
+fn reproduce_demos(py: Python<'_>, dir: std::path::PathBuf) -> PyResult<String> {
+    py.detach(|| {
+        let r = virl_env::demos::reproduce_dir(&dir, |_, _| {}).map_err(|e| e.to_string())?;
+        serde_json::to_string(&r).map_err(|e| e.to_string())
+    })
+    .map_err(pyo3::exceptions::PyValueError::new_err)
+}
+
 /// Reads and validates a demonstration folder and returns its perceived (state, action)
 /// trajectories in the environment's observation layout: `(task, ee_offset, [(file, start,
 /// obs (n + 1, 12), acts (n, 3))])`. A trajectory is a run of steps that each have a perceived
@@ -545,6 +557,7 @@ fn _virl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyVecEnv>()?;
     m.add_function(wrap_pyfunction!(bench_rust_steps, m)?)?;
     m.add_function(wrap_pyfunction!(load_demos, m)?)?;
+    m.add_function(wrap_pyfunction!(reproduce_demos, m)?)?;
     m.add_function(wrap_pyfunction!(bench_rust_vector_steps, m)?)?;
     m.add("TASKS", TASKS)?;
     Ok(())

@@ -54,3 +54,10 @@ def test_a_damaged_folder_is_an_error_naming_the_file(onion_demos, tmp_path):
         virl.demos.load(bad)
     with pytest.raises(ValueError, match="index.json"):
         virl.demos.load(tmp_path / "missing")
+
+
+def test_a_recorded_folder_reproduces_bit_for_bit(onion_demos, tmp_path):
+    r = virl.demos.reproduce(onion_demos)
+    assert (r["episodes"], r["reproduced"], r["differences"], r["skipped"]) == (2, 2, [], [])
+    with pytest.raises(ValueError, match="index.json"):
+        virl.demos.reproduce(tmp_path / "missing")

@@ -12,6 +12,7 @@ bottle's liquid). Actions are the perceived end effector's change to the next st
 
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass
 
@@ -43,3 +44,11 @@ def to_imitation(folder: str | os.PathLike, calibrate: bool = True):
 
     _, _, trajectories = load(folder, calibrate)
     return [types.Trajectory(obs=t.obs, acts=t.acts, infos=None, terminal=False) for t in trajectories]
+
+
+def reproduce(folder: str | os.PathLike) -> dict:
+    """Records every simulated episode of the folder again and compares it with its file, bit
+    for bit (as `virl demos --reproduce`): `{"episodes", "reproduced", "differences": [{"file",
+    "step", "field", "recorded", "now"}], "skipped": [{"file", "reason"}]}`. An invalid folder
+    raises `ValueError` naming the file and field."""
+    return json.loads(_virl.reproduce_demos(os.fspath(folder)))
