@@ -7,6 +7,7 @@ scores a policy (27 classes, 5 mm dead band per axis, against each step's `a_sta
 simulated; numpy only.
 
     python python/examples/perception_inverse.py TRAIN_FILLED TEST_FILLED [TEST_FILLED …] [--absolute]
+        [--write-labels FOLDER OUT.json]
 
 Trained on a folder of the learner watching itself (`cargo run --release -p virl-agents --example
 self_observed`, then `virl infill apply`), `a_star` is the learner's own command and the model is
@@ -14,6 +15,10 @@ something a learner from video can have. Trained on the demonstrations themselve
 `a_star`, the demonstrator's true actions: an upper bound on what the windows hold, not a method.
 `--absolute` adds the end effector's own position and the perceived grip (the model can then also
 learn what the actor tends to do where, which does not carry over from one actor to another).
+`--write-labels FOLDER OUT.json` writes the trained model's action at every step of FOLDER's
+episodes that has a perceived end effector (null elsewhere), keyed `"<subject>/<seed>"`: the
+`labels` file of `virl train bc` (`{"labels": "OUT.json"}`), which then learns those actions
+instead of the perceived ones.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from __future__ import annotations
 import argparse
 import glob
 import json
+import os
 
 import numpy as np
 
@@ -33,27 +39,35 @@ def action_class(a):
     return c[..., 0] * 9 + c[..., 1] * 3 + c[..., 2]
 
 
+def features(steps, absolute: bool):
+    """Per step with a perceived end effector: (step, the model's input)."""
+    n = len(steps)
+    nan3 = [np.nan] * 3
+    ee = np.array([s["s"]["ee"] if s["s"]["ee"] is not None else nan3 for s in steps])
+    kp = np.array([[k if k is not None else nan3 for k in s["keypoints_3d"]] for s in steps])
+    for t, s in enumerate(steps):
+        if s["s"]["ee"] is None:
+            continue
+        x = []
+        for o in range(-WINDOW, WINDOW + 2):
+            x.extend(np.nan_to_num(ee[min(max(t + o, 0), n - 1)] - ee[t]))
+        for o in (0, 1):
+            for j in (3, 4, 5):  # wrist, index, thumb
+                x.extend(np.nan_to_num(kp[min(t + o, n - 1), j] - ee[t]))
+        if absolute:
+            x.extend(ee[t])
+            x.append(1.0 if s["s"].get("held") else 0.0)
+        yield t, x
+
+
 def load(folder: str, absolute: bool):
     xs, ys, raw = [], [], []
     for f in sorted(glob.glob(folder + "/episode_*.json")):
         steps = json.load(open(f))["steps"]
-        n = len(steps)
-        nan3 = [np.nan] * 3
-        ee = np.array([s["s"]["ee"] if s["s"]["ee"] is not None else nan3 for s in steps])
-        kp = np.array([[k if k is not None else nan3 for k in s["keypoints_3d"]] for s in steps])
-        for t, s in enumerate(steps):
-            if s["a_star"] is None or s["s"]["ee"] is None or s["a"] is None:
+        for t, x in features(steps, absolute):
+            s = steps[t]
+            if s["a_star"] is None or s["a"] is None:
                 continue
-            x = []
-            for o in range(-WINDOW, WINDOW + 2):
-                v = ee[min(max(t + o, 0), n - 1)] - ee[t]
-                x.extend(np.nan_to_num(v))
-            for o in (0, 1):
-                for j in (3, 4, 5):  # wrist, index, thumb
-                    x.extend(np.nan_to_num(kp[min(t + o, n - 1), j] - ee[t]))
-            if absolute:
-                x.extend(ee[t])
-                x.append(1.0 if s["s"].get("held") else 0.0)
             xs.append(x)
             ys.append(s["a_star"])
             raw.append(s["a"])
@@ -100,6 +114,7 @@ def main():
     ap.add_argument("--absolute", action="store_true")
     ap.add_argument("--epochs", type=int, default=40)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--write-labels", nargs=2, metavar=("FOLDER", "OUT"))
     args = ap.parse_args()
     x, y, _ = load(args.train, args.absolute)
     mu, sd = x.mean(0), x.std(0) + 1e-9
@@ -120,6 +135,23 @@ def main():
                 p = net.forward((tx - mu) / sd)[-1] / 100
                 scores.append(f"{np.mean(action_class(p) == action_class(ty)):.1%}")
             print(f"epoch {epoch}: the model's actions agree with a_star in " + ", ".join(scores))
+    if args.write_labels:
+        folder, out = args.write_labels
+        labels = {}
+        for f in sorted(glob.glob(folder + "/episode_*.json")):
+            d = json.load(open(f))
+            rows = list(features(d["steps"], args.absolute))
+            actions = [None] * len(d["steps"])
+            if rows:
+                p = net.forward((np.array([x for _, x in rows]) - mu) / sd)[-1] / 100
+                for (t, _), a in zip(rows, p):
+                    actions[t] = [float(v) for v in a]
+            labels[f"{d['subject']}/{d['seed']}"] = actions
+        tmp = out + ".tmp"
+        with open(tmp, "w") as fh:
+            json.dump(labels, fh)
+        os.replace(tmp, out)
+        print(f"labels for {len(labels)} episodes of {folder}: {out}")
 
 
 if __name__ == "__main__":

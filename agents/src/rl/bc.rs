@@ -468,13 +468,17 @@ impl Pairs {
         good: Option<&virl_scenes::RegionBox>,
         ee_offset: [f64; 3],
         smoothing: Smoothing,
+        labels: Option<&[Option<[f64; 3]>]>,
     ) {
         let (tray, true_tray) = episode_tray(d, good);
         let fill = perceived_fill(d);
         let (mut prev, mut prev_true) = ([0.0; 3], [0.0; 3]);
         let Series { ees, objects, targets } = Series::of(d, smoothing, ee_offset);
         for (f, s) in d.steps.iter().enumerate() {
-            let (a, input_step) = (step(&targets, f), step(&ees, f));
+            let (mut a, input_step) = (step(&targets, f), step(&ees, f));
+            if let (Some(_), Some(Some(l))) = (a, labels.and_then(|l| l.get(f))) {
+                a = Some(*l);
+            }
             if let (Some(ee), Some(a)) = (ees[f], a) {
                 self.states.push(perceived_features(ee, objects[f], label_code(s)));
                 self.held.push(f64::from(u8::from(s.s.held == Some(true))));
@@ -597,6 +601,41 @@ pub fn read_folder(dir: &Path) -> Result<(Vec<std::path::PathBuf>, Vec<Demonstra
 
 /// [`load_pairs`] of episodes already read.
 pub fn pairs_of(demos: &[Demonstration], ee_offset: [f64; 3], smoothing: Smoothing) -> Vec<Pairs> {
+    pairs_with(demos, ee_offset, smoothing, |_| None)
+}
+
+/// [`pairs_of`] learning the actions of a labels file ([`BcConfig::labels`]) instead of the
+/// perceived ones; an episode the file has no labels for, or labels of another length, is an
+/// error naming the file and the key.
+pub fn pairs_labelled(
+    demos: &[Demonstration],
+    ee_offset: [f64; 3],
+    smoothing: Smoothing,
+    labels: &StepLabels,
+) -> Result<Vec<Pairs>> {
+    let (file, labels) = (&labels.file, &labels.labels);
+    for d in demos {
+        let key = labels_key(d);
+        match labels.get(&key) {
+            None => return Err(Error::invalid(file, format!("no labels for episode \"{key}\""))),
+            Some(l) if l.len() != d.steps.len() => {
+                return Err(Error::invalid(
+                    file,
+                    format!("\"{key}\": {} labels for an episode of {} steps", l.len(), d.steps.len()),
+                ));
+            }
+            Some(_) => {}
+        }
+    }
+    Ok(pairs_with(demos, ee_offset, smoothing, |d| labels.get(&labels_key(d)).map(Vec::as_slice)))
+}
+
+fn pairs_with<'a>(
+    demos: &'a [Demonstration],
+    ee_offset: [f64; 3],
+    smoothing: Smoothing,
+    labels: impl Fn(&'a Demonstration) -> Option<&'a [Option<[f64; 3]>]>,
+) -> Vec<Pairs> {
     // One scene built per distinct task and settings, for its tray.
     let mut trays = std::collections::BTreeMap::new();
     demos
@@ -605,10 +644,49 @@ pub fn pairs_of(demos: &[Demonstration], ee_offset: [f64; 3], smoothing: Smoothi
             let key = (d.task.clone(), d.spec.iter().map(|(k, v)| (k.clone(), v.to_bits())).collect::<Vec<_>>());
             let good = *trays.entry(key).or_insert_with(|| good_tray(d));
             let mut p = Pairs::default();
-            p.extend(d, good.as_ref(), ee_offset, smoothing);
+            p.extend(d, good.as_ref(), ee_offset, smoothing, labels(d));
             p
         })
         .collect()
+}
+
+/// Actions to learn instead of the perceived ones ([`BcConfig::labels`]), read from `file`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepLabels {
+    /// The file, for errors.
+    pub file: String,
+    /// Per episode (`"<subject>/<seed>"`), one action or null per step.
+    pub labels: std::collections::BTreeMap<String, Vec<Option<[f64; 3]>>>,
+}
+
+/// An episode's key in a labels file.
+pub fn labels_key(d: &Demonstration) -> String {
+    format!("{}/{}", d.subject, d.seed)
+}
+
+/// Reads a labels file ([`BcConfig::labels`]): a JSON object of episodes, each an array of
+/// actions (three finite numbers, m, each within 1 m: a step of 100 ms) or nulls. Errors name
+/// the file and the episode.
+pub fn read_labels(path: &Path) -> Result<StepLabels> {
+    let file = path.display().to_string();
+    let text = virl_env::fsio::read_text(path, 256 << 20)?;
+    let labels: std::collections::BTreeMap<String, Vec<Option<[f64; 3]>>> =
+        serde_json::from_str(&text).map_err(|e| {
+            Error::invalid(
+                &file,
+                format!("not a labels file ({{\"<subject>/<seed>\": [[dx, dy, dz] or null, …]}}): {e}"),
+            )
+        })?;
+    for (key, l) in &labels {
+        if let Some((k, a)) = l
+            .iter()
+            .enumerate()
+            .find_map(|(k, a)| a.filter(|a| a.iter().any(|v| !v.is_finite() || v.abs() > 1.0)).map(|a| (k, a)))
+        {
+            return Err(Error::invalid(&file, format!("\"{key}\" step {k}: {a:?} is not an action within 1 m")));
+        }
+    }
+    Ok(StepLabels { file, labels })
 }
 
 /// The perceived hand (the mean of the index and thumb tips) is not the grasp point the
@@ -721,6 +799,12 @@ pub struct BcConfig {
     /// the default). A policy acting in closed loop leaves the demonstrations' states; this
     /// shows it the way back.
     pub corrective_noise: f64,
+    /// A file of actions to learn instead of the perceived ones ([`read_labels`]; null: the
+    /// perceived end effector's steps, the default): per episode, keyed `"<subject>/<seed>"`,
+    /// one action (m) or null per step; a step with an action learns it, a step with null its
+    /// perceived action. E.g. an inverse model of perception's estimates
+    /// (`python/examples/perception_inverse.py --write-labels`).
+    pub labels: Option<String>,
 }
 
 impl BcConfig {
@@ -810,6 +894,7 @@ impl Default for BcConfig {
             ensemble: 1,
             ensemble_vote: EnsembleVote::Mean,
             corrective_noise: 0.0,
+            labels: None,
         }
     }
 }
@@ -1519,5 +1604,46 @@ mod tests {
         // Out of range is an error naming the setting.
         let e = BcConfig { corrective_noise: 0.2, ..BcConfig::default() }.validate().unwrap_err().to_string();
         assert!(e.contains("corrective_noise"), "{e}");
+    }
+
+    #[test]
+    fn a_labels_file_replaces_the_perceived_actions_and_a_bad_one_is_named() {
+        let spec = virl_scenes::SceneSpec::defaults(virl_scenes::SceneKind::Onion);
+        let subject = virl_env::expert::subjects()[0].clone();
+        let d = virl_env::demos::record_episode(&spec, &subject, 7, &virl_env::perception::NoiseModel::default(), 60)
+            .unwrap();
+        let demos = vec![d.clone()];
+        let plain = pairs_of(&demos, [0.0; 3], Smoothing::NONE);
+        // Every step labelled (0.001·k, 0, −0.002): the pairs keep their states and learn the labels.
+        let labels: Vec<Option<[f64; 3]>> = (0..d.steps.len()).map(|k| Some([0.001 * k as f64, 0.0, -0.002])).collect();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("labels.json");
+        std::fs::write(&path, serde_json::json!({ labels_key(&d): labels }).to_string()).unwrap();
+        let file = read_labels(&path).unwrap();
+        let learnt = pairs_labelled(&demos, [0.0; 3], Smoothing::NONE, &file).unwrap();
+        assert_eq!(learnt[0].states, plain[0].states);
+        assert_eq!(learnt[0].len(), plain[0].len());
+        assert!(plain[0].actions.iter().all(|a| a[2] != -0.002));
+        assert!(learnt[0].actions.iter().all(|a| a[1] == 0.0 && a[2] == -0.002), "{:?}", &learnt[0].actions[..3]);
+        // The previous action the policy sees stays the perceived one.
+        assert_eq!(learnt[0].prev_actions, plain[0].prev_actions);
+        // Wrong length, another episode, a value out of range, not JSON: errors naming the file.
+        let bad = |text: String| {
+            std::fs::write(&path, text).unwrap();
+            read_labels(&path)
+                .and_then(|f| pairs_labelled(&demos, [0.0; 3], Smoothing::NONE, &f))
+                .unwrap_err()
+                .to_string()
+        };
+        let e = bad(serde_json::json!({ labels_key(&d): &labels[1..] }).to_string());
+        assert!(e.contains("labels.json") && e.contains(&labels_key(&d)) && e.contains("steps"), "{e}");
+        let e = bad(serde_json::json!({ "subject_9/7": labels }).to_string());
+        assert!(e.contains("labels.json") && e.contains("no labels for episode"), "{e}");
+        let mut far = labels.clone();
+        far[3] = Some([2.0, 0.0, 0.0]);
+        let e = bad(serde_json::json!({ labels_key(&d): far }).to_string());
+        assert!(e.contains("labels.json") && e.contains("step 3"), "{e}");
+        let e = bad("[1, 2".into());
+        assert!(e.contains("labels.json") && e.contains("not a labels file"), "{e}");
     }
 }

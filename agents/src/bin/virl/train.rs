@@ -286,8 +286,21 @@ pub fn train(args: TrainArgs) -> Result<Report> {
     }))
 }
 
+/// The pairs cloning learns from: the perceived actions, or those of the settings' labels file.
+fn cloning_pairs(
+    cfg: &virl_agents::rl::bc::BcConfig,
+    demos: &[virl_env::demos::Demonstration],
+    ee_offset: [f64; 3],
+) -> Result<Vec<virl_agents::rl::bc::Pairs>> {
+    use virl_agents::rl::bc::{pairs_labelled, pairs_of, read_labels};
+    Ok(match &cfg.labels {
+        Some(f) => pairs_labelled(demos, ee_offset, cfg.smoothing(), &read_labels(std::path::Path::new(f))?)?,
+        None => pairs_of(demos, ee_offset, cfg.smoothing()),
+    })
+}
+
 fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
-    use virl_agents::rl::bc::{Baselines, BcCheckpoint, BcConfig, BcFile, pairs_of, read_folder, save, train_bc_with};
+    use virl_agents::rl::bc::{Baselines, BcCheckpoint, BcConfig, BcFile, read_folder, save, train_bc_with};
     if let Some(k) = args.threads {
         virl_agents::nn::set_threads(k)?;
     }
@@ -309,7 +322,7 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
         .with_context(|| args.config.as_ref().map_or("the default settings".into(), |p| p.display().to_string()))?;
     let (_, read) = read_folder(demos)?;
     let ee_offset = calibration(cfg.calibrate, cfg.smoothing(), demos, &read)?;
-    let episodes = pairs_of(&read, ee_offset, cfg.smoothing());
+    let episodes = cloning_pairs(&cfg, &read, ee_offset)?;
     let device = virl_agents::nn::device(args.seed);
     let checkpoints = args.out.join("checkpoints");
     let checkpoint = BcCheckpoint { dir: &checkpoints, resume: args.resume };
@@ -437,7 +450,7 @@ fn train_birl(args: TrainArgs, task: TrainTask) -> Result<Report> {
 }
 
 fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
-    use virl_agents::rl::bc::{Baselines, BcFile, pairs_of, read_folder, save};
+    use virl_agents::rl::bc::{Baselines, BcFile, read_folder, save};
     use virl_agents::rl::task_airl::{TaskAirlConfig, train_task_airl};
     let demos =
         args.demos.as_ref().ok_or_else(|| anyhow::anyhow!("--demos: airl on a task needs a demonstration folder"))?;
@@ -458,7 +471,7 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
         .with_context(|| args.config.as_ref().map_or("the default settings".into(), |p| p.display().to_string()))?;
     let (files, read) = read_folder(demos)?;
     let ee_offset = calibration(cfg.bc.calibrate, cfg.bc.smoothing(), demos, &read)?;
-    let episodes = pairs_of(&read, ee_offset, cfg.bc.smoothing());
+    let episodes = cloning_pairs(&cfg.bc, &read, ee_offset)?;
     let spec = scene_of(demos, &files, &read, task)?;
     let device = virl_agents::nn::device(args.seed);
     let checkpoints = args.out.join("checkpoints");
