@@ -6,9 +6,8 @@
 //! perception from (perceived motion → the action that made it).
 //!
 //! With `replay`, instead of a policy the hand follows each episode of a demonstration folder
-//! along its perceived path (calibrated to the grasp point, gaps held, denoised by total
-//! variation with weight LAMBDA m) in that episode's scene: the demonstrator's own motion, seen
-//! again, with the commands that made it known.
+//! along its perceived path in that episode's scene (`virl_agents::rl::replay`, as `virl demos
+//! --replay`): the demonstrator's own motion, seen again, with the commands that made it known.
 //!
 //! `cargo run --release -p virl-agents --example self_observed -- POLICY_DIR OUT_DIR EPISODES SEED NOISE_M [KEY=VALUE,…]`
 //! `cargo run --release -p virl-agents --example self_observed -- replay DEMO_DIR OUT_DIR LAMBDA`
@@ -21,13 +20,12 @@ use rayon::prelude::*;
 use virl_env::demos::{DEMO_HORIZON, Demonstration, Folder, Observer, StepRecord};
 use virl_env::{Env, TaskConfig, TaskEnv};
 
-/// Who acts: a learned policy, or the hand following a path (one position per step).
-enum Actor<'a> {
-    Policy(&'a (dyn virl_agents::rl::bc::StatePolicy + Send + Sync)),
-    Path(Vec<[f64; 3]>),
-}
-
-fn episode(actor: &Actor, spec: &virl_scenes::SceneSpec, seed: u64, noise_m: f64) -> anyhow::Result<Demonstration> {
+fn episode(
+    policy: &(dyn virl_agents::rl::bc::StatePolicy + Send + Sync),
+    spec: &virl_scenes::SceneSpec,
+    seed: u64,
+    noise_m: f64,
+) -> anyhow::Result<Demonstration> {
     let subject = virl_env::expert::subjects()[0].clone();
     let config = TaskConfig { horizon: DEMO_HORIZON, early_termination: true, ..TaskConfig::default() };
     let mut env = TaskEnv::new(spec.clone(), virl_scenes::EffectorMode::Hand, config)?;
@@ -39,19 +37,8 @@ fn episode(actor: &Actor, spec: &virl_scenes::SceneSpec, seed: u64, noise_m: f64
     let mut success = false;
     for _ in 0..DEMO_HORIZON {
         let frame = observer.observe(&env);
-        let mut a = match actor {
-            Actor::Policy(policy) => {
-                let x =
-                    policy.input_from_obs(&env, &obs, &previous).ok_or_else(|| anyhow::anyhow!("not the task's"))?;
-                policy.act(&x)
-            }
-            Actor::Path(path) => {
-                let Some(next) = path.get(steps.len() + 1) else { break };
-                let tcp = env.scene().expect("reset").tcp_pose().translation.vector;
-                let m = env.config().max_step;
-                [0, 1, 2].map(|j| (next[j] - tcp[j]).clamp(-m, m))
-            }
-        };
+        let x = policy.input_from_obs(&env, &obs, &previous).ok_or_else(|| anyhow::anyhow!("not the task's"))?;
+        let mut a = policy.act(&x);
         if noise_m > 0.0 {
             for v in &mut a {
                 // Box–Muller.
@@ -61,11 +48,7 @@ fn episode(actor: &Actor, spec: &virl_scenes::SceneSpec, seed: u64, noise_m: f64
         }
         let s_star = obs.clone();
         let from = env.setpoint();
-        let extras = match actor {
-            Actor::Policy(p) => p.extras(),
-            Actor::Path(_) => virl_agents::rl::bc::Extras::default(),
-        };
-        let (step, next) = virl_agents::rl::bc::step_acting(&mut env, extras, &obs, &a)?;
+        let (step, next) = virl_agents::rl::bc::step_acting(&mut env, policy.extras(), &obs, &a)?;
         let sent = env.setpoint() - from;
         steps.push(StepRecord {
             t: env.scene().expect("reset").time(),
@@ -89,47 +72,19 @@ fn episode(actor: &Actor, spec: &virl_scenes::SceneSpec, seed: u64, noise_m: f64
     Ok(observer.demonstration(&env, &subject, seed, info.episode_seed, Some(success), steps))
 }
 
-/// The hand following each training episode's perceived path, calibrated to the grasp point,
-/// gaps held at the last known position, denoised by total variation (`lambda` m), in that episode's scene.
-fn replay(demos_dir: &str, out: &PathBuf, lambda: f64) -> anyhow::Result<()> {
-    let (_, demos) = virl_agents::rl::bc::read_folder(std::path::Path::new(demos_dir))?;
-    let offset = virl_env::demos::grasp_offset_of(&demos).ok_or_else(|| anyhow::anyhow!("too few held steps"))?;
-    let recorded: Vec<Demonstration> = demos
-        .par_iter()
-        .map(|d| {
-            let kind = virl_scenes::SceneKind::from_name(&d.task)?;
-            let mut spec = virl_scenes::SceneSpec::defaults(kind);
-            for (k, v) in &d.spec {
-                spec.set(k, *v, "the demonstration")?;
-            }
-            let seen: Vec<Option<[f64; 3]>> =
-                d.steps.iter().map(|s| s.s.ee.map(|e| [0, 1, 2].map(|j| e[j] + offset[j]))).collect();
-            let path: Vec<[f64; 3]> = virl_agents::rl::denoise::total_variation_3d(&seen, lambda)
-                .into_iter()
-                .scan(None, |last, p| {
-                    if p.is_some() {
-                        *last = p;
-                    }
-                    Some(*last)
-                })
-                .map(|p| p.unwrap_or([0.0; 3]))
-                .collect();
-            episode(&Actor::Path(path), &spec, d.seed, 0.0)
-        })
-        .collect::<anyhow::Result<_>>()?;
-    let mut folder = Folder::open(out, &demos[0].task, virl_env::fsio::Existing::Replace)?;
-    for d in recorded {
-        folder.add(d)?;
-    }
-    let s = folder.commit()?;
-    println!("{} episodes, {} steps", s.episodes, s.steps);
-    Ok(())
-}
-
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     if args.len() == 5 && args[1] == "replay" {
-        return replay(&args[2], &PathBuf::from(&args[3]), args[4].parse()?);
+        // The library's replay (`virl demos --replay DIR --out OUT --replay-denoise LAMBDA`).
+        let s = virl_agents::rl::replay::replay_folder(
+            std::path::Path::new(&args[2]),
+            &PathBuf::from(&args[3]),
+            args[4].parse()?,
+            virl_env::fsio::Existing::Replace,
+            |_, _| {},
+        )?;
+        println!("{} episodes, {} steps", s.episodes, s.steps);
+        return Ok(());
     }
     if args.len() < 6 {
         anyhow::bail!("usage: self_observed POLICY_DIR OUT_DIR EPISODES SEED NOISE_M [KEY=VALUE,…]");
@@ -145,9 +100,9 @@ fn main() -> anyhow::Result<()> {
             spec.apply_override(s)?;
         }
     }
-    let actor = Actor::Policy(loaded.policy.as_ref());
+    let policy = loaded.policy.as_ref();
     let demos: Vec<Demonstration> =
-        (0..n).into_par_iter().map(|e| episode(&actor, &spec, seed + e, noise)).collect::<anyhow::Result<_>>()?;
+        (0..n).into_par_iter().map(|e| episode(policy, &spec, seed + e, noise)).collect::<anyhow::Result<_>>()?;
     let mut folder = Folder::open(&out, kind.name(), virl_env::fsio::Existing::Replace)?;
     let done = demos.iter().filter(|d| d.success == Some(true)).count();
     for d in demos {

@@ -722,3 +722,40 @@ fn demos_reproduce_checks_a_folder_bit_for_bit() {
     assert!(v["differences"][0]["field"].as_str().is_some_and(|f| !f.is_empty()), "{v}");
     fails(&["demos", "--reproduce", dir.path().join("none").to_str().unwrap()], &["no such demonstration folder"]);
 }
+
+#[test]
+fn demos_replay_films_the_perceived_paths_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let (src, out) = (dir.path().join("demos"), dir.path().join("replayed"));
+    let (s, o) = (src.to_str().unwrap(), out.to_str().unwrap());
+    json(&["demos", "--task", "onion", "--episodes", "2", "--seed", "11", "--out", s, "--json"]);
+    let v = json(&["demos", "--replay", s, "--out", o, "--json"]);
+    assert_eq!(v["episodes"], 2, "{v}");
+    json(&["demos", "--validate", o, "--json"]);
+    let (_, demos) = virl_agents::rl::bc::read_folder(&src).unwrap();
+    let offset = virl_env::demos::grasp_offset_of(&demos).unwrap();
+    for (k, d) in demos.iter().enumerate() {
+        let r = virl_env::demos::read_demo(&out.join(format!("episode_{k:04}.json"))).unwrap();
+        assert_eq!((r.source.as_str(), r.seed, &r.subject), ("replayed", d.seed, &d.subject));
+        // The replayed hand (its true position) follows the calibrated perceived path; the
+        // commands that moved it are its actions.
+        let (mut off, mut n) = (0.0, 0);
+        for (a, b) in r.steps.iter().zip(&d.steps) {
+            assert!(a.phase.is_none());
+            let cmd = a.a_star.unwrap();
+            let max = virl_env::TaskConfig::default().max_step;
+            assert!(cmd.iter().all(|c| c.abs() <= max + 1e-12), "{cmd:?}");
+            if let (Some(q), Some(e)) = (&a.s_star, b.s.ee) {
+                off += (0..3).map(|j| (q[j] - e[j] - offset[j]).powi(2)).sum::<f64>().sqrt();
+                n += 1;
+            }
+        }
+        assert!(n > 100 && off / (n as f64) < 0.03, "episode {k}: {:.3} m from the path on average", off / n as f64);
+    }
+    // Not the demonstrator's episodes: reproducing the folder skips them.
+    let v = json(&["demos", "--reproduce", o, "--json"]);
+    assert_eq!(v["skipped"].as_array().map(Vec::len), Some(2), "{v}");
+    assert!(v["skipped"][0]["reason"].as_str().unwrap().contains("replayed"), "{v}");
+    fails(&["demos", "--replay", s, "--out", o, "--replay-denoise", "1"], &["denoise", "0.1"]);
+    fails(&["demos", "--replay", s], &["--out"]);
+}

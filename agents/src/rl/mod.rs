@@ -10,6 +10,7 @@ pub mod gae;
 pub mod lba;
 pub mod policy;
 pub mod ppo;
+pub mod replay;
 pub mod rollout;
 pub mod task_airl;
 pub mod trpo;

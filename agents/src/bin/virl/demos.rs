@@ -14,7 +14,7 @@ use crate::args::{OutputArgs, SceneSettings, Task, progress_bar};
 #[derive(Args, Debug)]
 pub struct DemosArgs {
     /// The task.
-    #[arg(long, value_enum, required_unless_present_any = ["validate", "import", "reproduce"])]
+    #[arg(long, value_enum, required_unless_present_any = ["validate", "import", "reproduce", "replay"])]
     task: Option<Task>,
     /// Number of episodes (1 ..= 10000).
     #[arg(long, default_value_t = 10, allow_hyphen_values = true)]
@@ -38,6 +38,14 @@ pub struct DemosArgs {
     /// both values) and the exit status is non-zero.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["validate", "import", "record"])]
     reproduce: Option<PathBuf>,
+    /// Replay each simulated episode of the folder DIR along its own perceived path (calibrated
+    /// to the grasp point, denoised by --replay-denoise), filmed again, into --out: the commands
+    /// that moved the hand are its `a_star` (for an inverse model of perception).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["validate", "import", "record", "reproduce"])]
+    replay: Option<PathBuf>,
+    /// The total-variation weight the replayed paths are denoised with, m (0 ..= 0.1).
+    #[arg(long, default_value_t = 0.003, allow_hyphen_values = true)]
+    replay_denoise: f64,
     /// Also write a Rerun recording of each episode (episode_NNNN.rrd).
     #[arg(long)]
     record: bool,
@@ -50,10 +58,41 @@ pub struct DemosArgs {
 
 /// Records, validates or imports demonstrations.
 pub fn demos(args: DemosArgs) -> Result<Report> {
-    let DemosArgs { task, episodes, seed, out, settings, subject, validate, reproduce, record, import, output } = args;
+    let DemosArgs {
+        task,
+        episodes,
+        seed,
+        out,
+        settings,
+        subject,
+        validate,
+        reproduce,
+        replay,
+        replay_denoise,
+        record,
+        import,
+        output,
+    } = args;
     let existing = output.existing();
     if let Some(dir) = reproduce {
         return reproduce_folder(&dir);
+    }
+    if let Some(dir) = replay {
+        let Some(out) = out else { bail!("--replay needs --out DIR") };
+        let pb = progress_bar(0, "replay");
+        let summary = virl_agents::rl::replay::replay_folder(&dir, &out, replay_denoise, existing, |done, total| {
+            pb.set_length(total as u64);
+            pb.set_position(done as u64);
+        })?;
+        pb.finish_and_clear();
+        let text = format!(
+            "replayed {} episodes of {} ({} steps) into {}",
+            summary.episodes,
+            dir.display(),
+            summary.steps,
+            out.display()
+        );
+        return Ok(Report::new(serde_json::to_value(&summary)?, |_| text));
     }
     if let Some(file) = import {
         let Some(out) = out else { bail!("--import needs --out DIR") };
