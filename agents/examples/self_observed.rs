@@ -17,7 +17,7 @@ use std::path::PathBuf;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
-use virl_env::demos::{DEMO_HORIZON, Demonstration, Folder, Observer, StepRecord};
+use virl_env::demos::{DEMO_HORIZON, Demonstration, Folder, Observer};
 use virl_env::{Env, TaskConfig, TaskEnv};
 
 fn episode(
@@ -50,19 +50,7 @@ fn episode(
         let from = env.setpoint();
         let (step, next) = virl_agents::rl::bc::step_acting(&mut env, policy.extras(), &obs, &a)?;
         let sent = env.setpoint() - from;
-        steps.push(StepRecord {
-            t: env.scene().expect("reset").time(),
-            phase: None,
-            keypoints_true: Some(frame.keypoints_true),
-            keypoints_detected: frame.keypoints_detected,
-            keypoints_3d: frame.keypoints_3d,
-            objects: frame.objects,
-            s: frame.s,
-            a: None,
-            s_star: Some(s_star),
-            a_star: Some([sent.x, sent.y, sent.z]),
-            filled: None,
-        });
+        steps.push(frame.into_step(env.scene().expect("reset").time(), None, s_star, [sent.x, sent.y, sent.z]));
         (obs, previous) = (step.obs, next);
         if step.terminated || step.truncated {
             success = step.info.success;

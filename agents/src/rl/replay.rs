@@ -9,7 +9,7 @@
 
 use std::path::Path;
 
-use virl_env::demos::{DEMO_HORIZON, DemoSummary, Demonstration, Folder, Observer, StepRecord, grasp_offset_of};
+use virl_env::demos::{DEMO_HORIZON, DemoSummary, Demonstration, Folder, Observer, grasp_offset_of};
 use virl_env::fsio::Existing;
 use virl_env::{Env, TaskConfig, TaskEnv};
 
@@ -55,19 +55,7 @@ pub fn replay_episode(d: &Demonstration, offset: [f64; 3], lambda: f64) -> Resul
         let from = env.setpoint();
         let step = env.step(&a)?;
         let sent = env.setpoint() - from;
-        steps.push(StepRecord {
-            t: env.scene().expect("reset").time(),
-            phase: None,
-            keypoints_true: Some(frame.keypoints_true),
-            keypoints_detected: frame.keypoints_detected,
-            keypoints_3d: frame.keypoints_3d,
-            objects: frame.objects,
-            s: frame.s,
-            a: None,
-            s_star: Some(s_star),
-            a_star: Some([sent.x, sent.y, sent.z]),
-            filled: None,
-        });
+        steps.push(frame.into_step(env.scene().expect("reset").time(), None, s_star, [sent.x, sent.y, sent.z]));
         obs = step.obs;
         if step.terminated || step.truncated {
             success = step.info.success;

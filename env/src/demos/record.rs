@@ -9,7 +9,7 @@ use virl_scenes::{EffectorMode, SceneSpec};
 use super::{
     DemoError, Demonstration, DetectionRecord, FORMAT, ObjectRecord, StepRecord, Tracker, VERSION, arr, perceived,
 };
-use crate::expert::{HumanExpert, Subject};
+use crate::expert::{ExpertPhase, HumanExpert, Subject};
 use crate::human::{HumanBody, KEYPOINTS};
 use crate::perception::{Camera, Detection, Intrinsics, NoiseModel, ObjectDetection, Pixel, Target};
 use crate::{Env, TaskConfig, TaskEnv};
@@ -49,6 +49,27 @@ pub struct Frame {
     pub objects: Vec<ObjectRecord>,
     /// The perceived state.
     pub s: super::PerceivedState,
+}
+
+impl Frame {
+    /// The step record of this frame: the step's time, the actor's phase (if it has one), the
+    /// state it acted in and its action; the perceived action is set by
+    /// [`Observer::demonstration`].
+    pub fn into_step(self, t: f64, phase: Option<ExpertPhase>, s_star: Vec<f64>, a_star: [f64; 3]) -> StepRecord {
+        StepRecord {
+            t,
+            phase,
+            keypoints_true: Some(self.keypoints_true),
+            keypoints_detected: self.keypoints_detected,
+            keypoints_3d: self.keypoints_3d,
+            objects: self.objects,
+            s: self.s,
+            a: None,
+            s_star: Some(s_star),
+            a_star: Some(a_star),
+            filled: None,
+        }
+    }
 }
 
 /// A demonstrator's body following the end effector of a hand-mode environment, watched by the
@@ -255,19 +276,7 @@ pub fn record_episode_with(
         let s_star = obs.clone();
         let step = env.step(&a_star)?;
         obs = step.obs.clone();
-        steps.push(StepRecord {
-            t: env.scene().expect("reset").time(),
-            phase: Some(phase),
-            keypoints_true: Some(frame.keypoints_true),
-            keypoints_detected: frame.keypoints_detected,
-            keypoints_3d: frame.keypoints_3d,
-            objects: frame.objects,
-            s: frame.s,
-            a: None,
-            s_star: Some(s_star),
-            a_star: Some(a_star),
-            filled: None,
-        });
+        steps.push(frame.into_step(env.scene().expect("reset").time(), Some(phase), s_star, a_star));
         if step.terminated || step.truncated {
             success = step.info.success;
             break;
