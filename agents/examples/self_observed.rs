@@ -67,7 +67,7 @@ fn main() -> anyhow::Result<()> {
         let s = virl_agents::rl::replay::replay_folder(
             std::path::Path::new(&args[2]),
             &PathBuf::from(&args[3]),
-            args[4].parse()?,
+            virl_agents::rl::replay::Along::Denoised { lambda: args[4].parse()? },
             virl_env::fsio::Existing::Replace,
             |_, _| {},
         )?;

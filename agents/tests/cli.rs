@@ -758,4 +758,73 @@ fn demos_replay_films_the_perceived_paths_again() {
     assert!(v["skipped"][0]["reason"].as_str().unwrap().contains("replayed"), "{v}");
     fails(&["demos", "--replay", s, "--out", o, "--replay-denoise", "1"], &["denoise", "0.1"]);
     fails(&["demos", "--replay", s], &["--out"]);
+
+    // An inverse model of perception from the replayed folder labels the demonstrations' steps.
+    let cfg = dir.path().join("inverse.json");
+    std::fs::write(&cfg, r#"{"epochs": 3, "validation_every": 2, "hidden": [32]}"#).unwrap();
+    let c = cfg.to_str().unwrap();
+    let model = |name: &str| {
+        let m = dir.path().join(name);
+        let v = json(&[
+            "train",
+            "inverse",
+            "--demos",
+            o,
+            "--config",
+            c,
+            "--label",
+            s,
+            "--eval",
+            s,
+            "--out",
+            m.to_str().unwrap(),
+            "--json",
+        ]);
+        (m, v)
+    };
+    let (m, v) = model("inverse");
+    assert_eq!(
+        (v["trained"]["episodes"].as_u64(), v["trained"]["report"]["epochs"].as_u64()),
+        (Some(2), Some(3)),
+        "{v}"
+    );
+    let agreement = v["eval"][0]["agreement"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&agreement) && v["eval"][0]["steps"].as_u64() > Some(100), "{v}");
+    let labels = virl_agents::rl::bc::read_labels(&m.join("labels.json")).unwrap();
+    for d in &demos {
+        let l = &labels.labels[&virl_agents::rl::bc::labels_key(d)];
+        assert_eq!(l.len(), d.steps.len());
+        for (a, st) in l.iter().zip(&d.steps) {
+            assert_eq!(a.is_some(), st.s.ee.is_some());
+        }
+    }
+    // The same seed gives the same labels, byte for byte; the model loads back to the same.
+    let (m2, _) = model("inverse2");
+    assert!(std::fs::read(m.join("labels.json")).unwrap() == std::fs::read(m2.join("labels.json")).unwrap());
+    let device = virl_agents::nn::device(0);
+    let back = virl_agents::rl::inverse::InverseModel::load(&m, &device).unwrap();
+    assert_eq!(back.actions(&demos[0], &device).unwrap(), labels.labels[&virl_agents::rl::bc::labels_key(&demos[0])]);
+    // The replay along the path fused from the positions and those labels.
+    let fused = dir.path().join("fused");
+    let l = m.join("labels.json");
+    let v = json(&[
+        "demos",
+        "--replay",
+        s,
+        "--replay-labels",
+        l.to_str().unwrap(),
+        "--out",
+        fused.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(v["episodes"], 2, "{v}");
+    // The demonstrator's true actions are not training data: a simulated folder is refused.
+    fails(
+        &["train", "inverse", "--demos", s, "--config", c, "--out", dir.path().join("x").to_str().unwrap()],
+        &["episode_0000.json", "source 'simulated'"],
+    );
+    std::fs::write(dir.path().join("inverse").join("inverse.json"), "{}").unwrap();
+    assert!(
+        virl_agents::rl::inverse::InverseModel::load(&m, &device).unwrap_err().to_string().contains("inverse.json")
+    );
 }

@@ -60,9 +60,11 @@ def features(steps, absolute: bool):
         yield t, x
 
 
-def load(folder: str, absolute: bool):
+def load(folders: str, absolute: bool):
+    """The steps of a folder, or of several joined by commas."""
     xs, ys, raw = [], [], []
-    for f in sorted(glob.glob(folder + "/episode_*.json")):
+    files = [f for folder in folders.split(",") for f in sorted(glob.glob(folder + "/episode_*.json"))]
+    for f in files:
         steps = json.load(open(f))["steps"]
         for t, x in features(steps, absolute):
             s = steps[t]

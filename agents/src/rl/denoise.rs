@@ -112,11 +112,104 @@ pub fn total_variation_3d(x: &[Option<[f64; 3]>], lambda: f64) -> Vec<Option<[f6
     out
 }
 
+/// The path that best agrees with both noisy positions and noisy steps: per axis, the x
+/// minimising Σ_t w (x_t − p_t)² over the known positions p plus Σ_t (x_{t+1} − x_t − d_t)² over
+/// the known steps d (`steps[t]` moves from t to t + 1; an unknown step is asked to be 0 with
+/// weight 0.01, so gaps are bridged smoothly). `weight` w > 0 is the positions' weight against
+/// the steps' (the ratio of the steps' error variance to the positions'). Solved exactly
+/// (tridiagonal normal equations). `None` when no position is known.
+pub fn fuse_positions_and_steps(
+    positions: &[Option<[f64; 3]>],
+    steps: &[Option<[f64; 3]>],
+    weight: f64,
+) -> Option<Vec<[f64; 3]>> {
+    let n = positions.len();
+    if n == 0 || positions.iter().all(Option::is_none) {
+        return None;
+    }
+    // The coupling of t and t + 1, and the step asked of it.
+    let link: Vec<(f64, [f64; 3])> =
+        (0..n - 1).map(|t| steps.get(t).copied().flatten().map_or((0.01, [0.0; 3]), |d| (1.0, d))).collect();
+    let mut out = vec![[0.0; 3]; n];
+    for j in 0..3 {
+        let mut diag = vec![0.0; n];
+        let mut rhs = vec![0.0; n];
+        for t in 0..n {
+            if let Some(p) = positions[t] {
+                diag[t] += weight;
+                rhs[t] += weight * p[j];
+            }
+        }
+        for (t, &(c, d)) in link.iter().enumerate() {
+            diag[t] += c;
+            diag[t + 1] += c;
+            rhs[t] -= c * d[j];
+            rhs[t + 1] += c * d[j];
+        }
+        // Thomas algorithm; the off-diagonal of t, t + 1 is −link[t].0.
+        let mut cp = vec![0.0; n];
+        let mut dp = vec![0.0; n];
+        for t in 0..n {
+            let lower = if t > 0 { -link[t - 1].0 } else { 0.0 };
+            let upper = if t + 1 < n { -link[t].0 } else { 0.0 };
+            let m = diag[t] - lower * if t > 0 { cp[t - 1] } else { 0.0 };
+            cp[t] = upper / m;
+            dp[t] = (rhs[t] - lower * if t > 0 { dp[t - 1] } else { 0.0 }) / m;
+        }
+        for t in (0..n).rev() {
+            let x = dp[t] - if t + 1 < n { cp[t] * out[t + 1][j] } else { 0.0 };
+            out[t][j] = x;
+        }
+    }
+    Some(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::rngs::StdRng;
     use rand::{RngExt, SeedableRng};
+
+    #[test]
+    fn the_fused_path_is_the_least_squares_solution() {
+        // A path, positions with noise and a gap, steps with less noise and one unknown.
+        let mut rng = StdRng::seed_from_u64(5);
+        let truth: Vec<[f64; 3]> = (0..60).map(|t| [0.01 * t as f64, (t as f64 * 0.2).sin() * 0.05, 0.3]).collect();
+        let positions: Vec<Option<[f64; 3]>> = truth
+            .iter()
+            .enumerate()
+            .map(|(t, p)| (!(20..26).contains(&t)).then(|| p.map(|v| v + rng.random_range(-0.01..0.01))))
+            .collect();
+        let steps: Vec<Option<[f64; 3]>> = (0..59)
+            .map(|t| {
+                (t != 40).then(|| [0, 1, 2].map(|j| truth[t + 1][j] - truth[t][j] + rng.random_range(-0.002..0.002)))
+            })
+            .collect();
+        let w = 0.3;
+        let x = fuse_positions_and_steps(&positions, &steps, w).unwrap();
+        // The gradient of the objective vanishes at the solution, on every axis and step.
+        for j in 0..3 {
+            for t in 0..x.len() {
+                let mut g = positions[t].map_or(0.0, |p| 2.0 * w * (x[t][j] - p[j]));
+                let link = |k: usize| steps[k].map_or((0.01, 0.0), |d| (1.0, d[j]));
+                if t + 1 < x.len() {
+                    let (c, d) = link(t);
+                    g -= 2.0 * c * (x[t + 1][j] - x[t][j] - d);
+                }
+                if t > 0 {
+                    let (c, d) = link(t - 1);
+                    g += 2.0 * c * (x[t][j] - x[t - 1][j] - d);
+                }
+                assert!(g.abs() < 1e-9, "axis {j} step {t}: gradient {g}");
+            }
+        }
+        // Closer to the truth than the positions are.
+        let err = |p: &[f64; 3], t: usize| (0..3).map(|j| (p[j] - truth[t][j]).powi(2)).sum::<f64>().sqrt();
+        let fused: f64 = (0..60).map(|t| err(&x[t], t)).sum::<f64>() / 60.0;
+        let seen: Vec<f64> = positions.iter().enumerate().filter_map(|(t, p)| p.map(|p| err(&p, t))).collect();
+        assert!(fused < 0.5 * seen.iter().sum::<f64>() / seen.len() as f64, "{fused}");
+        assert!(fuse_positions_and_steps(&[None, None], &[None], w).is_none());
+    }
 
     /// The optimality conditions: with z_k = Σ_{i ≤ k} (y_i − x_i), x is the minimiser iff
     /// |z_k| ≤ λ for every k < n − 1, z_{n−1} = 0, and z_k = −λ where x steps up after k, λ

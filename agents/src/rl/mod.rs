@@ -7,6 +7,7 @@ pub mod bc;
 pub mod birl;
 pub mod denoise;
 pub mod gae;
+pub mod inverse;
 pub mod lba;
 pub mod policy;
 pub mod ppo;

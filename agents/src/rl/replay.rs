@@ -18,9 +18,78 @@ use crate::{Error, Result};
 /// The `source` of a replayed episode.
 pub const REPLAYED: &str = "replayed";
 
-/// One episode replayed along its perceived path moved by `offset` and denoised with weight
-/// `lambda` (m; 0: as perceived); gaps hold the last position seen.
-pub fn replay_episode(d: &Demonstration, offset: [f64; 3], lambda: f64) -> Result<Demonstration> {
+/// The path a replayed hand follows.
+#[derive(Clone, Copy, Debug)]
+pub enum Along<'a> {
+    /// The perceived path denoised by total variation with weight `lambda` (m; 0: as perceived);
+    /// gaps hold the last position seen.
+    Denoised {
+        /// The weight, m.
+        lambda: f64,
+    },
+    /// The path that best agrees with both the perceived positions and a labels file's actions
+    /// (an inverse model's estimate of each step: [`super::denoise::fuse_positions_and_steps`],
+    /// `weight` the positions' weight against the actions'); an episode the file has no labels
+    /// for is an error naming the file and the episode.
+    Fused {
+        /// The actions, per episode.
+        labels: &'a super::bc::StepLabels,
+        /// The positions' weight against the actions'.
+        weight: f64,
+    },
+}
+
+impl Along<'_> {
+    fn check(&self) -> Result<()> {
+        match *self {
+            Along::Denoised { lambda } if !(0.0..=0.1).contains(&lambda) => {
+                Err(Error::invalid("replay", format!("denoise = {lambda}: the weight must be in [0, 0.1] m")))
+            }
+            Along::Fused { weight, .. } if !(weight > 0.0 && weight <= 100.0) => {
+                Err(Error::invalid("replay", format!("weight = {weight}: the positions' weight must be in (0, 100]")))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The path of `d`'s hand, its perceived positions moved by `offset`.
+    fn path(&self, d: &Demonstration, offset: [f64; 3]) -> Result<Vec<Option<[f64; 3]>>> {
+        let seen: Vec<Option<[f64; 3]>> =
+            d.steps.iter().map(|s| s.s.ee.map(|e| [0, 1, 2].map(|j| e[j] + offset[j]))).collect();
+        match *self {
+            Along::Denoised { lambda } => {
+                let mut last = None;
+                Ok(super::denoise::total_variation_3d(&seen, lambda)
+                    .into_iter()
+                    .map(|p| {
+                        last = p.or(last);
+                        last
+                    })
+                    .collect())
+            }
+            Along::Fused { labels, weight } => {
+                let key = super::bc::labels_key(d);
+                let steps = labels
+                    .labels
+                    .get(&key)
+                    .ok_or_else(|| Error::invalid(&labels.file, format!("no labels for episode \"{key}\"")))?;
+                if steps.len() != d.steps.len() {
+                    return Err(Error::invalid(
+                        &labels.file,
+                        format!("\"{key}\": {} labels for an episode of {} steps", steps.len(), d.steps.len()),
+                    ));
+                }
+                Ok(super::denoise::fuse_positions_and_steps(&seen, steps, weight)
+                    .map_or_else(|| vec![None; seen.len()], |p| p.into_iter().map(Some).collect()))
+            }
+        }
+    }
+}
+
+/// One episode replayed along its perceived path moved by `offset` (the grasp point's
+/// calibration) and made into a path by `along`.
+pub fn replay_episode(d: &Demonstration, offset: [f64; 3], along: Along) -> Result<Demonstration> {
+    along.check()?;
     let kind = virl_scenes::SceneKind::from_name(&d.task)?;
     let mut spec = virl_scenes::SceneSpec::defaults(kind);
     for (k, v) in &d.spec {
@@ -30,16 +99,7 @@ pub fn replay_episode(d: &Demonstration, offset: [f64; 3], lambda: f64) -> Resul
         .into_iter()
         .find(|s| s.name == d.subject)
         .ok_or_else(|| Error::invalid("replay", format!("subject '{}' is not one of the demonstrators", d.subject)))?;
-    let seen: Vec<Option<[f64; 3]>> =
-        d.steps.iter().map(|s| s.s.ee.map(|e| [0, 1, 2].map(|j| e[j] + offset[j]))).collect();
-    let mut last = None;
-    let path: Vec<Option<[f64; 3]>> = super::denoise::total_variation_3d(&seen, lambda)
-        .into_iter()
-        .map(|p| {
-            last = p.or(last);
-            last
-        })
-        .collect();
+    let path = along.path(d, offset)?;
     let config = TaskConfig { horizon: DEMO_HORIZON, early_termination: true, ..TaskConfig::default() };
     let mut env = TaskEnv::new(spec, virl_scenes::EffectorMode::Hand, config)?;
     let (mut obs, info) = env.reset(Some(d.seed))?;
@@ -67,20 +127,18 @@ pub fn replay_episode(d: &Demonstration, offset: [f64; 3], lambda: f64) -> Resul
     Ok(out.seal())
 }
 
-/// Every episode of the folder `dir` replayed ([`replay_episode`], the folder's own
+/// Every episode of the folder `dir` replayed ([`replay_episode`] `along` its path, the folder's own
 /// hand-to-grasp-point calibration) into a new folder `out`, written as `virl demos` writes
 /// one (staged, validated, moved into place). `progress(done, total)`.
 pub fn replay_folder(
     dir: &Path,
     out: &Path,
-    lambda: f64,
+    along: Along,
     existing: Existing,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<DemoSummary> {
     use rayon::prelude::*;
-    if !(0.0..=0.1).contains(&lambda) {
-        return Err(Error::invalid("replay", format!("denoise = {lambda}: the weight must be in [0, 0.1] m")));
-    }
+    along.check()?;
     let (_, demos) = super::bc::read_folder(dir)?;
     let simulated: Vec<&Demonstration> = demos.iter().filter(|d| d.source == "simulated").collect();
     let Some(first) = simulated.first() else {
@@ -101,7 +159,7 @@ pub fn replay_folder(
             return Err(Error::invalid("replay", "interrupted"));
         }
         let done: Vec<Demonstration> =
-            chunk.par_iter().map(|d| replay_episode(d, offset, lambda)).collect::<Result<_>>()?;
+            chunk.par_iter().map(|d| replay_episode(d, offset, along)).collect::<Result<_>>()?;
         for d in done {
             folder.add(d)?;
         }

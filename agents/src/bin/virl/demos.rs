@@ -46,6 +46,14 @@ pub struct DemosArgs {
     /// The total-variation weight the replayed paths are denoised with, m (0 ..= 0.1).
     #[arg(long, default_value_t = 0.003, allow_hyphen_values = true)]
     replay_denoise: f64,
+    /// With --replay: the hand follows the path that best agrees with both the perceived
+    /// positions and this labels file's actions (an inverse model's, `virl train inverse`), not
+    /// the denoised perceived path.
+    #[arg(long, value_name = "FILE", requires = "replay")]
+    replay_labels: Option<PathBuf>,
+    /// With --replay-labels: the perceived positions' weight against the labels' actions.
+    #[arg(long, default_value_t = 0.3, allow_hyphen_values = true)]
+    replay_weight: f64,
     /// Also write a Rerun recording of each episode (episode_NNNN.rrd).
     #[arg(long)]
     record: bool,
@@ -69,6 +77,8 @@ pub fn demos(args: DemosArgs) -> Result<Report> {
         reproduce,
         replay,
         replay_denoise,
+        replay_labels,
+        replay_weight,
         record,
         import,
         output,
@@ -80,7 +90,12 @@ pub fn demos(args: DemosArgs) -> Result<Report> {
     if let Some(dir) = replay {
         let Some(out) = out else { bail!("--replay needs --out DIR") };
         let pb = progress_bar(0, "replay");
-        let summary = virl_agents::rl::replay::replay_folder(&dir, &out, replay_denoise, existing, |done, total| {
+        let labels = replay_labels.map(|f| virl_agents::rl::bc::read_labels(&f)).transpose()?;
+        let along = match &labels {
+            Some(labels) => virl_agents::rl::replay::Along::Fused { labels, weight: replay_weight },
+            None => virl_agents::rl::replay::Along::Denoised { lambda: replay_denoise },
+        };
+        let summary = virl_agents::rl::replay::replay_folder(&dir, &out, along, existing, |done, total| {
             pb.set_length(total as u64);
             pb.set_position(done as u64);
         })?;

@@ -30,6 +30,9 @@ pub enum Algo {
     Fk,
     /// The mapper's human-joint IK network (wrist → hip, shoulder, elbow), from demonstrations.
     HumanIk,
+    /// An inverse model of perception (a window of perceived positions → the action taken),
+    /// from a folder of replayed demonstrations (`virl demos --replay`, then `virl infill apply`).
+    Inverse,
 }
 
 /// Tasks `virl train` runs on.
@@ -87,6 +90,14 @@ pub struct TrainArgs {
     /// model as an uninterrupted run.
     #[arg(long)]
     pub resume: bool,
+    /// inverse: label the steps of this demonstration folder with the model's actions, into
+    /// `--out/labels.json` (the `labels` file of `virl train bc`).
+    #[arg(long, value_name = "DIR")]
+    pub label: Option<PathBuf>,
+    /// inverse: also score the model's actions against the true actions (`a_star`) of this
+    /// folder's steps, like LBA (repeatable; for evaluation only).
+    #[arg(long, value_name = "DIR")]
+    pub eval: Vec<PathBuf>,
 }
 
 /// AIRL's generator learners.
@@ -200,6 +211,12 @@ pub fn train(args: TrainArgs) -> Result<Report> {
     if let Algo::HumanIk = args.algo {
         return crate::mapper::train_human_ik(args);
     }
+    if let Algo::Inverse = args.algo {
+        return train_inverse(args);
+    }
+    if args.label.is_some() || !args.eval.is_empty() {
+        bail!("--label and --eval: only for inverse (the other learners are scored by `virl eval`)");
+    }
     if args.resume && !matches!(args.algo, Algo::Bc | Algo::Airl) {
         bail!("--resume: only bc and airl keep checkpoints so far (the others train from the start)");
     }
@@ -220,7 +237,7 @@ pub fn train(args: TrainArgs) -> Result<Report> {
             bail!("--task: trpo runs on pendulum (on the tasks it is AIRL's generator: --generator trpo)")
         }
         (Algo::Bc | Algo::Birl, _) => bail!("--task: bc and birl learn onion or pour from demonstrations"),
-        (Algo::Fk | Algo::HumanIk, _) => unreachable!("handled above"),
+        (Algo::Fk | Algo::HumanIk | Algo::Inverse, _) => unreachable!("handled above"),
     }
     let (cfg, summary) = setup(&args, PpoConfig::validate)?;
     if let Some(k) = args.threads {
@@ -283,6 +300,69 @@ pub fn train(args: TrainArgs) -> Result<Report> {
             v["eval_return_mean"].as_f64().unwrap_or(f64::NAN),
             v["eval_episodes"]
         )
+    }))
+}
+
+/// `virl train inverse`: the inverse model of perception from a replayed folder; with
+/// `--label`, the labels of a demonstration folder; with `--eval`, their agreement with `a_star`.
+fn train_inverse(args: TrainArgs) -> Result<Report> {
+    use virl_agents::rl::inverse::{InverseConfig, agreement, train, write_labels};
+    let Some(demos) = &args.demos else { bail!("--demos: the replayed folder to learn from (`virl demos --replay`)") };
+    let (cfg, summary) = setup(&args, InverseConfig::validate)?;
+    let device = virl_agents::nn::device(args.seed);
+    let pb = progress_bar(cfg.epochs as u64, "inverse");
+    let model = train(demos, &cfg, args.seed, &device, |e, _| pb.set_position(e as u64))?;
+    pb.finish_and_clear();
+    model.save(&args.out)?;
+    let score = |dir: &std::path::Path| -> Result<Value> {
+        let (_, read) = virl_agents::rl::bc::read_folder(dir)?;
+        let labels = model.labels(&read, &dir.display().to_string(), &device)?;
+        let (steps, same) = agreement(&labels, &read);
+        Ok(json!({"folder": dir.display().to_string(), "steps": steps,
+            "agreement": if steps > 0 { same as f64 / steps as f64 } else { f64::NAN }}))
+    };
+    let eval = args.eval.iter().map(|d| score(d)).collect::<Result<Vec<_>>>()?;
+    let labels = match &args.label {
+        Some(dir) => {
+            let (_, read) = virl_agents::rl::bc::read_folder(dir)?;
+            let file = args.out.join("labels.json");
+            let labels = model.labels(&read, &file.display().to_string(), &device)?;
+            write_labels(&labels, &file, Existing::Replace)?;
+            json!({"folder": dir.display().to_string(), "file": file.display().to_string(), "episodes": read.len()})
+        }
+        None => Value::Null,
+    };
+    let value = json!({
+        "algo": "inverse",
+        "seed": args.seed,
+        "config": cfg,
+        "trained": model.trained,
+        "eval": eval,
+        "labels": labels,
+    });
+    write_atomic(&summary, &serde_json::to_vec_pretty(&value)?, Existing::Replace)?;
+    Ok(Report::new(value, |v: &Value| {
+        let t = &v["trained"];
+        let mut text = format!(
+            "inverse model from {} ({} episodes, {} steps; best validation epoch {} of {})",
+            t["folder"].as_str().unwrap_or(""),
+            t["episodes"],
+            t["train_steps"],
+            t["report"]["best_epoch"],
+            t["report"]["epochs"]
+        );
+        for e in v["eval"].as_array().into_iter().flatten() {
+            text += &format!(
+                "\n  {}: agrees with a_star in {:.1} % of {} steps",
+                e["folder"].as_str().unwrap_or(""),
+                100.0 * e["agreement"].as_f64().unwrap_or(f64::NAN),
+                e["steps"]
+            );
+        }
+        if let Some(f) = v["labels"]["file"].as_str() {
+            text += &format!("\n  labels for {} episodes: {f}", v["labels"]["episodes"]);
+        }
+        text
     }))
 }
 
