@@ -97,6 +97,16 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
     assert!(airl["lba"].as_f64().unwrap() > airl["majority_lba"].as_f64().unwrap() + 0.1, "{airl}");
     assert_eq!(airl["algo"], "airl", "{airl}");
     assert_eq!(m["lba"]["airl"]["train"]["timesteps"], 4096, "{}", m["lba"]["airl"]["train"]);
+    // On onions the actions cloned are the inverse model of perception's, trained on the
+    // training episodes replayed; it is scored against the true actions of both held-out sets.
+    let inverse = &m["inverse"];
+    assert_eq!(inverse["trained"]["episodes"], 18, "{inverse}");
+    for k in 0..2 {
+        let a = inverse["eval"][k]["agreement"].as_f64().unwrap_or(f64::NAN);
+        assert!(a > 0.5 && a <= 1.0, "{inverse}");
+    }
+    assert!(out.join("models/inverse/labels.json").is_file());
+    assert!(report_has(&out, "inverse model of perception"));
     let stages = m["stages"].as_object().unwrap();
     for s in ["demos", "infill", "imitation", "mapper", "rollouts", "sweep", "report"] {
         assert!(stages.contains_key(s), "{stages:?}");

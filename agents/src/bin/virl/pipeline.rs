@@ -24,9 +24,6 @@ use virl_agents::infill::run::RunConfig;
 
 use crate::Report;
 
-/// The total-variation weight of the onion pipeline's cloned actions, m (docs/learning.md, `denoise`).
-const ONION_DENOISE_M: f64 = 0.001;
-
 /// The corrective noise of the onion pipeline's cloning, m (docs/learning.md, `corrective_noise`: across
 /// four sets of ten networks it completes 88 % of the held-out episodes in hand mode against
 /// 80 %, at 5 points less LBA on new seeds and 10 on the other subject).
@@ -452,6 +449,7 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         "human": rollouts[0]["human"],
         "lba": lba,
         "infill": infill[0],
+        "inverse": infill.get(6),
         "infill_sweep": sweep[0],
         "mapper": mapper[1],
         "demos": {"train": demos[0], "test": demos[1], "subject2": demos[2], "train_fast_belt": demos.get(3)},
@@ -520,21 +518,57 @@ fn infill_and_imitation(
         "--force",
         "--json",
     ]);
-    let infill = stage(
-        out,
-        "infill",
-        (2, n),
-        &[
-            train_infill,
+    let mut infill_lines = vec![
+        train_infill,
+        line(&[
+            "infill",
+            "apply",
+            "--model",
+            &s(&d("models/infill")),
+            "--demos",
+            &s(&d("demos/train")),
+            "--out",
+            &s(&d("demos/train_filled")),
+            "--force",
+            "--json",
+        ]),
+        line(&[
+            "infill",
+            "apply",
+            "--model",
+            &s(&d("models/infill")),
+            "--demos",
+            &s(&d("demos/test")),
+            "--out",
+            &s(&d("demos/test_filled")),
+            "--force",
+            "--json",
+        ]),
+        line(&[
+            "infill",
+            "apply",
+            "--model",
+            &s(&d("models/infill")),
+            "--demos",
+            &s(&d("demos/subject2")),
+            "--out",
+            &s(&d("demos/subject2_filled")),
+            "--force",
+            "--json",
+        ]),
+    ];
+    if task == "onion" {
+        // On onions, the actions cloned are an inverse model of perception's: the training
+        // episodes replayed along their own perceived paths and filmed again, filled by the same
+        // in-fill, teach it the command behind a window of perceived motion; it labels the
+        // training steps (docs/learning.md, *A learned inverse of perception*).
+        infill_lines.extend([
             line(&[
-                "infill",
-                "apply",
-                "--model",
-                &s(&d("models/infill")),
-                "--demos",
-                &s(&d("demos/train")),
-                "--out",
+                "demos",
+                "--replay",
                 &s(&d("demos/train_filled")),
+                "--out",
+                &s(&d("demos/train_replayed")),
                 "--force",
                 "--json",
             ]),
@@ -544,32 +578,38 @@ fn infill_and_imitation(
                 "--model",
                 &s(&d("models/infill")),
                 "--demos",
-                &s(&d("demos/test")),
+                &s(&d("demos/train_replayed")),
                 "--out",
+                &s(&d("demos/train_replayed_filled")),
+                "--force",
+                "--json",
+            ]),
+            line(&[
+                "train",
+                "inverse",
+                "--demos",
+                &s(&d("demos/train_replayed_filled")),
+                "--label",
+                &s(&d("demos/train_filled")),
+                "--eval",
                 &s(&d("demos/test_filled")),
-                "--force",
-                "--json",
-            ]),
-            line(&[
-                "infill",
-                "apply",
-                "--model",
-                &s(&d("models/infill")),
-                "--demos",
-                &s(&d("demos/subject2")),
-                "--out",
+                "--eval",
                 &s(&d("demos/subject2_filled")),
+                "--out",
+                &s(&d("models/inverse")),
+                "--seed",
+                &seed_plus(0),
                 "--force",
                 "--json",
             ]),
-        ],
-        Order::InTurn,
-        walls,
-    )?;
+        ]);
+    }
+    let infill = stage(out, "infill", (2, n), &infill_lines, Order::InTurn, walls)?;
 
     // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
-    // hand calibrated to the grasp point; on onions the actions learnt denoised by 1 mm of total
-    // variation, measured ahead on LBA and completion (on pouring it loses bottles), an
+    // hand calibrated to the grasp point; on onions the actions learnt the inverse model's (5–8
+    // points of LBA ahead of the perceived steps denoised on four held-out sets, completing
+    // 87–100 % of them against 97–100 %; on pouring its policy takes no bottle), an
     // ensemble of networks, the good tray's quadrants while an unblemished onion is held, and
     // corrective noise;
     // on pouring the perceived fill as a third extra and the held bottle
@@ -578,8 +618,7 @@ fn infill_and_imitation(
     let mut bc_settings =
         json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true, "ensemble": ENSEMBLE});
     if task == "onion" {
-        bc_settings["denoise"] = json!(ONION_DENOISE_M);
-        bc_settings["denoise_targets_only"] = json!(true);
+        bc_settings["labels"] = json!(s(&d("models/inverse/labels.json")));
         bc_settings["tray"] = json!(true);
         bc_settings["tray_unblemished"] = json!(true);
         bc_settings["corrective_noise"] = json!(ONION_CORRECTIVE_NOISE_M);
@@ -741,9 +780,13 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     r += "\n\n## Imitation: LBA (the paper: Visual IRL 90.4 %, MAP-BIRL 83.3 %)\n\n";
     r += "The imitation stage is behaviour cloning with the previous action and the perceived grip as Markov extras, the perceived hand calibrated to the grasp point";
     if task == "onion" {
+        let inv = &m["inverse"];
+        let agree = |k: usize| pct(&inv["eval"][k]["agreement"]);
         r += &format!(
-            ", the actions learnt denoised by a total variation of λ {} mm, the inputs as perceived, the onions perceived in each quadrant of the good tray as an extra while an onion seen unblemished is held, corrective noise of {} mm (each pair's last step δ further, its action a − δ)",
-            ONION_DENOISE_M * 1e3,
+            ", the actions learnt those of an inverse model of perception (`models/inverse`: trained on the training episodes replayed along their own perceived paths and filmed again, {} steps; its actions agree with the expert's true action class in {} of the new-seed steps and {} of subject 2's), the inputs as perceived, the onions perceived in each quadrant of the good tray as an extra while an onion seen unblemished is held, corrective noise of {} mm (each pair's last step δ further, its action a − δ)",
+            inv["trained"]["train_steps"],
+            agree(0),
+            agree(1),
             ONION_CORRECTIVE_NOISE_M * 1e3,
         );
     } else {
