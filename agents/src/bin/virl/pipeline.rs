@@ -518,44 +518,26 @@ fn infill_and_imitation(
         "--force",
         "--json",
     ]);
+    // `virl infill apply` of the folder `from` into `to`.
+    let fill = |from: &str, to: &str| {
+        line(&[
+            "infill",
+            "apply",
+            "--model",
+            &s(&d("models/infill")),
+            "--demos",
+            &s(&d(from)),
+            "--out",
+            &s(&d(to)),
+            "--force",
+            "--json",
+        ])
+    };
     let mut infill_lines = vec![
         train_infill,
-        line(&[
-            "infill",
-            "apply",
-            "--model",
-            &s(&d("models/infill")),
-            "--demos",
-            &s(&d("demos/train")),
-            "--out",
-            &s(&d("demos/train_filled")),
-            "--force",
-            "--json",
-        ]),
-        line(&[
-            "infill",
-            "apply",
-            "--model",
-            &s(&d("models/infill")),
-            "--demos",
-            &s(&d("demos/test")),
-            "--out",
-            &s(&d("demos/test_filled")),
-            "--force",
-            "--json",
-        ]),
-        line(&[
-            "infill",
-            "apply",
-            "--model",
-            &s(&d("models/infill")),
-            "--demos",
-            &s(&d("demos/subject2")),
-            "--out",
-            &s(&d("demos/subject2_filled")),
-            "--force",
-            "--json",
-        ]),
+        fill("demos/train", "demos/train_filled"),
+        fill("demos/test", "demos/test_filled"),
+        fill("demos/subject2", "demos/subject2_filled"),
     ];
     if task == "onion" {
         // On onions, the actions cloned are an inverse model of perception's: the training
@@ -572,18 +554,7 @@ fn infill_and_imitation(
                 "--force",
                 "--json",
             ]),
-            line(&[
-                "infill",
-                "apply",
-                "--model",
-                &s(&d("models/infill")),
-                "--demos",
-                &s(&d("demos/train_replayed")),
-                "--out",
-                &s(&d("demos/train_replayed_filled")),
-                "--force",
-                "--json",
-            ]),
+            fill("demos/train_replayed", "demos/train_replayed_filled"),
             line(&[
                 "train",
                 "inverse",
@@ -607,9 +578,10 @@ fn infill_and_imitation(
     let infill = stage(out, "infill", (2, n), &infill_lines, Order::InTurn, walls)?;
 
     // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
-    // hand calibrated to the grasp point; on onions the actions learnt the inverse model's (5–8
-    // points of LBA ahead of the perceived steps denoised on four held-out sets, completing
-    // 87–100 % of them against 97–100 %; on pouring its policy takes no bottle), an
+    // hand calibrated to the grasp point; on onions the actions learnt the inverse model's (5–9
+    // points of LBA ahead of the perceived steps denoised on six held-out sets of two runs,
+    // completing 87–100 % of them in hand mode against 97–100 %; on pouring its policy takes no
+    // bottle), an
     // ensemble of networks, the good tray's quadrants while an unblemished onion is held, and
     // corrective noise;
     // on pouring the perceived fill as a third extra and the held bottle
