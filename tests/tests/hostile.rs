@@ -486,6 +486,21 @@ fn mapper_cases(dir: &Path) -> Vec<Case> {
         &["already exists", "--force"],
     ));
     v.push(case(&["train", "human-ik", "--demos", &s(&d.join("missing")), "--out", &out], &["missing", "index.json"]));
+    // The inverse model of perception and the replay it learns from.
+    let missing = s(&d.join("missing"));
+    v.push(case(&["train", "inverse", "--out", &out], &["--demos"]));
+    v.push(case(&["train", "inverse", "--demos", &missing, "--out", &out], &["missing", "index.json"]));
+    for (field, value) in [("epochs", "0"), ("validation_every", "1"), ("hidden", "[]"), ("no_such", "1")] {
+        let p = d.join(format!("inverse_config_{field}.json"));
+        std::fs::write(&p, format!("{{\"{field}\": {value}}}")).unwrap();
+        v.push(case(&["train", "inverse", "--demos", &missing, "--out", &out, "--config", &s(&p)], &[field]));
+    }
+    v.push(case(
+        &["train", "bc", "--task", "onion", "--demos", &missing, "--out", &out, "--label", &missing],
+        &["--label"],
+    ));
+    let labels = s(&d.join("no_labels.json"));
+    v.push(case(&["demos", "--replay", &missing, "--out", &out, "--replay-labels", &labels], &["no_labels.json"]));
     v
 }
 

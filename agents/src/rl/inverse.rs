@@ -58,6 +58,9 @@ impl Default for InverseConfig {
 impl InverseConfig {
     /// Checks every value, naming it.
     pub fn validate(&self) -> Result<()> {
+        if !(1..=100_000).contains(&self.epochs) {
+            return Err(Error::invalid("epochs", format!("{}: must be in 1..=100000", self.epochs)));
+        }
         self.train()?;
         if !(2..=1000).contains(&self.validation_every) {
             return Err(Error::invalid("validation_every", format!("{}: must be in 2..=1000", self.validation_every)));
