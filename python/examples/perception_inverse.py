@@ -6,8 +6,11 @@ action taken at that step, trained on one demonstration folder and scored on oth
 scores a policy (27 classes, 5 mm dead band per axis, against each step's `a_star`). No scene is
 simulated; numpy only.
 
-    python python/examples/perception_inverse.py TRAIN_FILLED TEST_FILLED [TEST_FILLED …] [--absolute]
-        [--write-labels FOLDER OUT.json]
+    python python/examples/perception_inverse.py TRAIN_FILLED[,TRAIN_FILLED…] TEST_FILLED [TEST_FILLED …]
+        [--absolute] [--write-labels FOLDER OUT.json]
+
+The same model, trained on a replayed folder only, is `virl train inverse` (what the onion
+pipeline uses); this script keeps the experiments that train it on other folders.
 
 Trained on a folder of the learner watching itself (`cargo run --release -p virl-agents --example
 self_observed`, then `virl infill apply`), `a_star` is the learner's own command and the model is
