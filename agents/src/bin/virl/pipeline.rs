@@ -842,7 +842,12 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
         r += &format!("| {c} | {t:.2} | {j:.0} | {d:.2} |\n");
     }
     r += "\nIn the first two tables of this section the baselines plan every 100 ms towards the next target and take the straight joint motion when it is free; see the virl documentation (docs/mapper.md, arm rollouts) for what that means for the comparison.\n\n";
-    r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), MAP-BIRL's (`birl/`), AIRL's generator and discriminator (`airl/`, with its curves `returns.png`, `validation_lba.png`, `discriminator.png`), the FK network (`fk/`, with its loss curve `fk_loss.png`).
+    r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), MAP-BIRL's (`birl/`), AIRL's generator and discriminator (`airl/`, with its curves `returns.png`, `validation_lba.png`, `discriminator.png`), the FK network (`fk/`, with its loss curve `fk_loss.png`)";
+    if task == "onion" {
+        r +=
+            ", the inverse model of perception (`inverse/`, with the labels it gave the training steps, `labels.json`)";
+    }
+    r += ".
 - `figures/`: the joint angles over time of each controller's first rollout episode, beside the human's arm angles in the same episode (the paper's trajectory figure); `infill_sweep/`: the in-fill sweep (`sweep.png`, `sweep.json`).\n- `recordings/`: the first rollout episode of each controller (`expert-<controller>.rrd`, `policy-<controller>.rrd`) and the human demonstrating that episode (`expert-human.rrd`: the skeleton, the keypoints the camera saw and missed, the scene); open one with `rerun FILE`, or all together, `rerun recordings/*.rrd`, to play them side by side in one recording (the human 2 m before the first controller, the controllers 2 m apart, the cloned policy's row 2.5 m behind the expert's, the joint angles of all in one plot; align on the `sim_time` timeline).\n- `stages/`: each stage's commands and reports.\n";
     r
 }
