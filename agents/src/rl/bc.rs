@@ -613,21 +613,10 @@ pub fn pairs_labelled(
     smoothing: Smoothing,
     labels: &StepLabels,
 ) -> Result<Vec<Pairs>> {
-    let (file, labels) = (&labels.file, &labels.labels);
     for d in demos {
-        let key = labels_key(d);
-        match labels.get(&key) {
-            None => return Err(Error::invalid(file, format!("no labels for episode \"{key}\""))),
-            Some(l) if l.len() != d.steps.len() => {
-                return Err(Error::invalid(
-                    file,
-                    format!("\"{key}\": {} labels for an episode of {} steps", l.len(), d.steps.len()),
-                ));
-            }
-            Some(_) => {}
-        }
+        labels.of(d)?;
     }
-    Ok(pairs_with(demos, ee_offset, smoothing, |d| labels.get(&labels_key(d)).map(Vec::as_slice)))
+    Ok(pairs_with(demos, ee_offset, smoothing, |d| labels.labels.get(&labels_key(d)).map(Vec::as_slice)))
 }
 
 fn pairs_with<'a>(
@@ -657,6 +646,22 @@ pub struct StepLabels {
     pub file: String,
     /// Per episode (`"<subject>/<seed>"`), one action or null per step.
     pub labels: std::collections::BTreeMap<String, Vec<Option<[f64; 3]>>>,
+}
+
+impl StepLabels {
+    /// The labels of episode `d`, one per step; an episode the file has none for, or labels of
+    /// another length, is an error naming the file and the key.
+    pub fn of(&self, d: &Demonstration) -> Result<&[Option<[f64; 3]>]> {
+        let key = labels_key(d);
+        match self.labels.get(&key) {
+            None => Err(Error::invalid(&self.file, format!("no labels for episode \"{key}\""))),
+            Some(l) if l.len() != d.steps.len() => Err(Error::invalid(
+                &self.file,
+                format!("\"{key}\": {} labels for an episode of {} steps", l.len(), d.steps.len()),
+            )),
+            Some(l) => Ok(l),
+        }
+    }
 }
 
 /// An episode's key in a labels file.

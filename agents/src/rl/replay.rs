@@ -68,17 +68,7 @@ impl Along<'_> {
                     .collect())
             }
             Along::Fused { labels, weight } => {
-                let key = super::bc::labels_key(d);
-                let steps = labels
-                    .labels
-                    .get(&key)
-                    .ok_or_else(|| Error::invalid(&labels.file, format!("no labels for episode \"{key}\"")))?;
-                if steps.len() != d.steps.len() {
-                    return Err(Error::invalid(
-                        &labels.file,
-                        format!("\"{key}\": {} labels for an episode of {} steps", steps.len(), d.steps.len()),
-                    ));
-                }
+                let steps = labels.of(d)?;
                 Ok(super::denoise::fuse_positions_and_steps(&seen, steps, weight)
                     .map_or_else(|| vec![None; seen.len()], |p| p.into_iter().map(Some).collect()))
             }
