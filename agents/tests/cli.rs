@@ -511,7 +511,7 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     let seen = json(&["inspect", &s(&arrd), "--json"]);
     assert!(seen["entities"]["/world/reward/blemished"].as_u64().is_some_and(|n| n > 0), "{seen}");
     assert_eq!(v["timesteps"], 768, "{v}");
-    assert_eq!(v["validation_lba"].as_array().unwrap().len(), 2, "{v}");
+    assert_eq!(v["validation_agreement"].as_array().unwrap().len(), 2, "{v}");
     // The file's nested settings go over the task's AIRL defaults, not over those of the
     // groups alone: the PPO settings it does not give stay the task's (learning rate 1e-4,
     // not the Pendulum tutorial's 5e-4), and so does the discriminator (64-64, not 32-32).
@@ -520,7 +520,7 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     assert_eq!(used["airl"]["ppo"]["learning_rate"], 1e-4, "{used}");
     assert_eq!(used["airl"]["disc_hidden"], serde_json::json!([64, 64]), "{used}");
     assert_eq!(used["bc"]["max_epochs"], 5, "{used}");
-    for f in ["policy.bpk", "bc.json", "train.json", "validation_lba.png", "discriminator.png"] {
+    for f in ["policy.bpk", "bc.json", "train.json", "validation_agreement.png", "discriminator.png"] {
         assert!(airl.join(f).is_file(), "{f}");
     }
     let ea = json(&["eval", "--model", &s(&airl), "--demos", &s(&test), "--json"]);
@@ -537,7 +537,14 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     json(&two);
     assert!(half.join("checkpoints/state.json").is_file());
     let resumed = json(&[&half_args[..], &["--resume"]].concat());
-    for k in ["timesteps", "validation_lba", "best_round", "best_validation_lba", "disc_loss_last", "true_returns"] {
+    for k in [
+        "timesteps",
+        "validation_agreement",
+        "best_round",
+        "best_validation_agreement",
+        "disc_loss_last",
+        "true_returns",
+    ] {
         assert_eq!(resumed[k], v[k], "{k}: {resumed}");
     }
     // The same policy: every evaluation number (the files differ in their parameter ids only).
@@ -572,7 +579,14 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     let mut again = with(&seen_half_s, "768");
     again.push("--resume".into());
     let resumed = json(&again.iter().map(String::as_str).collect::<Vec<_>>());
-    for k in ["timesteps", "validation_lba", "best_round", "best_validation_lba", "disc_loss_last", "true_returns"] {
+    for k in [
+        "timesteps",
+        "validation_agreement",
+        "best_round",
+        "best_validation_agreement",
+        "disc_loss_last",
+        "true_returns",
+    ] {
         assert_eq!(resumed[k], vs[k], "{k}: {resumed}");
     }
     fails(&["train", "airl", "--task", "pour", "--out", &s(&airl), "--force"], &["--demos"]);

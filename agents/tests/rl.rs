@@ -118,7 +118,7 @@ fn airl_on_onion_demonstrations_learns_the_humans_actions() {
     let (policy, report, reward) =
         train_task_airl(&episodes, spec.clone(), &cfg, 4096, 0, &dev, None, None, |_| {}).unwrap();
     assert_eq!(report.airl.timesteps, 4096);
-    assert_eq!(report.validation_lba.len(), 1 + 8);
+    assert_eq!(report.validation_agreement.len(), 1 + 8);
     assert!(report.airl.disc_loss.iter().all(|l| l.is_finite()), "{:?}", report.airl.disc_loss);
     let e = lba(&policy, &load_pairs(&test, offset, Smoothing::NONE).unwrap(), &Baselines::of(&episodes), 0).unwrap();
     // The floor: well above the majority class on new seeds (measured: about 50 % against 28.5 %).

@@ -52,7 +52,7 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
         "models/policy/bc.json",
         "models/birl/birl.json",
         "models/airl/train.json",
-        "models/airl/validation_lba.png",
+        "models/airl/validation_agreement.png",
         "stages/rollouts.json",
         "figures/infill_sweep/sweep.png",
     ] {
@@ -147,6 +147,14 @@ fn the_quick_onion_pipeline_sorts_every_onion_and_resumes() {
     assert_eq!(stderr.matches("done before").count(), 4, "{stderr}");
     let again = metrics(&out);
     assert_eq!(again["controllers"], m["controllers"]);
+    // Its wall time is this run's, and the report says which stages an earlier run did; each
+    // stage's commands keep their own times.
+    assert_eq!(again["stages_done_before"], serde_json::json!(["demos", "infill", "imitation", "mapper"]));
+    assert!(report_has(&out, "the stages demos, infill, imitation, mapper were done before"));
+    assert!(m["stages_done_before"].as_array().is_some_and(Vec::is_empty), "{}", m["stages_done_before"]);
+    let infill_commands = again["stage_commands"]["infill"].as_array().unwrap();
+    assert_eq!(infill_commands[0]["command"], "infill train", "{infill_commands:?}");
+    assert!(infill_commands.iter().all(|c| c["wall_s"].as_f64().is_some_and(|s| s > 0.0)), "{infill_commands:?}");
     assert_eq!(again["infill_sweep"]["points"], m["infill_sweep"]["points"]);
     // The imitation stage run again: every stage after it runs again but the mapper's, which
     // depends on no other stage; the same numbers.

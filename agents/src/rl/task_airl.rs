@@ -7,7 +7,8 @@
 //! statistics, and the action is the end effector's step standardised the same way. The
 //! generator starts from the policy behaviour cloning fits to the same demonstrations (unless
 //! `bc_init` is off) with a smaller exploration noise, and the run keeps the generator with the
-//! best LBA on validation episodes of the training folder (never the held-out ones). The
+//! best agreement with its targets on validation episodes of the training folder (never the
+//! held-out ones; the actions it learns there, never the demonstrator's true ones). The
 //! discriminator sees the state and the `held` extra but not the previous action (unless
 //! `airl.disc_inputs` says otherwise): the perceived previous action carries the detector's
 //! jitter, which tells expert from generator without telling anything about the task. The
@@ -44,11 +45,12 @@ pub struct TaskAirlConfig {
     pub bc_init: bool,
     /// The generator's initial log σ, in standardised action units.
     pub init_log_std: f64,
-    /// Share of the training episodes kept for validation (the LBA that picks the generator).
+    /// Share of the training episodes kept for validation (the agreement with the targets that
+    /// picks the generator, [`target_agreement`]).
     pub validation: f64,
     /// Rounds between validations (and candidate generators).
     pub validate_every: usize,
-    /// Keep the last generator instead of the one with the best validation LBA.
+    /// Keep the last generator instead of the one with the best validation agreement.
     pub keep_last: bool,
     /// The generator's episode length, steps (they end by truncation only).
     pub horizon: usize,
@@ -518,9 +520,9 @@ pub fn expert_transitions(
 pub struct TaskAirlReport {
     /// The adversarial training.
     pub airl: AirlReport,
-    /// Validation LBA of the starting generator, then after every `validate_every` rounds:
-    /// (round, LBA).
-    pub validation_lba: Vec<(usize, f64)>,
+    /// Validation agreement ([`target_agreement`]) of the starting generator, then after every
+    /// `validate_every` rounds: (round, share).
+    pub validation_agreement: Vec<(usize, f64)>,
     /// The round whose generator was kept (0: the starting one).
     pub best_round: usize,
     /// Training and validation episodes.
@@ -529,18 +531,19 @@ pub struct TaskAirlReport {
     pub bc_validation_loss: Vec<f64>,
 }
 
-/// LBA at the perceived states of `episodes` (against the expert's true actions).
-pub fn lba_of(policy: &BcPolicy, episodes: &[Pairs]) -> Option<f64> {
-    let (mut acted, mut expert) = (Vec::new(), Vec::new());
+/// The share of the steps of `episodes` where the policy's action at the perceived state is in
+/// the class (27, the 5 mm dead band per axis, as LBA's) of the action it learns there: the
+/// perceived step, or the labels' (`bc.labels`). A learner's own validation score: it never reads
+/// the demonstrator's true actions, which only evaluation on held-out folders scores against.
+pub fn target_agreement(policy: &BcPolicy, episodes: &[Pairs]) -> Option<f64> {
+    let (mut acted, mut targets) = (Vec::new(), Vec::new());
     for p in episodes {
         for i in 0..p.len() {
-            if let Some(t) = p.true_actions[i] {
-                acted.push(policy.act(&p.input(i, policy.extras)));
-                expert.push(t);
-            }
+            acted.push(policy.act(&p.input(i, policy.extras)));
+            targets.push(p.actions[i]);
         }
     }
-    agreement(&acted, &expert, DEADBAND).map(|a| a.lba)
+    agreement(&acted, &targets, DEADBAND).map(|a| a.lba)
 }
 
 /// Learns a policy for the task of `spec` from perceived demonstrations by AIRL: a hand-mode
@@ -609,8 +612,8 @@ pub fn train_task_airl(
         })
     };
     let first = policy_of(&start)?;
-    let mut best = (lba_of(&first, &val).unwrap_or(0.0), 0usize, first);
-    let mut validation_lba = vec![(0usize, best.0)];
+    let mut best = (target_agreement(&first, &val).unwrap_or(0.0), 0usize, first);
+    let mut validation_agreement = vec![(0usize, best.0)];
     // A resumed run picks up the validation curve and the best policy where the checkpoint has them.
     if let Some(c) = checkpoint.filter(|c| c.resume)
         && let Some(round) = AirlCheckpoint::round_dir(c.dir)?
@@ -619,8 +622,8 @@ pub fn train_task_airl(
         let saved: ValidationState = serde_json::from_str(&virl_env::fsio::read_text(&path, 64 << 20)?)
             .map_err(|e| Error::file(&path, format!("not a validation checkpoint: {e}")))?;
         let net = crate::nn::train::load_module(start.clone(), &round.join("best.bpk"))?;
-        best = (saved.best_lba, saved.best_round, policy_of(&net)?);
-        validation_lba = saved.validation_lba;
+        best = (saved.best_agreement, saved.best_round, policy_of(&net)?);
+        validation_agreement = saved.validation_agreement;
     }
     let mut env = PolicyEnv::new(spec, input.clone(), output.clone(), prev, cfg.horizon)?;
     if let Some(camera) = camera.filter(|_| cfg.perceive_generator) {
@@ -668,16 +671,19 @@ pub fn train_task_airl(
         |round, net, dir| {
             if round % cfg.validate_every == 0 {
                 let p = policy_of(net)?;
-                let l = lba_of(&p, &val).unwrap_or(0.0);
-                validation_lba.push((round, l));
+                let l = target_agreement(&p, &val).unwrap_or(0.0);
+                validation_agreement.push((round, l));
                 if l > best.0 {
                     best = (l, round, p);
                 }
             }
             if let Some(dir) = dir {
                 crate::nn::train::save_weights(&best.2.net, &dir.join("best.bpk"))?;
-                let state =
-                    ValidationState { validation_lba: validation_lba.clone(), best_lba: best.0, best_round: best.1 };
+                let state = ValidationState {
+                    validation_agreement: validation_agreement.clone(),
+                    best_agreement: best.0,
+                    best_round: best.1,
+                };
                 let text = serde_json::to_vec(&state).expect("the validation state serialises");
                 virl_env::fsio::write_atomic(&dir.join("validation.json"), &text, virl_env::fsio::Existing::Replace)?;
             }
@@ -688,7 +694,7 @@ pub fn train_task_airl(
     let rounds = airl.disc_loss.len();
     let (kept_round, kept) = if cfg.keep_last { (rounds, policy_of(&last)?) } else { (best.1, best.2) };
     let report =
-        TaskAirlReport { airl, validation_lba, best_round: kept_round, episodes, bc_validation_loss: bc_curve };
+        TaskAirlReport { airl, validation_agreement, best_round: kept_round, episodes, bc_validation_loss: bc_curve };
     let reward = LearnedReward { disc, input, inputs: disc_inputs, projection, device: device.clone() };
     Ok((kept, report, reward))
 }
@@ -696,8 +702,8 @@ pub fn train_task_airl(
 /// The validation's state in a checkpoint's round folder (`validation.json`, beside `best.bpk`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 struct ValidationState {
-    validation_lba: Vec<(usize, f64)>,
-    best_lba: f64,
+    validation_agreement: Vec<(usize, f64)>,
+    best_agreement: f64,
     best_round: usize,
 }
 

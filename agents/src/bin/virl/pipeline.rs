@@ -149,6 +149,25 @@ enum Order {
     SideBySide,
 }
 
+/// A stage's wall time: its own, s, each command's, s, and whether an earlier run of the
+/// pipeline did it (a run continued from its last finished stage).
+struct StageWall {
+    name: String,
+    wall: f64,
+    commands: Vec<(String, f64)>,
+    earlier: bool,
+}
+
+/// A command line's name in the report: its words before the first option (`infill train`),
+/// and `--replay`, which makes `demos` another job.
+fn command_name(c: &[String]) -> String {
+    let mut words: Vec<&str> = c.iter().map(String::as_str).take_while(|w| !w.starts_with('-')).collect();
+    if c.iter().any(|w| w == "--replay") {
+        words.push("--replay");
+    }
+    words.join(" ")
+}
+
 /// One stage (the `k`th of `n`): runs `commands` (each a `virl` command line, without `virl`)
 /// unless its marker exists, for as many commands, and is no older than those of the stages it
 /// follows, `walls` (a stage run again, say with other commands, makes the ones after it run
@@ -159,12 +178,12 @@ fn stage(
     (k, n): (usize, usize),
     commands: &[Vec<String>],
     order: Order,
-    walls: &mut Vec<(String, f64)>,
+    walls: &mut Vec<StageWall>,
 ) -> Result<Vec<Value>> {
     let marker = out.join("stages").join(format!("{name}.json"));
     let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
-    let after_previous = walls.iter().all(|(previous, _)| {
-        let previous = out.join("stages").join(format!("{previous}.json"));
+    let after_previous = walls.iter().all(|previous| {
+        let previous = out.join("stages").join(format!("{}.json", previous.name));
         matches!((modified(&marker), modified(&previous)), (Some(a), Some(b)) if a >= b)
     });
     if after_previous
@@ -174,17 +193,28 @@ fn stage(
         && reports.len() == commands.len()
     {
         say(&format!("stage {k}/{n} {name}: done before ({})", marker.display()));
-        walls.push((name.to_string(), wall));
+        // (a marker written before the commands were timed one by one has no `commands_wall_s`)
+        let timed = v["commands_wall_s"].as_array().cloned().unwrap_or_default();
+        let commands = commands.iter().zip(timed.iter().filter_map(Value::as_f64)).map(|(c, s)| (command_name(c), s));
+        walls.push(StageWall { name: name.to_string(), wall, commands: commands.collect(), earlier: true });
         return Ok(reports.clone());
     }
     say(&format!("stage {k}/{n} {name}"));
     let t = Instant::now();
-    let run = |c: &Vec<String>| crate::run_line(c).with_context(|| format!("stage {name}: virl {}", c.join(" ")));
+    // Each command's report and its own wall time, s.
+    let run = |c: &Vec<String>| {
+        let t = Instant::now();
+        let r = crate::run_line(c).with_context(|| format!("stage {name}: virl {}", c.join(" ")))?;
+        Ok::<_, anyhow::Error>((r, t.elapsed().as_secs_f64()))
+    };
     let mut reports = Vec::new();
+    let mut commands_s = Vec::new();
     match order {
         Order::InTurn => {
             for c in commands {
-                reports.push(run(c)?);
+                let (r, s) = run(c)?;
+                reports.push(r);
+                commands_s.push(s);
                 if virl_env::fsio::interrupted() {
                     bail!("stage {name}: interrupted");
                 }
@@ -193,7 +223,7 @@ fn stage(
         Order::SideBySide => {
             // The first command to fail stops the others; its error is the one reported.
             let first_failed = std::sync::OnceLock::new();
-            let mut results: Vec<Result<Value>> = std::thread::scope(|scope| {
+            let mut results: Vec<Result<(Value, f64)>> = std::thread::scope(|scope| {
                 let handles: Vec<_> = commands
                     .iter()
                     .enumerate()
@@ -216,14 +246,18 @@ fn stage(
                 return Err(e);
             }
             for r in results {
-                reports.push(r?);
+                let (r, s) = r?;
+                reports.push(r);
+                commands_s.push(s);
             }
         }
     }
     let wall = t.elapsed().as_secs_f64();
-    walls.push((name.to_string(), wall));
-    let text =
-        serde_json::to_vec_pretty(&json!({"stage": name, "wall_s": wall, "commands": commands, "reports": reports}))?;
+    let text = serde_json::to_vec_pretty(
+        &json!({"stage": name, "wall_s": wall, "commands": commands, "commands_wall_s": commands_s, "reports": reports}),
+    )?;
+    let commands = commands.iter().zip(commands_s).map(|(c, s)| (command_name(c), s)).collect();
+    walls.push(StageWall { name: name.to_string(), wall, commands, earlier: false });
     std::fs::create_dir_all(out.join("stages"))
         .with_context(|| format!("{}: cannot create", out.join("stages").display()))?;
     write_atomic(&marker, &text, Existing::Replace)?;
@@ -435,10 +469,14 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         "birl": {"new_seeds": at(4), "subject2": at(5), "train": at(3)},
         "airl": {"new_seeds": at(7), "subject2": at(8), "train": at(6)}});
     let mut stages = serde_json::Map::new();
-    for (name, wall) in &walls {
-        stages.insert(name.clone(), json!(wall));
+    let mut stage_commands = serde_json::Map::new();
+    for w in &walls {
+        stages.insert(w.name.clone(), json!(w.wall));
+        let timed: Vec<Value> = w.commands.iter().map(|(c, s)| json!({"command": c, "wall_s": s})).collect();
+        stage_commands.insert(w.name.clone(), json!(timed));
     }
     stages.insert("report".into(), json!(t.elapsed().as_secs_f64()));
+    let earlier: Vec<&str> = walls.iter().filter(|w| w.earlier).map(|w| w.name.as_str()).collect();
     let metrics = json!({
         "task": task,
         "quick": args.quick,
@@ -454,6 +492,8 @@ pub fn pipeline(args: PipelineArgs) -> Result<Report> {
         "mapper": mapper[1],
         "demos": {"train": demos[0], "test": demos[1], "subject2": demos[2], "train_fast_belt": demos.get(3)},
         "stages": stages,
+        "stage_commands": stage_commands,
+        "stages_done_before": earlier,
         "wall_s": start.elapsed().as_secs_f64(),
     });
     write_atomic(&d("metrics.json"), &serde_json::to_vec_pretty(&metrics)?, Existing::Replace)?;
@@ -494,7 +534,7 @@ fn infill_and_imitation(
     b: &Budget,
     seed: u64,
     n: usize,
-    walls: &mut Vec<(String, f64)>,
+    walls: &mut Vec<StageWall>,
 ) -> Result<(Vec<Value>, Vec<Value>)> {
     let task = kind.name();
     let d = |p: &str| out.join(p);
@@ -714,13 +754,29 @@ fn rollout_table(cs: &Value) -> String {
     t
 }
 
+/// The report's sentence on the run's wall time: a run that went on from an earlier one's
+/// finished stages says which, since its own time leaves them out.
+fn wall_sentence(m: &Value) -> String {
+    let wall = m["wall_s"].as_f64().unwrap_or(0.0);
+    let earlier: Vec<&str> =
+        m["stages_done_before"].as_array().map_or(Vec::new(), |a| a.iter().filter_map(Value::as_str).collect());
+    if earlier.is_empty() {
+        format!("Wall time {wall:.0} s.")
+    } else {
+        format!(
+            "Wall time {wall:.0} s in this run, which went on from an earlier one: the stages {} were done before (their wall times below are the earlier run's).",
+            earlier.join(", ")
+        )
+    }
+}
+
 fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -> String {
     let task = m["task"].as_str().unwrap_or("");
     let pct = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{:.1} %", 100.0 * x));
     let mut r =
         format!("# virl pipeline: {task}{}\n\n", if m["quick"].as_bool() == Some(true) { " (quick)" } else { "" });
     r += &format!(
-        "Seed {}. Demonstrations: {} training episodes of subject 1 (seeds from {}){}, {} held-out episodes of subject 1 on new seeds and {} of subject 2. In-fill: `models/infill_config.json`, the offline keypoint network seeing {PIPELINE_OFFLINE_WINDOW} frames a side of a gap. FK network: {} samples, at most {} epochs, trained beside the in-fill and imitation stages. Rollouts: {} episodes per controller on seeds from {}. Baseline: {baseline}. Wall time {:.0} s.\n\n",
+        "Seed {}. Demonstrations: {} training episodes of subject 1 (seeds from {}){}, {} held-out episodes of subject 1 on new seeds and {} of subject 2. In-fill: `models/infill_config.json`, the offline keypoint network seeing {PIPELINE_OFFLINE_WINDOW} frames a side of a gap. FK network: {} samples, at most {} epochs, trained beside the in-fill and imitation stages. Rollouts: {} episodes per controller on seeds from {}. Baseline: {baseline}. {}\n\n",
         m["seed"],
         b.train_episodes,
         m["seed"],
@@ -740,11 +796,17 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
         b.fk_epochs,
         b.rollout_episodes,
         m["seed"].as_u64().unwrap_or(0) + 1000,
-        m["wall_s"].as_f64().unwrap_or(0.0),
+        wall_sentence(m),
     );
-    r += "## Stages\n\nThe mapper stage runs beside the in-fill and imitation stages, so the wall times add up to more than the run's.\n\n| stage | wall time (s) |\n| --- | --- |\n";
+    r += "## Stages\n\nThe mapper stage runs beside the in-fill and imitation stages, so the wall times add up to more than the run's.\n\n| stage | wall time (s) | its longest command (s) |\n| --- | --- | --- |\n";
     for k in ["demos", "infill", "imitation", "mapper", "rollouts", "sweep", "report"] {
-        r += &format!("| {k} | {:.1} |\n", m["stages"][k].as_f64().unwrap_or(0.0));
+        let longest = m["stage_commands"][k].as_array().and_then(|c| {
+            c.iter().max_by(|a, b| a["wall_s"].as_f64().unwrap_or(0.0).total_cmp(&b["wall_s"].as_f64().unwrap_or(0.0)))
+        });
+        let longest = longest.map_or("–".to_string(), |c| {
+            format!("`virl {}` {:.1}", c["command"].as_str().unwrap_or(""), c["wall_s"].as_f64().unwrap_or(0.0))
+        });
+        r += &format!("| {k} | {:.1} | {longest} |\n", m["stages"][k].as_f64().unwrap_or(0.0));
     }
     r += "\n## In-fill (the paper's Tables 2 and 4)\n\n";
     r += infill_tables.trim();
@@ -771,12 +833,12 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     match (airl["timesteps"].as_u64(), airl["best_round"].as_u64()) {
         (Some(t), Some(0)) => {
             r += &format!(
-                " for {t} steps; the generator kept, the one with the best LBA on 15 % of the training episodes held out, is its cloned start (round 0): AIRL did not improve on cloning here"
+                " for {t} steps; the generator kept, the one whose actions agree best with the actions it learns on 15 % of the training episodes held out (never the demonstrator's true actions), is its cloned start (round 0): AIRL did not improve on cloning here"
             )
         }
         (Some(t), Some(k)) => {
             r += &format!(
-                " for {t} steps; the generator kept is that of round {k}, the best LBA on 15 % of the training episodes held out"
+                " for {t} steps; the generator kept is that of round {k}, whose actions agree best with the actions it learns on 15 % of the training episodes held out (never the demonstrator's true actions)"
             )
         }
         _ => r += " (no report)",
@@ -842,7 +904,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
         r += &format!("| {c} | {t:.2} | {j:.0} | {d:.2} |\n");
     }
     r += "\nIn the first two tables of this section the baselines plan every 100 ms towards the next target and take the straight joint motion when it is free; see the virl documentation (docs/mapper.md, arm rollouts) for what that means for the comparison.\n\n";
-    r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), MAP-BIRL's (`birl/`), AIRL's generator and discriminator (`airl/`, with its curves `returns.png`, `validation_lba.png`, `discriminator.png`), the FK network (`fk/`, with its loss curve `fk_loss.png`)";
+    r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), MAP-BIRL's (`birl/`), AIRL's generator and discriminator (`airl/`, with its curves `returns.png`, `validation_agreement.png`, `discriminator.png`), the FK network (`fk/`, with its loss curve `fk_loss.png`)";
     if task == "onion" {
         r +=
             ", the inverse model of perception (`inverse/`, with the labels it gave the training steps, `labels.json`)";

@@ -575,13 +575,13 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     pb.finish_and_clear();
     let n = cfg.airl.rollout_steps();
     plot_returns(&args.out, "airl", n, &report.airl.true_returns)?;
-    let lba: Vec<(f64, f64)> = report.validation_lba.iter().map(|(r, l)| ((r * n) as f64, 100.0 * l)).collect();
+    let agree: Vec<(f64, f64)> = report.validation_agreement.iter().map(|(r, l)| ((r * n) as f64, 100.0 * l)).collect();
     virl_agents::plot::curves(
-        &args.out.join("validation_lba.png"),
-        &format!("airl on {task}: LBA on validation episodes"),
+        &args.out.join("validation_agreement.png"),
+        &format!("airl on {task}: agreement with the targets on validation episodes"),
         "environment steps",
-        "LBA, %",
-        &[("airl".to_string(), lba)],
+        "action class as the target's, %",
+        &[("airl".to_string(), agree)],
     )?;
     let disc: Vec<(f64, f64)> =
         report.airl.disc_loss.iter().enumerate().map(|(i, l)| (((i + 1) * n) as f64, *l)).collect();
@@ -611,7 +611,7 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     let training = virl_agents::rl::bc::merge(&episodes);
     let learned = virl_agents::record::Learned { policy: &policy, reward: &at, training: &training };
     let recording = record_learned(&args, &files, &read, task, &learned)?;
-    let best = report.validation_lba.iter().find(|(r, _)| *r == report.best_round).map(|(_, l)| *l);
+    let best = report.validation_agreement.iter().find(|(r, _)| *r == report.best_round).map(|(_, l)| *l);
     let value = json!({
         "algo": "airl",
         "task": task,
@@ -620,9 +620,9 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
         "timesteps": report.airl.timesteps,
         "timesteps_per_second": report.airl.timesteps_per_second,
         "episodes": report.episodes,
-        "validation_lba": report.validation_lba,
+        "validation_agreement": report.validation_agreement,
         "best_round": report.best_round,
-        "best_validation_lba": best,
+        "best_validation_agreement": best,
         "disc_loss_last": report.airl.disc_loss.last(),
         "disc_accuracy_last": report.airl.disc_accuracy.last(),
         "true_returns": report.airl.true_returns,
@@ -634,12 +634,12 @@ fn train_task_airl(args: TrainArgs, task: TrainTask) -> Result<Report> {
     write_atomic(&summary, &serde_json::to_vec_pretty(&value)?, Existing::Replace)?;
     Ok(Report::new(value, |v: &Value| {
         format!(
-            "airl on {}: {} steps at {:.0} steps/s; validation LBA {:.1} % at the start, {:.1} % kept (round {}); last discriminator accuracy {:.2}",
+            "airl on {}: {} steps at {:.0} steps/s; validation agreement with its targets {:.1} % at the start, {:.1} % kept (round {}); last discriminator accuracy {:.2}",
             v["task"],
             v["timesteps"],
             v["timesteps_per_second"].as_f64().unwrap_or(0.0),
-            100.0 * v["validation_lba"][0][1].as_f64().unwrap_or(f64::NAN),
-            100.0 * v["best_validation_lba"].as_f64().unwrap_or(f64::NAN),
+            100.0 * v["validation_agreement"][0][1].as_f64().unwrap_or(f64::NAN),
+            100.0 * v["best_validation_agreement"].as_f64().unwrap_or(f64::NAN),
             v["best_round"],
             v["disc_accuracy_last"].as_f64().unwrap_or(f64::NAN),
         )
