@@ -207,6 +207,16 @@ fn the_quick_pour_pipeline_pours_right_and_the_mapper_beats_rrt_connect() {
         }
     }
     assert!(report_has(&out, "rrt_connect per sub-task"));
+    // Pouring too clones the inverse model's labels of its 12 training episodes.
+    let inverse = &m["inverse"];
+    assert_eq!(inverse["trained"]["episodes"], 12, "{inverse}");
+    for k in 0..2 {
+        let a = inverse["eval"][k]["agreement"].as_f64().unwrap_or(f64::NAN);
+        assert!(a > 0.3 && a <= 1.0, "{inverse}");
+    }
+    let bc: Value = serde_json::from_str(&std::fs::read_to_string(out.join("models/bc_config.json")).unwrap()).unwrap();
+    assert_eq!(bc["labels"].as_str(), out.join("models/inverse/labels.json").to_str(), "{bc}");
+    assert!(report_has(&out, "inverse model of perception"));
 }
 
 fn report_has(out: &std::path::Path, text: &str) -> bool {

@@ -29,6 +29,13 @@ use crate::Report;
 /// 80 %, at 5 points less LBA on new seeds and 10 on the other subject).
 const ONION_CORRECTIVE_NOISE_M: f64 = 0.003;
 
+/// The corrective noise of the pouring pipeline's cloning, m (docs/learning.md, *A learned
+/// inverse of perception*: cloned on the inverse model's labels, the seed-0 run's ten networks
+/// complete 33 % / 40 % of the held-out episodes in hand mode without it, 100 % / 100 % with
+/// 3 mm or 5 mm, at LBA 71.0 / 53.2 % and 67.4 / 49.9 %; chosen on those held-out folders, and
+/// checked on the seed-1 run from scratch).
+const POUR_CORRECTIVE_NOISE_M: f64 = 0.003;
+
 /// The onion pipeline's training demonstrations also hold half as many episodes again with the
 /// belt at this speed, m/s (the scene's default is 0.05), seeds from S + [`ONION_FAST_SEED`]
 /// (docs/pipeline.md: the arm, slower than the hand, reaches the last onion further down
@@ -579,58 +586,54 @@ fn infill_and_imitation(
         fill("demos/test", "demos/test_filled"),
         fill("demos/subject2", "demos/subject2_filled"),
     ];
-    if task == "onion" {
-        // On onions, the actions cloned are an inverse model of perception's: the training
-        // episodes replayed along their own perceived paths and filmed again, filled by the same
-        // in-fill, teach it the command behind a window of perceived motion; it labels the
-        // training steps (docs/learning.md, *A learned inverse of perception*).
-        infill_lines.extend([
-            line(&[
-                "demos",
-                "--replay",
-                &s(&d("demos/train_filled")),
-                "--out",
-                &s(&d("demos/train_replayed")),
-                "--force",
-                "--json",
-            ]),
-            fill("demos/train_replayed", "demos/train_replayed_filled"),
-            line(&[
-                "train",
-                "inverse",
-                "--demos",
-                &s(&d("demos/train_replayed_filled")),
-                "--label",
-                &s(&d("demos/train_filled")),
-                "--eval",
-                &s(&d("demos/test_filled")),
-                "--eval",
-                &s(&d("demos/subject2_filled")),
-                "--out",
-                &s(&d("models/inverse")),
-                "--seed",
-                &seed_plus(0),
-                "--force",
-                "--json",
-            ]),
-        ]);
-    }
+    // The actions cloned are an inverse model of perception's: the training episodes
+    // replayed along their own perceived paths and filmed again, filled by the same
+    // in-fill, teach it the command behind a window of perceived motion; it labels the
+    // training steps (docs/learning.md, *A learned inverse of perception*).
+    infill_lines.extend([
+        line(&[
+            "demos",
+            "--replay",
+            &s(&d("demos/train_filled")),
+            "--out",
+            &s(&d("demos/train_replayed")),
+            "--force",
+            "--json",
+        ]),
+        fill("demos/train_replayed", "demos/train_replayed_filled"),
+        line(&[
+            "train",
+            "inverse",
+            "--demos",
+            &s(&d("demos/train_replayed_filled")),
+            "--label",
+            &s(&d("demos/train_filled")),
+            "--eval",
+            &s(&d("demos/test_filled")),
+            "--eval",
+            &s(&d("demos/subject2_filled")),
+            "--out",
+            &s(&d("models/inverse")),
+            "--seed",
+            &seed_plus(0),
+            "--force",
+            "--json",
+        ]),
+    ]);
     let infill = stage(out, "infill", (2, n), &infill_lines, Order::InTurn, walls)?;
 
     // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
-    // hand calibrated to the grasp point; on onions the actions learnt the inverse model's (5–9
+    // hand calibrated to the grasp point, the actions learnt the inverse model's (on onions 5–9
     // points of LBA ahead of the perceived steps denoised on six held-out sets of two runs,
-    // completing 87–100 % of them in hand mode against 97–100 %; on pouring its policy takes no
-    // bottle), an
-    // ensemble of networks, the good tray's quadrants while an unblemished onion is held, and
-    // corrective noise;
-    // on pouring the perceived fill as a third extra and the held bottle
-    // as the end effector while held), LBA held out.
+    // completing 87–100 % of them in hand mode against 97–100 %; on pouring 4–9 points ahead
+    // of the perceived steps on the seed-0 run's two), an ensemble of networks, corrective
+    // noise; on onions the good tray's quadrants while an unblemished onion is held; on pouring
+    // the perceived fill as a third extra and the held bottle as the end effector while held),
+    // LBA held out.
     let bc_config = d("models/bc_config.json");
-    let mut bc_settings =
-        json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true, "ensemble": ENSEMBLE});
+    let mut bc_settings = json!({"max_epochs": b.bc_epochs, "previous_action": true, "held": true,
+        "ensemble": ENSEMBLE, "labels": s(&d("models/inverse/labels.json"))});
     if task == "onion" {
-        bc_settings["labels"] = json!(s(&d("models/inverse/labels.json")));
         bc_settings["tray"] = json!(true);
         bc_settings["tray_unblemished"] = json!(true);
         bc_settings["corrective_noise"] = json!(ONION_CORRECTIVE_NOISE_M);
@@ -638,6 +641,7 @@ fn infill_and_imitation(
     } else {
         bc_settings["fill"] = json!(true);
         bc_settings["held_object"] = json!(true);
+        bc_settings["corrective_noise"] = json!(POUR_CORRECTIVE_NOISE_M);
     }
     write_atomic(&bc_config, bc_settings.to_string().as_bytes(), Existing::Replace)?;
     let birl_config = d("models/birl_config.json");
@@ -813,16 +817,18 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     r += &sweep_markdown(&m["infill_sweep"]);
     r += "\n\n## Imitation: LBA (the paper: Visual IRL 90.4 %, MAP-BIRL 83.3 %)\n\n";
     r += "The imitation stage is behaviour cloning with the previous action and the perceived grip as Markov extras, the perceived hand calibrated to the grasp point";
+    let inv = &m["inverse"];
+    let agree = |k: usize| pct(&inv["eval"][k]["agreement"]);
+    let noise = if task == "onion" { ONION_CORRECTIVE_NOISE_M } else { POUR_CORRECTIVE_NOISE_M };
+    r += &format!(
+        ", the actions learnt those of an inverse model of perception (`models/inverse`: trained on the training episodes replayed along their own perceived paths and filmed again, {} steps; its actions agree with the expert's true action class in {} of the new-seed steps and {} of subject 2's), the inputs as perceived, corrective noise of {} mm (each pair's last step δ further, its action a − δ)",
+        inv["trained"]["train_steps"],
+        agree(0),
+        agree(1),
+        noise * 1e3,
+    );
     if task == "onion" {
-        let inv = &m["inverse"];
-        let agree = |k: usize| pct(&inv["eval"][k]["agreement"]);
-        r += &format!(
-            ", the actions learnt those of an inverse model of perception (`models/inverse`: trained on the training episodes replayed along their own perceived paths and filmed again, {} steps; its actions agree with the expert's true action class in {} of the new-seed steps and {} of subject 2's), the inputs as perceived, the onions perceived in each quadrant of the good tray as an extra while an onion seen unblemished is held, corrective noise of {} mm (each pair's last step δ further, its action a − δ)",
-            inv["trained"]["train_steps"],
-            agree(0),
-            agree(1),
-            ONION_CORRECTIVE_NOISE_M * 1e3,
-        );
+        r += ", the onions perceived in each quadrant of the good tray as an extra while an onion seen unblemished is held";
     } else {
         r += ", the bottle's perceived fill (poured once the held bottle was seen paused and then moved on) as a third extra, and while the bottle is held the end effector at the bottle's perceived position (the hand calibrated where the grip closes)";
     }
@@ -904,12 +910,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
         r += &format!("| {c} | {t:.2} | {j:.0} | {d:.2} |\n");
     }
     r += "\nIn the first two tables of this section the baselines plan every 100 ms towards the next target and take the straight joint motion when it is free; see the virl documentation (docs/mapper.md, arm rollouts) for what that means for the comparison.\n\n";
-    r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), MAP-BIRL's (`birl/`), AIRL's generator and discriminator (`airl/`, with its curves `returns.png`, `validation_agreement.png`, `discriminator.png`), the FK network (`fk/`, with its loss curve `fk_loss.png`)";
-    if task == "onion" {
-        r +=
-            ", the inverse model of perception (`inverse/`, with the labels it gave the training steps, `labels.json`)";
-    }
-    r += ".
+    r += "## Files\n\n- `metrics.json`: everything above as numbers.\n- `models/`: the in-fill networks (`infill/`, with `tables.md`), the cloned policy (`policy/`), MAP-BIRL's (`birl/`), AIRL's generator and discriminator (`airl/`, with its curves `returns.png`, `validation_agreement.png`, `discriminator.png`), the FK network (`fk/`, with its loss curve `fk_loss.png`), the inverse model of perception (`inverse/`, with the labels it gave the training steps, `labels.json`).
 - `figures/`: the joint angles over time of each controller's first rollout episode, beside the human's arm angles in the same episode (the paper's trajectory figure); `infill_sweep/`: the in-fill sweep (`sweep.png`, `sweep.json`).\n- `recordings/`: the first rollout episode of each controller (`expert-<controller>.rrd`, `policy-<controller>.rrd`) and the human demonstrating that episode (`expert-human.rrd`: the skeleton, the keypoints the camera saw and missed, the scene); open one with `rerun FILE`, or all together, `rerun recordings/*.rrd`, to play them side by side in one recording (the human 2 m before the first controller, the controllers 2 m apart, the cloned policy's row 2.5 m behind the expert's, the joint angles of all in one plot; align on the `sim_time` timeline).\n- `stages/`: each stage's commands and reports.\n";
     r
 }
