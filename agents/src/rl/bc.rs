@@ -1169,12 +1169,6 @@ fn train_one(
         optim = optim.load(&c.dir.join("adam.bin"))?;
         state = saved;
     }
-    let tensor = |v: Vec<f32>, d: usize| -> Tensor<2> {
-        let n = v.len() / d;
-        Tensor::from_data(TensorData::new(v, [n, d]), device)
-    };
-    let rows = |x: &[f32], idx: &[usize], d: usize| tensor(gather(x, idx, d), d);
-    let val_idx: Vec<usize> = (0..val.len()).collect();
     let mut shuffle = StdRng::seed_from_u64(seed ^ 0xbc);
     let mut idx: Vec<usize> = (0..train.len()).collect();
     // A resumed run replays the shuffles of the epochs done, so its minibatches are the
@@ -1205,7 +1199,13 @@ fn train_one(
             actor.adam_step(&mut optim, cfg.learning_rate, &grads, 0)?;
         }
         net = net.with_native_net(Part::Actor, &actor);
-        let v = (net.mean(rows(&xv, &val_idx, dim)) - rows(&yv, &val_idx, 3)).powi_scalar(2).mean();
+        // The validation loss without autodiff: a forward pass whose graph no backward pass
+        // consumes would be kept (5 MB an epoch on the onion folders, 24 GB for ten 256-256
+        // networks).
+        let (valid, plain) = (net.valid(), device.clone().without_autodiff());
+        let on_plain =
+            |v: &[f32], d: usize| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [val.len(), d]), &plain);
+        let v = (valid.mean(on_plain(&xv, dim)) - on_plain(&yv, 3)).powi_scalar(2).mean();
         let v = v.into_scalar::<f32>() as f64;
         state.curve.push(v);
         state.epochs += 1;
