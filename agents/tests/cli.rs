@@ -357,6 +357,10 @@ fn train_ppo_writes_its_model_and_refuses_to_replace_it() {
     );
 }
 
+/// What a resumed `virl train airl` must report as the uninterrupted run did.
+const AIRL_RESUMED_KEYS: [&str; 6] =
+    ["timesteps", "validation_agreement", "best_round", "best_validation_agreement", "disc_loss_last", "true_returns"];
+
 #[test]
 fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     let dir = tempfile::tempdir().unwrap();
@@ -537,14 +541,7 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     json(&two);
     assert!(half.join("checkpoints/state.json").is_file());
     let resumed = json(&[&half_args[..], &["--resume"]].concat());
-    for k in [
-        "timesteps",
-        "validation_agreement",
-        "best_round",
-        "best_validation_agreement",
-        "disc_loss_last",
-        "true_returns",
-    ] {
+    for k in AIRL_RESUMED_KEYS {
         assert_eq!(resumed[k], v[k], "{k}: {resumed}");
     }
     // The same policy: every evaluation number (the files differ in their parameter ids only).
@@ -579,14 +576,7 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     let mut again = with(&seen_half_s, "768");
     again.push("--resume".into());
     let resumed = json(&again.iter().map(String::as_str).collect::<Vec<_>>());
-    for k in [
-        "timesteps",
-        "validation_agreement",
-        "best_round",
-        "best_validation_agreement",
-        "disc_loss_last",
-        "true_returns",
-    ] {
+    for k in AIRL_RESUMED_KEYS {
         assert_eq!(resumed[k], vs[k], "{k}: {resumed}");
     }
     fails(&["train", "airl", "--task", "pour", "--out", &s(&airl), "--force"], &["--demos"]);
