@@ -175,6 +175,11 @@ fn command_name(c: &[String]) -> String {
     words.join(" ")
 }
 
+/// Each command line's name ([`command_name`]) beside its wall time, s.
+fn timed(commands: &[Vec<String>], secs: impl IntoIterator<Item = f64>) -> Vec<(String, f64)> {
+    commands.iter().zip(secs).map(|(c, s)| (command_name(c), s)).collect()
+}
+
 /// One stage (the `k`th of `n`): runs `commands` (each a `virl` command line, without `virl`)
 /// unless its marker exists, for as many commands, and is no older than those of the stages it
 /// follows, `walls` (a stage run again, say with other commands, makes the ones after it run
@@ -201,9 +206,8 @@ fn stage(
     {
         say(&format!("stage {k}/{n} {name}: done before ({})", marker.display()));
         // (a marker written before the commands were timed one by one has no `commands_wall_s`)
-        let timed = v["commands_wall_s"].as_array().cloned().unwrap_or_default();
-        let commands = commands.iter().zip(timed.iter().filter_map(Value::as_f64)).map(|(c, s)| (command_name(c), s));
-        walls.push(StageWall { name: name.to_string(), wall, commands: commands.collect(), earlier: true });
+        let secs = v["commands_wall_s"].as_array().map_or(Vec::new(), |a| a.iter().filter_map(Value::as_f64).collect());
+        walls.push(StageWall { name: name.to_string(), wall, commands: timed(commands, secs), earlier: true });
         return Ok(reports.clone());
     }
     say(&format!("stage {k}/{n} {name}"));
@@ -263,8 +267,7 @@ fn stage(
     let text = serde_json::to_vec_pretty(
         &json!({"stage": name, "wall_s": wall, "commands": commands, "commands_wall_s": commands_s, "reports": reports}),
     )?;
-    let commands = commands.iter().zip(commands_s).map(|(c, s)| (command_name(c), s)).collect();
-    walls.push(StageWall { name: name.to_string(), wall, commands, earlier: false });
+    walls.push(StageWall { name: name.to_string(), wall, commands: timed(commands, commands_s), earlier: false });
     std::fs::create_dir_all(out.join("stages"))
         .with_context(|| format!("{}: cannot create", out.join("stages").display()))?;
     write_atomic(&marker, &text, Existing::Replace)?;
@@ -580,17 +583,15 @@ fn infill_and_imitation(
             "--json",
         ])
     };
-    let mut infill_lines = vec![
+    let infill_lines = [
         train_infill,
         fill("demos/train", "demos/train_filled"),
         fill("demos/test", "demos/test_filled"),
         fill("demos/subject2", "demos/subject2_filled"),
-    ];
-    // The actions cloned are an inverse model of perception's: the training episodes
-    // replayed along their own perceived paths and filmed again, filled by the same
-    // in-fill, teach it the command behind a window of perceived motion; it labels the
-    // training steps (docs/learning.md, *A learned inverse of perception*).
-    infill_lines.extend([
+        // The actions cloned are an inverse model of perception's: the training episodes
+        // replayed along their own perceived paths and filmed again, filled by the same
+        // in-fill, teach it the command behind a window of perceived motion; it labels the
+        // training steps (docs/learning.md, *A learned inverse of perception*).
         line(&[
             "demos",
             "--replay",
@@ -619,7 +620,7 @@ fn infill_and_imitation(
             "--force",
             "--json",
         ]),
-    ]);
+    ];
     let infill = stage(out, "infill", (2, n), &infill_lines, Order::InTurn, walls)?;
 
     // 3. Imitation (behaviour cloning, the previous action and the grip as Markov extras, the
