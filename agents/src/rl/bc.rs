@@ -13,9 +13,9 @@ use std::path::Path;
 
 use crate::nn::adam::Adam;
 use burn::prelude::*;
-use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
+use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
 use virl_env::demos::{Demonstration, StepRecord, read_demo, validate_dir};
 
@@ -804,6 +804,9 @@ pub struct BcConfig {
     /// the default). A policy acting in closed loop leaves the demonstrations' states; this
     /// shows it the way back.
     pub corrective_noise: f64,
+    /// The share of the training pairs that get the corrective noise, drawn afresh for each
+    /// pair each epoch (1: every pair, the default); the others are learnt as demonstrated.
+    pub corrective_fraction: f64,
     /// A file of actions to learn instead of the perceived ones ([`read_labels`]; null: the
     /// perceived end effector's steps, the default): per episode, keyed `"<subject>/<seed>"`,
     /// one action (m) or null per step; a step with an action learns it, a step with null its
@@ -843,6 +846,13 @@ impl BcConfig {
             return Err(Error::invalid(
                 "config",
                 format!("corrective_noise = {c}: the standard deviation must be in [0, 0.1] m"),
+            ));
+        }
+        let f = self.corrective_fraction;
+        if !(f > 0.0 && f <= 1.0) {
+            return Err(Error::invalid(
+                "config",
+                format!("corrective_fraction = {f}: the share of pairs must be in (0, 1]"),
             ));
         }
         Ok(())
@@ -899,6 +909,7 @@ impl Default for BcConfig {
             ensemble: 1,
             ensemble_vote: EnsembleVote::Mean,
             corrective_noise: 0.0,
+            corrective_fraction: 1.0,
             labels: None,
         }
     }
@@ -1251,6 +1262,9 @@ fn augment(
         // The last step went δ further than it did (the previous action a′ + δ), so the end
         // effector is off its path by δ, a held object with it; the target is the same next
         // position, so the action is a − δ.
+        if cfg.corrective_fraction < 1.0 && noise.random::<f64>() >= cfg.corrective_fraction {
+            continue;
+        }
         let held = train.held[i] > 0.5 && train.states[i][6] > 0.5;
         for j in 0..3 {
             let d = cfg.corrective_noise * crate::rl::rollout::normal(noise);
@@ -1609,6 +1623,53 @@ mod tests {
         // Out of range is an error naming the setting.
         let e = BcConfig { corrective_noise: 0.2, ..BcConfig::default() }.validate().unwrap_err().to_string();
         assert!(e.contains("corrective_noise"), "{e}");
+    }
+
+    #[test]
+    fn corrective_fraction_leaves_the_other_pairs_as_demonstrated() {
+        let mut p = Pairs::default();
+        let n = 400;
+        for i in 0..n {
+            p.states.push([0.4, 0.1 + 0.001 * i as f64, 1.1, 0.5, 0.2, 1.0, 1.0, 0.0, 1.0, 0.0]);
+            p.actions.push([0.01, -0.02, 0.0]);
+            p.prev_actions.push([0.02, 0.0, -0.01]);
+            p.held.push(0.0);
+            p.tray.push([0.0; TRAY_DIM]);
+            p.fill.push(1.0);
+        }
+        let extras = Extras { previous_action: true, ..Extras::default() };
+        let dim = extras.dim();
+        let input = Normalizer { mean: vec![0.0; dim], std: vec![1.0; dim] };
+        let output = Normalizer { mean: vec![0.0; 3], std: vec![1.0; 3] };
+        let xt: Vec<f32> = (0..n).flat_map(|i| p.input(i, extras)).map(|v| v as f32).collect();
+        let yt: Vec<f32> = p.actions.iter().flatten().map(|v| *v as f32).collect();
+        let rows: Vec<usize> = (0..n).collect();
+        let moved_rows = |fraction: f64| {
+            let cfg = BcConfig {
+                previous_action: true,
+                corrective_noise: 0.01,
+                corrective_fraction: fraction,
+                ..BcConfig::default()
+            };
+            cfg.validate().unwrap();
+            let (mut x, mut y) = (xt.clone(), yt.clone());
+            augment(&mut x, &mut y, &rows, dim, &p, &input, &output, &cfg, &mut StdRng::seed_from_u64(5));
+            (0..n)
+                .filter(|&r| {
+                    let still = x[r * dim..(r + 1) * dim] == xt[r * dim..(r + 1) * dim]
+                        && y[r * 3..r * 3 + 3] == yt[r * 3..r * 3 + 3];
+                    !still
+                })
+                .count()
+        };
+        assert_eq!(moved_rows(1.0), n);
+        // A quarter of the pairs, within 4.5 standard deviations of a binomial draw (σ ≈ 8.7).
+        let quarter = moved_rows(0.25);
+        assert!((quarter as f64 - 100.0).abs() < 39.0, "{quarter} of {n} pairs moved");
+        for bad in [0.0, 1.5, f64::NAN] {
+            let e = BcConfig { corrective_fraction: bad, ..BcConfig::default() }.validate().unwrap_err().to_string();
+            assert!(e.contains("corrective_fraction"), "{e}");
+        }
     }
 
     #[test]
