@@ -13,8 +13,8 @@ pub struct TaskRules {
     /// An object within this distance of the end effector is the object of interest (the
     /// paper's 20 cm; also the perception rules'), m (0.2).
     pub near_ee_radius: f64,
-    /// A held object is released above the bin when the TCP is in its footprint and at most this
-    /// high above its rim, m (0.3).
+    /// A held object is released above the bin when the TCP and the object are in its footprint
+    /// and the TCP at most this high above its rim, m (0.3).
     pub bin_release_height: f64,
     /// A held onion is released in the good tray when the TCP and the onion are in its
     /// footprint and the TCP at most this high above its floor, m (0.12).

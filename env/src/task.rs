@@ -17,7 +17,7 @@
 //! number is a field of [`TaskRules`], default in brackets):
 //! - *grasp*: not holding, and the object of interest within `grasp_radius` (4 cm) of the TCP;
 //! - *onion release*: holding, moving slower than 0.25 m/s, and the TCP above the bin (inside its
-//!   footprint, below its rim + 0.3 m) or in the good tray (the TCP and the onion inside its
+//!   footprint, and the onion too; the TCP below its rim + 0.3 m) or in the good tray (the TCP and the onion inside its
 //!   footprint, the TCP below its floor + 0.12 m: a held onion pressed against the tray's wall
 //!   stops on its rim, and released there it stayed on the rim);
 //! - *inspect*: holding an onion, TCP within 8 cm of the inspection point in front of the worker's
@@ -29,7 +29,8 @@
 //!   asked for the tool level with a held bottle upright, along +x only near a bottle to grasp,
 //!   near a container and while pouring; a tool whose axis is not along +x (the mapper's follows
 //!   the arm's yaw) is moved during the tilt so the bottle's mouth goes where the hand's would;
-//! - *bottle release*: holding, moving slower than 0.25 m/s, TCP above the bin.
+//! - *bottle release*: holding, moving slower than 0.25 m/s, TCP above the bin (the bottle too,
+//!   as an onion above).
 //!
 //! **Object of interest** (ground truth): the held object; else, among objects not yet dealt with,
 //! the nearest within 20 cm of the TCP; else the one with the lowest world y.
@@ -457,7 +458,14 @@ impl TaskEnv {
             (Some(h), Routine::Free) => {
                 let bin = *scene.region_box(Region::Bin).expect("both scenes have a bin");
                 let slow = scene.object_velocity(h).norm() < rules.place_speed;
-                let over_bin = Self::footprint(&bin, &tcp) && tcp.z <= bin.max.z + rules.bin_release_height && slow;
+                // The object over the bin too, as over the tray: an onion hanging 3 cm beside
+                // the TCP, let go with the TCP just inside the wall, landed on the wall's top and
+                // stayed there.
+                let held_at = scene.object_pose(h).translation.vector;
+                let over_bin = Self::footprint(&bin, &tcp)
+                    && Self::footprint(&bin, &held_at)
+                    && tcp.z <= bin.max.z + rules.bin_release_height
+                    && slow;
                 match kind {
                     SceneKind::Onion => {
                         let good = *scene.region_box(Region::GoodZone).expect("the onion line has a good tray");

@@ -98,6 +98,39 @@ fn hand_mode_grasp_inspect_and_sort_an_onion() {
 }
 
 #[test]
+fn an_onion_over_the_bins_wall_is_not_let_go_until_it_is_over_the_bin() {
+    let mut spec = SceneSpec::defaults(SceneKind::Onion);
+    spec.apply_override("conveyor.speed=0").unwrap();
+    let mut e = TaskEnv::new(spec, EffectorMode::Hand, TaskConfig::default()).unwrap();
+    let (obs, _) = e.reset(Some(3)).unwrap();
+    let onion = Observation::from_slice(SceneKind::Onion, &obs).unwrap().object.expect("an object of interest");
+    // Grasped 3 cm on its -y side, so that it hangs 3 cm beside the TCP towards +y.
+    let at = [onion.x, onion.y - 0.03, onion.z];
+    go_to(&mut e, [at[0], at[1], at[2] + 0.1], 40);
+    go_to(&mut e, at, 20);
+    let h = e.scene().unwrap().held().expect("grasped");
+    go_to(&mut e, [at[0], at[1], at[2] + 0.25], 20);
+    let bin = *e.scene().unwrap().region_box(virl_scenes::Region::Bin).unwrap();
+    let c = bin.center();
+    let released =
+        |steps: &[virl_env::Step]| steps.iter().any(|s| s.info.events.iter().any(|ev| ev.starts_with("release")));
+    // The TCP 1 cm inside the wall nearest the belt, the onion over the wall: held on.
+    let mut steps = go_to(&mut e, [c.x, bin.max.y - 0.01, bin.max.z + 0.2], 60);
+    for _ in 0..5 {
+        steps.push(e.step(&[0.0, 0.0, 0.0]).unwrap());
+    }
+    let onion_y = e.scene().unwrap().object_pose(h).translation.vector.y;
+    assert!(onion_y > bin.max.y, "the onion is over the wall: y {onion_y:.3} against the bin's {:.3}", bin.max.y);
+    assert!(!released(&steps) && e.scene().unwrap().held() == Some(h), "let go over the wall");
+    // Further in, over the bin: let go.
+    let mut steps = go_to(&mut e, [c.x, c.y, bin.max.z + 0.2], 40);
+    for _ in 0..5 {
+        steps.push(e.step(&[0.0, 0.0, 0.0]).unwrap());
+    }
+    assert!(released(&steps) && e.scene().unwrap().held().is_none(), "not let go over the bin");
+}
+
+#[test]
 fn fixed_horizon_truncates_at_the_horizon() {
     let mut e = env(SceneKind::Pour, EffectorMode::Hand, 5);
     e.reset(Some(1)).unwrap();
