@@ -655,12 +655,15 @@ fn infill_and_imitation(
     let birl_config = d("models/birl_config.json");
     write_atomic(&birl_config, json!({"passes": b.birl_passes}).to_string().as_bytes(), Existing::Replace)?;
     // AIRL (the paper's learner): its generator starts from one network cloned with the same
-    // settings; the task's AIRL defaults otherwise (quick: rollouts of 512 steps).
+    // settings but the corrective noise on every pair (on half of them its one network's start
+    // completed 0 % / 3 % of the held-out onion episodes and 30 % / 40 % of the pouring ones on
+    // the seed-1 runs, against 73 % / 70 % and 93 % / 100 % on every pair); the task's AIRL
+    // defaults otherwise (quick: rollouts of 512 steps).
     let airl_config = d("models/airl_config.json");
     let mut airl_settings = serde_json::to_value(virl_agents::rl::task_airl::TaskAirlConfig::default())?;
     if let (Some(bc), Some(ours)) = (airl_settings["bc"].as_object_mut(), bc_settings.as_object()) {
         for (k, v) in ours {
-            if k != "ensemble" && k != "ensemble_vote" {
+            if k != "ensemble" && k != "ensemble_vote" && k != "corrective_fraction" {
                 bc.insert(k.clone(), v.clone());
             }
         }
@@ -843,7 +846,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     }
     let vote = if task == "onion" { "the median of their actions on each axis" } else { "their mean action" };
     r += &format!(", {ENSEMBLE} networks (seeds S to S + {}) acting by {vote}", ENSEMBLE - 1);
-    r += ". Beside it AIRL, the paper's learner: its generator (PPO, in hand mode) starts from one network cloned with the same settings and trains on the learned reward";
+    r += ". Beside it AIRL, the paper's learner: its generator (PPO, in hand mode) starts from one network cloned with the same settings, but the corrective noise on every pair, and trains on the learned reward";
     let airl = &m["lba"]["airl"]["train"];
     match (airl["timesteps"].as_u64(), airl["best_round"].as_u64()) {
         (Some(t), Some(0)) => {
