@@ -36,12 +36,6 @@ const ONION_CORRECTIVE_NOISE_M: f64 = 0.003;
 /// checked on the seed-1 run from scratch).
 const POUR_CORRECTIVE_NOISE_M: f64 = 0.003;
 
-/// The share of the training pairs given the corrective noise in each epoch, both tasks
-/// (docs/learning.md, `corrective_fraction`: on onions, across four sets of ten networks, half
-/// the pairs complete 87 % of the held-out episodes in hand mode against 80 % with every pair,
-/// at 1–3 points more LBA; on pouring the same completion, LBA within 2 points).
-const CORRECTIVE_FRACTION: f64 = 0.5;
-
 /// The onion pipeline's training demonstrations also hold half as many episodes again with the
 /// belt at this speed, m/s (the scene's default is 0.05), seeds from S + [`ONION_FAST_SEED`]
 /// (docs/pipeline.md: the arm, slower than the hand, reaches the last onion further down
@@ -650,20 +644,16 @@ fn infill_and_imitation(
         bc_settings["held_object"] = json!(true);
         bc_settings["corrective_noise"] = json!(POUR_CORRECTIVE_NOISE_M);
     }
-    bc_settings["corrective_fraction"] = json!(CORRECTIVE_FRACTION);
     write_atomic(&bc_config, bc_settings.to_string().as_bytes(), Existing::Replace)?;
     let birl_config = d("models/birl_config.json");
     write_atomic(&birl_config, json!({"passes": b.birl_passes}).to_string().as_bytes(), Existing::Replace)?;
     // AIRL (the paper's learner): its generator starts from one network cloned with the same
-    // settings but the corrective noise on every pair (on half of them its one network's start
-    // completed 0 % / 3 % of the held-out onion episodes and 30 % / 40 % of the pouring ones on
-    // the seed-1 runs, against 73 % / 70 % and 93 % / 100 % on every pair); the task's AIRL
-    // defaults otherwise (quick: rollouts of 512 steps).
+    // settings; the task's AIRL defaults otherwise (quick: rollouts of 512 steps).
     let airl_config = d("models/airl_config.json");
     let mut airl_settings = serde_json::to_value(virl_agents::rl::task_airl::TaskAirlConfig::default())?;
     if let (Some(bc), Some(ours)) = (airl_settings["bc"].as_object_mut(), bc_settings.as_object()) {
         for (k, v) in ours {
-            if k != "ensemble" && k != "ensemble_vote" && k != "corrective_fraction" {
+            if k != "ensemble" && k != "ensemble_vote" {
                 bc.insert(k.clone(), v.clone());
             }
         }
@@ -832,12 +822,11 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     let agree = |k: usize| pct(&inv["eval"][k]["agreement"]);
     let noise = if task == "onion" { ONION_CORRECTIVE_NOISE_M } else { POUR_CORRECTIVE_NOISE_M };
     r += &format!(
-        ", the actions learnt those of an inverse model of perception (`models/inverse`: trained on the training episodes replayed along their own perceived paths and filmed again, {} steps; its actions agree with the expert's true action class in {} of the new-seed steps and {} of subject 2's), the inputs as perceived, corrective noise of {} mm on {:.0} % of the pairs, drawn afresh each epoch (each such pair's last step δ further, its action a − δ)",
+        ", the actions learnt those of an inverse model of perception (`models/inverse`: trained on the training episodes replayed along their own perceived paths and filmed again, {} steps; its actions agree with the expert's true action class in {} of the new-seed steps and {} of subject 2's), the inputs as perceived, corrective noise of {} mm (each pair's last step δ further, its action a − δ)",
         inv["trained"]["train_steps"],
         agree(0),
         agree(1),
         noise * 1e3,
-        CORRECTIVE_FRACTION * 100.0,
     );
     if task == "onion" {
         r += ", the onions perceived in each quadrant of the good tray as an extra while an onion seen unblemished is held";
@@ -846,7 +835,7 @@ fn report_markdown(m: &Value, infill_tables: &str, b: &Budget, baseline: &str) -
     }
     let vote = if task == "onion" { "the median of their actions on each axis" } else { "their mean action" };
     r += &format!(", {ENSEMBLE} networks (seeds S to S + {}) acting by {vote}", ENSEMBLE - 1);
-    r += ". Beside it AIRL, the paper's learner: its generator (PPO, in hand mode) starts from one network cloned with the same settings, but the corrective noise on every pair, and trains on the learned reward";
+    r += ". Beside it AIRL, the paper's learner: its generator (PPO, in hand mode) starts from one network cloned with the same settings and trains on the learned reward";
     let airl = &m["lba"]["airl"]["train"];
     match (airl["timesteps"].as_u64(), airl["best_round"].as_u64()) {
         (Some(t), Some(0)) => {
