@@ -16,10 +16,10 @@
 //! **Rules** (the action is only a displacement, so these are triggered by the state; every
 //! number is a field of [`TaskRules`], default in brackets):
 //! - *grasp*: not holding, and the object of interest within `grasp_radius` (4 cm) of the TCP;
-//! - *onion release*: holding, moving slower than 0.25 m/s, and the TCP above the bin (inside its
-//!   footprint, and the onion too; the TCP below its rim + 0.3 m) or in the good tray (the TCP and the onion inside its
-//!   footprint, the TCP below its floor + 0.12 m: a held onion pressed against the tray's wall
-//!   stops on its rim, and released there it stayed on the rim);
+//! - *onion release*: holding, moving slower than 0.25 m/s, and the TCP above the bin (the TCP
+//!   and the onion inside its footprint, the TCP below its rim + 0.3 m) or in the good tray (the
+//!   TCP and the onion inside its footprint, the TCP below its floor + 0.12 m: a held onion
+//!   pressed against the tray's wall stops on its rim, and released there it stayed on the rim);
 //! - *inspect*: holding an onion, TCP within 8 cm of the inspection point in front of the worker's
 //!   eyes (the spec's `inspection.*`): the onion is turned half a revolution about the vertical over 1 s (actions ignored);
 //!   afterwards its true label is known;
@@ -471,9 +471,8 @@ impl TaskEnv {
                         let good = *scene.region_box(Region::GoodZone).expect("the onion line has a good tray");
                         // The onion itself over the tray: a held onion pressed against the tray's
                         // wall stops on its rim while the TCP goes on inside.
-                        let onion = scene.object_pose(h).translation.vector;
                         let in_good = Self::footprint(&good, &tcp)
-                            && Self::footprint(&good, &onion)
+                            && Self::footprint(&good, &held_at)
                             && tcp.z <= good.min.z + rules.tray_release_height
                             && slow;
                         if over_bin || in_good {

@@ -1258,13 +1258,15 @@ fn augment(
     noise: &mut StdRng,
 ) {
     for (r, &i) in chunk.iter().enumerate() {
+        // Only a share of the pairs, when `corrective_fraction` says so (at 1 nothing is drawn,
+        // so the draws are those of a run before the setting existed).
+        if cfg.corrective_fraction < 1.0 && noise.random::<f64>() >= cfg.corrective_fraction {
+            continue;
+        }
         let (row, target) = (&mut x[r * dim..(r + 1) * dim], &mut y[r * 3..(r + 1) * 3]);
         // The last step went δ further than it did (the previous action a′ + δ), so the end
         // effector is off its path by δ, a held object with it; the target is the same next
         // position, so the action is a − δ.
-        if cfg.corrective_fraction < 1.0 && noise.random::<f64>() >= cfg.corrective_fraction {
-            continue;
-        }
         let held = train.held[i] > 0.5 && train.states[i][6] > 0.5;
         for j in 0..3 {
             let d = cfg.corrective_noise * crate::rl::rollout::normal(noise);
