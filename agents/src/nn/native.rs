@@ -46,8 +46,17 @@ impl<'a, T> View<'a, T> {
     }
 }
 
+/// The longest run of the inner dimension one `gemm` call sums ([`matmul`]).
+pub(crate) const DEPTH_BLOCK: usize = 512;
+
 /// `dst[m × n] (+)= a[m × k] · b[k × n]`, `dst` row-major and contiguous; f32 or f64, on the
 /// calling thread.
+///
+/// The same numbers on every x86-64 machine: `gemm` sums the inner dimension in blocks whose
+/// length it derives from the CPU's L1 cache (512 with a 32 KB 8-way cache, 1,024 with a 48 KB
+/// 12-way one), and f32 sums grouped differently round differently. So a longer inner
+/// dimension is split here, as `gemm` splits it with the smaller cache (⌈k / 512⌉ blocks of
+/// equal length, the last shorter), each block one call that `gemm` sums whole.
 pub(crate) fn matmul<T: Copy + From<f32> + 'static>(
     m: usize,
     n: usize,
@@ -64,6 +73,16 @@ pub(crate) fn matmul<T: Copy + From<f32> + 'static>(
     if k == 0 {
         if !accumulate {
             dst[..m * n].fill(T::from(0.0));
+        }
+        return;
+    }
+    if k > DEPTH_BLOCK {
+        let block = k.div_ceil(k.div_ceil(DEPTH_BLOCK));
+        for (i, k0) in (0..k).step_by(block).enumerate() {
+            let kb = block.min(k - k0);
+            let a_part = View { data: &a.data[k0 * a.cs..], rs: a.rs, cs: a.cs };
+            let b_part = View { data: &b.data[k0 * b.rs..], rs: b.rs, cs: b.cs };
+            matmul(m, n, kb, dst, accumulate || i > 0, a_part, b_part);
         }
         return;
     }
@@ -863,6 +882,26 @@ mod tests {
         assert!(worst < 4e-7, "worst relative error {worst}");
         assert_eq!(exp(0.0), 1.0);
         assert!(exp(-1000.0) > 0.0 && exp(1000.0).is_finite());
+    }
+
+    #[test]
+    fn a_long_inner_dimension_is_summed_in_blocks_of_at_most_512_whatever_the_cache() {
+        // On a CPU with a 48 KB 12-way L1 cache `gemm` alone would sum these 1,000 in one block.
+        let (m, n, k) = (40, 24, 1000);
+        let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.91).cos() * 1e-3).collect();
+        let mut got = vec![0.0f32; m * n];
+        matmul(m, n, k, &mut got, false, View::rows(&a, k), View::rows(&b, n));
+        // Two blocks of 500, each one call, the second added to the first.
+        let mut want = vec![0.0f32; m * n];
+        matmul(m, n, 500, &mut want, false, View { data: &a, rs: k, cs: 1 }, View::rows(&b, n));
+        matmul(m, n, 500, &mut want, true, View { data: &a[500..], rs: k, cs: 1 }, View::rows(&b[500 * n..], n));
+        assert_eq!(got, want);
+        // The transposed layout the weight gradients use (the inner dimension the minibatch).
+        let at: Vec<f32> = (0..k * m).map(|i| a[(i % m) * k + i / m]).collect(); // [k, m]
+        let mut got_t = vec![0.0f32; m * n];
+        matmul(m, n, k, &mut got_t, false, View::transposed(&at, m), View::rows(&b, n));
+        assert_eq!(got_t, want);
     }
 
     #[test]
