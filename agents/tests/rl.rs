@@ -587,6 +587,81 @@ fn a_cloned_ensemble_acts_by_its_networks_mean_or_median_and_saves_resumes_and_l
 }
 
 #[test]
+fn a_distilled_ensemble_is_one_network_closer_to_the_ensemble_than_one_cloned_on_the_actions() {
+    use virl_agents::rl::bc::{
+        Baselines, BcCheckpoint, BcConfig, BcFile, MemberFile, Smoothing, grasp_offset, load, load_pairs, save,
+        train_bc, train_bc_with,
+    };
+    let (dir, demos) = recorded(virl_scenes::SceneKind::Onion, 0, 3, 4);
+    let episodes = load_pairs(&demos, grasp_offset(&demos).unwrap().unwrap(), Smoothing::NONE).unwrap();
+    let base = BcConfig {
+        max_epochs: 100,
+        batch_size: 64,
+        patience: 100,
+        held: true,
+        previous_action: true,
+        corrective_noise: 0.003,
+        ..BcConfig::default()
+    };
+    let three = BcConfig { ensemble: 3, ..base.clone() };
+    let distilled = BcConfig { distill: true, ..three.clone() };
+    let dev = device(0);
+    let (ens, _) = train_bc(&episodes, &three, 7, &dev).unwrap();
+    let (student, curve) = train_bc(&episodes, &distilled, 7, &dev).unwrap();
+    // The same network, seed 7 + 3 (its initial weights, split and minibatches), learning the
+    // demonstrated actions instead.
+    let (alone, _) = train_bc(&episodes, &base, 10, &dev).unwrap();
+    assert!(student.members.is_empty() && curve.len() == 100);
+    let extras = three.extras();
+    let gap = |p: &virl_agents::rl::bc::BcPolicy| {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for e in &episodes {
+            for i in 0..e.len() {
+                let x = e.input(i, extras);
+                let (a, b) = (p.act(&x), ens.act(&x));
+                sum += (0..3).map(|j| (a[j] - b[j]).abs()).sum::<f64>();
+                n += 3;
+            }
+        }
+        sum / n as f64
+    };
+    let (g_student, g_alone) = (gap(&student), gap(&alone));
+    assert!(g_student < 0.75 * g_alone, "from the ensemble: distilled {g_student} m, cloned {g_alone} m");
+    // Interrupted while the ensemble trained (12 epochs), resumed to 100: the ensemble trains on,
+    // and the distilled network learns afresh from it, as in the uninterrupted run.
+    let ck = dir.path().join("ck");
+    let short = BcConfig { max_epochs: 12, ..distilled.clone() };
+    train_bc_with(&episodes, &short, 7, &dev, Some(BcCheckpoint { dir: &ck, resume: false }), |_, _| {}).unwrap();
+    assert!(ck.join("student/state.json").is_file());
+    let (resumed, _) =
+        train_bc_with(&episodes, &distilled, 7, &dev, Some(BcCheckpoint { dir: &ck, resume: true }), |_, _| {})
+            .unwrap();
+    let probe = episodes[0].input(5, extras);
+    assert_eq!(resumed.act(&probe), student.act(&probe));
+    // Saved as one network and loaded back.
+    let out = dir.path().join("model");
+    let file = BcFile {
+        task: "onion".into(),
+        config: distilled.clone(),
+        input: student.input.clone(),
+        output: student.output.clone(),
+        baselines: Baselines::of(&episodes),
+        validation_loss: curve,
+        seed: 7,
+        ee_offset: [0.0; 3],
+        algo: "bc".into(),
+        members: MemberFile::of(&student),
+    };
+    save(&out, &student, &file).unwrap();
+    assert!(!out.join("policy_1.bpk").exists());
+    let (back, _) = load(&out, &dev).unwrap();
+    assert_eq!(back.act(&probe), student.act(&probe));
+    // Nothing to distil from one network.
+    let e = train_bc(&episodes, &BcConfig { distill: true, ..base }, 7, &dev).err().unwrap().to_string();
+    assert!(e.contains("distill"), "{e}");
+}
+
+#[test]
 fn airl_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
     use virl_agents::rl::airl::{AirlCheckpoint, AirlConfig, GeneratorKind, expert_demos, train_airl_from};
     use virl_agents::rl::trpo::TrpoConfig;

@@ -796,6 +796,12 @@ pub struct BcConfig {
     /// How an ensemble's networks act together: by their mean action (the default) or by its
     /// median on each axis ([`EnsembleVote`]).
     pub ensemble_vote: EnsembleVote,
+    /// With `ensemble` K > 1: distil the K networks into one more network (seed + K, its own
+    /// validation split), trained on their actions (combined by `ensemble_vote`) at each
+    /// minibatch's inputs, the corrective noise's included, instead of the actions learnt; the
+    /// policy is then that one network (so AIRL's generator, one network, can start from it).
+    /// Off by default.
+    pub distill: bool,
     /// Corrective noise, injected offline as DART (Laskey et al. 2017) injects it into the
     /// demonstrator's motion: in every training minibatch each pair's last step went δ further
     /// (δ Gaussian, this standard deviation in m per axis, drawn afresh each epoch), so its
@@ -841,6 +847,12 @@ impl BcConfig {
         if !(1..=16).contains(&self.ensemble) {
             return Err(Error::invalid("config", format!("ensemble = {}: must be in 1..=16", self.ensemble)));
         }
+        if self.distill && self.ensemble < 2 {
+            return Err(Error::invalid(
+                "config",
+                format!("distill: needs an ensemble of at least 2 networks to distil (ensemble = {})", self.ensemble),
+            ));
+        }
         let c = self.corrective_noise;
         if !(0.0..=0.1).contains(&c) {
             return Err(Error::invalid(
@@ -876,6 +888,16 @@ impl BcConfig {
         Ok(())
     }
 
+    /// The networks trained: the ensemble's, and the distilled one with `distill`.
+    pub fn networks_trained(&self) -> usize {
+        self.ensemble.max(1) + usize::from(self.distill)
+    }
+
+    /// The networks the policy acts by: one when distilled, else the ensemble's.
+    pub fn networks_kept(&self) -> usize {
+        if self.distill { 1 } else { self.ensemble.max(1) }
+    }
+
     /// How the perceived positions are smoothed.
     pub fn smoothing(&self) -> Smoothing {
         Smoothing {
@@ -908,6 +930,7 @@ impl Default for BcConfig {
             denoise_targets_only: false,
             ensemble: 1,
             ensemble_vote: EnsembleVote::Mean,
+            distill: false,
             corrective_noise: 0.0,
             corrective_fraction: 1.0,
             labels: None,
@@ -1064,6 +1087,9 @@ struct BcLoopState {
     stalled: usize,
     curve: Vec<f64>,
     stopped: bool,
+    /// A distilled network's: its ensemble's fingerprint ([`Teacher::fingerprint`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    teacher: Option<u64>,
 }
 
 /// [`train_bc`] with a checkpoint after every epoch; with `resume`, the run continues from it
@@ -1087,7 +1113,7 @@ pub fn train_bc_with(
     use rayon::prelude::*;
     use std::sync::atomic::{AtomicUsize, Ordering};
     cfg.validate()?;
-    let most = cfg.max_epochs * cfg.ensemble;
+    let most = cfg.max_epochs * cfg.networks_trained();
     let epochs: Vec<AtomicUsize> = (0..cfg.ensemble).map(|_| AtomicUsize::new(0)).collect();
     let progress = std::sync::Mutex::new(progress);
     let results: Vec<Result<(BcPolicy, Vec<f64>)>> = (0..cfg.ensemble)
@@ -1095,7 +1121,7 @@ pub fn train_bc_with(
         .map(|k| {
             let member = checkpoint.filter(|_| k > 0).map(|c| c.dir.join(format!("member-{k}")));
             let at = checkpoint.map(|c| BcCheckpoint { dir: member.as_deref().unwrap_or(c.dir), resume: c.resume });
-            train_one(episodes, cfg, seed.wrapping_add(k as u64), device, at, &mut |e: usize| {
+            train_one(episodes, cfg, seed.wrapping_add(k as u64), device, at, None, &mut |e: usize| {
                 epochs[k].store(e, Ordering::Relaxed);
                 let done = epochs.iter().map(|n| n.load(Ordering::Relaxed)).sum();
                 (progress.lock().unwrap_or_else(|p| p.into_inner()))(done, most);
@@ -1109,7 +1135,81 @@ pub fn train_bc_with(
         let (p, _) = r?;
         first.members.push(Member { net: p.net, snapshot: p.snapshot, input: p.input, output: p.output });
     }
-    Ok((first, curve))
+    if !cfg.distill {
+        return Ok((first, curve));
+    }
+    // The ensemble distilled into one network, checkpointed in `checkpoints/student`.
+    let teacher = Teacher::of(&first)?;
+    let student = checkpoint.map(|c| c.dir.join("student"));
+    let at = checkpoint.map(|c| BcCheckpoint { dir: student.as_deref().unwrap_or(c.dir), resume: c.resume });
+    let done: usize = epochs.iter().map(|n| n.load(Ordering::Relaxed)).sum();
+    let seed = seed.wrapping_add(cfg.ensemble as u64);
+    train_one(episodes, cfg, seed, device, at, Some(&teacher), &mut |e: usize| {
+        (progress.lock().unwrap_or_else(|p| p.into_inner()))(done + e, most);
+    })
+}
+
+/// The networks of a cloned ensemble as a distilled network learns from them
+/// ([`BcConfig::distill`]): each network's weights as plain numbers with its normalisation.
+struct Teacher {
+    nets: Vec<(crate::nn::native::NativeMlp, Normalizer, Normalizer)>,
+    vote: EnsembleVote,
+}
+
+impl Teacher {
+    fn of(policy: &BcPolicy) -> Result<Teacher> {
+        let mut nets = vec![(policy.net.native_net(Part::Actor)?, policy.input.clone(), policy.output.clone())];
+        for m in &policy.members {
+            nets.push((m.net.native_net(Part::Actor)?, m.input.clone(), m.output.clone()));
+        }
+        Ok(Teacher { nets, vote: policy.vote })
+    }
+
+    /// A fingerprint of the networks' weights and normalisation (FNV-1a over their bits).
+    fn fingerprint(&self) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |bits: u64| {
+            for b in bits.to_le_bytes() {
+                h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+            }
+        };
+        for (net, input, output) in &self.nets {
+            for l in &net.layers {
+                l.w.iter().chain(&l.b).for_each(|v| eat(u64::from(v.to_bits())));
+            }
+            for n in [input, output] {
+                n.mean.iter().chain(&n.std).for_each(|v| eat(v.to_bits()));
+            }
+        }
+        h
+    }
+
+    /// The ensemble's actions (m, `[rows, 3]`) at `rows` inputs `x` (as the policy takes them,
+    /// not normalised), each network's by one batched pass, combined as [`BcPolicy::act`] does.
+    fn act(&self, x: &[f32], rows: usize) -> Result<Vec<f32>> {
+        let mut all = Vec::with_capacity(self.nets.len());
+        for (net, input, output) in &self.nets {
+            let mut v = x.to_vec();
+            input.apply(&mut v);
+            let mut out = net.forward_tape(&v, rows)?.out;
+            output.invert(&mut out);
+            all.push(out);
+        }
+        let n = all.len();
+        let mut column = vec![0.0f32; n];
+        Ok((0..rows * 3)
+            .map(|i| {
+                column.iter_mut().zip(&all).for_each(|(c, a)| *c = a[i]);
+                match self.vote {
+                    EnsembleVote::Mean => column.iter().map(|v| *v as f64).sum::<f64>() as f32 / n as f32,
+                    EnsembleVote::Median => {
+                        column.sort_by(f32::total_cmp);
+                        if n % 2 == 1 { column[n / 2] } else { 0.5 * (column[n / 2 - 1] + column[n / 2]) }
+                    }
+                }
+            })
+            .collect())
+    }
 }
 
 /// One network of [`train_bc_with`].
@@ -1119,6 +1219,7 @@ fn train_one(
     seed: u64,
     device: &Device,
     checkpoint: Option<BcCheckpoint<'_>>,
+    teacher: Option<&Teacher>,
     progress: &mut dyn FnMut(usize),
 ) -> Result<(BcPolicy, Vec<f64>)> {
     if episodes.len() < 2 {
@@ -1140,6 +1241,10 @@ fn train_one(
     let flat = |p: &Pairs| (0..p.len()).flat_map(|i| p.input(i, extras)).map(|x| x as f32).collect::<Vec<f32>>();
     let flat3 = |v: &[[f64; 3]]| v.iter().flatten().map(|x| *x as f32).collect::<Vec<f32>>();
     let (mut xt, mut yt, mut xv, mut yv) = (flat(&train), flat3(&train.actions), flat(&val), flat3(&val.actions));
+    // A distilled network learns the ensemble's actions instead (at the noisy inputs too, below).
+    if let Some(t) = teacher {
+        (yt, yv) = (t.act(&xt, train.len())?, t.act(&xv, val.len())?);
+    }
     let input = Normalizer::fit(&xt, dim);
     let output = Normalizer::fit(&yt, 3);
     input.apply(&mut xt);
@@ -1159,8 +1264,18 @@ fn train_one(
         stalled: 0,
         curve: Vec::new(),
         stopped: false,
+        teacher: teacher.map(Teacher::fingerprint),
     };
-    if let Some(c) = checkpoint.filter(|c| c.resume) {
+    // A distilled network's checkpoint is of the ensemble it learnt from: when a resumed run's
+    // ensemble trained on (more epochs asked), it learns afresh from the new one.
+    let stale = |c: &BcCheckpoint<'_>| -> bool {
+        teacher.is_some()
+            && virl_env::fsio::read_text(&c.dir.join("state.json"), 64 << 20)
+                .ok()
+                .and_then(|t| serde_json::from_str::<BcLoopState>(&t).ok())
+                .is_some_and(|saved| saved.teacher != state.teacher)
+    };
+    if let Some(c) = checkpoint.filter(|c| c.resume && !stale(c)) {
         let state_path = c.dir.join("state.json");
         if !state_path.is_file() {
             return Err(Error::file(c.dir, "--resume: no checkpoint here (state.json missing)"));
@@ -1205,6 +1320,12 @@ fn train_one(
             let (mut x, mut y) = (gather(&xt, chunk, dim), gather(&yt, chunk, 3));
             if cfg.corrective_noise > 0.0 {
                 augment(&mut x, &mut y, chunk, dim, &train, &input, &output, cfg, &mut noise);
+                if let Some(t) = teacher {
+                    let mut raw = x.clone();
+                    input.invert(&mut raw);
+                    y = t.act(&raw, chunk.len())?;
+                    output.apply(&mut y);
+                }
             }
             let (_, grads) = actor.mse_and_grads(&x, &y, chunk.len())?;
             actor.adam_step(&mut optim, cfg.learning_rate, &grads, 0)?;
@@ -1446,15 +1567,15 @@ pub fn load(dir: &Path, device: &Device) -> Result<(BcPolicy, BcFile)> {
     if file.input.mean.len() != dim || file.output.mean.len() != 3 {
         return Err(Error::file(&meta, "the normalisation does not fit the policy's states and actions"));
     }
-    if file.members.len() + 1 != file.config.ensemble.max(1)
+    if file.members.len() + 1 != file.config.networks_kept()
         || file.members.iter().any(|m| m.input.mean.len() != dim || m.output.mean.len() != 3)
     {
         return Err(Error::file(
             &meta,
             format!(
-                "members: {} other networks' normalisation for an ensemble of {} (each fitting the policy's states and actions)",
+                "members: {} other networks' normalisation for a policy of {} networks (each fitting the policy's states and actions)",
                 file.members.len(),
-                file.config.ensemble
+                file.config.networks_kept()
             ),
         ));
     }

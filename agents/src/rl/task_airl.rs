@@ -566,10 +566,13 @@ pub fn train_task_airl(
     progress: impl FnMut(usize),
 ) -> Result<(BcPolicy, TaskAirlReport, LearnedReward)> {
     cfg.validate()?;
-    if cfg.bc.ensemble != 1 {
+    if cfg.bc.networks_kept() != 1 {
         return Err(Error::invalid(
             "config",
-            format!("bc.ensemble = {}: AIRL's generator starts from one cloned network; set it to 1", cfg.bc.ensemble),
+            format!(
+                "bc.ensemble = {}: AIRL's generator starts from one cloned network; set it to 1, or distil the ensemble into one (bc.distill)",
+                cfg.bc.ensemble
+            ),
         ));
     }
     if cfg.perceive_generator && camera.is_none() {

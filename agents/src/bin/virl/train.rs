@@ -406,7 +406,7 @@ fn train_bc(args: TrainArgs, task: TrainTask) -> Result<Report> {
     let device = virl_agents::nn::device(args.seed);
     let checkpoints = args.out.join("checkpoints");
     let checkpoint = BcCheckpoint { dir: &checkpoints, resume: args.resume };
-    let pb = progress_bar((cfg.max_epochs * cfg.ensemble) as u64, "bc epochs");
+    let pb = progress_bar((cfg.max_epochs * cfg.networks_trained()) as u64, "bc epochs");
     let (policy, curve) =
         train_bc_with(&episodes, &cfg, args.seed, &device, Some(checkpoint), |e, _| pb.set_position(e as u64))?;
     pb.finish_and_clear();
