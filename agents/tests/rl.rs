@@ -725,16 +725,15 @@ fn airl_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
             |_| {},
             |_, _, _| Ok(()),
         )
-        .err()
-        .expect("other settings");
+        .expect_err("other settings");
         assert!(e.to_string().contains("state.json") && e.to_string().contains("other settings"), "{e}");
         // A corrupt file of the checkpoint is an error naming it.
         let disc_file = dir.path().join("round-000003/discriminator.bpk");
         std::fs::write(&disc_file, b"not weights").unwrap();
-        let e = run(1200, Some(AirlCheckpoint { dir: dir.path(), resume: true })).err().expect("corrupt weights");
+        let e = run(1200, Some(AirlCheckpoint { dir: dir.path(), resume: true })).expect_err("corrupt weights");
         assert!(e.to_string().contains("discriminator.bpk"), "{e}");
         std::fs::write(dir.path().join("state.json"), b"{\"config\": 3}").unwrap();
-        let e = run(1200, Some(AirlCheckpoint { dir: dir.path(), resume: true })).err().expect("corrupt state");
+        let e = run(1200, Some(AirlCheckpoint { dir: dir.path(), resume: true })).expect_err("corrupt state");
         assert!(e.to_string().contains("state.json") && e.to_string().contains("not an AIRL checkpoint"), "{e}");
         let empty = tempfile::tempdir().unwrap();
         let e = train_airl_from(
@@ -749,8 +748,7 @@ fn airl_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
             |_| {},
             |_, _, _| Ok(()),
         )
-        .err()
-        .expect("no checkpoint");
+        .expect_err("no checkpoint");
         assert!(e.to_string().contains("state.json missing"), "{e}");
     }
 }

@@ -417,7 +417,7 @@ impl Camera {
                 })
                 .count()
         });
-        if !centre && !(is_object && ring.unwrap_or(0) > 0) {
+        if !(centre || (is_object && ring.unwrap_or(0) > 0)) {
             return Detection::Missed(Missed::Occluded);
         }
         if noise.miss_probability > 0.0 && rng.random::<f64>() < noise.miss_probability {

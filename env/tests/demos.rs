@@ -6,6 +6,9 @@ use virl_env::fsio::Existing;
 use virl_env::perception::NoiseModel;
 use virl_scenes::{SceneKind, SceneSpec};
 
+/// An edit of a JSON document that makes it wrong.
+type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+
 fn spec(kind: SceneKind, sets: &[&str]) -> SceneSpec {
     let mut s = SceneSpec::defaults(kind);
     for x in sets {
@@ -245,7 +248,7 @@ fn the_index_is_checked() {
         .unwrap();
     let path = dir.path().join("index.json");
     let good: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-    let cases: [(&str, Box<dyn Fn(&mut serde_json::Value)>); 5] = [
+    let cases: [(&str, Edit); 5] = [
         ("listed twice", Box::new(|v| v["episodes"][1] = v["episodes"][0].clone())),
         ("inside the folder", Box::new(|v| v["episodes"][0]["file"] = serde_json::json!("../episode_0000.json"))),
         ("inside the folder", Box::new(|v| v["episodes"][0]["file"] = serde_json::json!("/etc/passwd"))),

@@ -15,6 +15,9 @@ const LIMIT: Duration = Duration::from_secs(30);
 
 use virl_tests::virl_path;
 
+/// An edit of a JSON document that makes it wrong.
+type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+
 struct Run {
     code: Option<i32>,
     stdout: String,
@@ -288,7 +291,7 @@ fn file_cases(dir: &Path) -> Vec<Case> {
     }
     // Semantic problems in an import: each names the field.
     let good: serde_json::Value = serde_json::from_slice(kp).unwrap();
-    let edits: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>)> = vec![
+    let edits: Vec<(&str, Edit)> = vec![
         ("frames[1].t", Box::new(|v| v["frames"][1]["t"] = serde_json::json!(0.0))),
         ("frames[1].t", Box::new(|v| v["frames"][1]["t"] = serde_json::json!(-5.0))),
         ("frames[0].keypoints[0]", Box::new(|v| v["frames"][0]["keypoints"][0]["depth"] = serde_json::json!(-1.0))),

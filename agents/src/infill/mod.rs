@@ -399,6 +399,9 @@ impl Trained {
 /// Errors per method, per keypoint (or `object`) and axis.
 pub type MethodMetrics = BTreeMap<String, BTreeMap<String, XyzMetrics>>;
 
+/// A scored frame: the position a method filled in and the true one.
+type Scored = ([f64; 3], [f64; 3]);
+
 /// Fills the test tracks' missed keypoints with every method and scores them.
 pub fn score_keypoints(
     tracks: &[Track],
@@ -408,7 +411,7 @@ pub fn score_keypoints(
     device: &Device,
 ) -> Result<MethodMetrics> {
     let w = cfg.window;
-    let mut pairs: BTreeMap<String, Vec<Vec<([f64; 3], [f64; 3])>>> = BTreeMap::new();
+    let mut pairs: BTreeMap<String, Vec<Vec<Scored>>> = BTreeMap::new();
     let mut push = |method: &str, k: usize, p: [f64; 3], t: [f64; 3]| {
         pairs.entry(method.to_string()).or_insert_with(|| vec![Vec::new(); 4])[k].push((p, t));
     };
@@ -503,7 +506,7 @@ pub fn score_objects(
     device: &Device,
 ) -> Result<BTreeMap<String, XyzMetrics>> {
     let w = cfg.window;
-    let mut pairs: BTreeMap<String, Vec<([f64; 3], [f64; 3])>> = BTreeMap::new();
+    let mut pairs: BTreeMap<String, Vec<Scored>> = BTreeMap::new();
     let mut rng = StdRng::seed_from_u64(seed ^ 0x00b1_ec75);
     for t in tracks {
         let mut seen = t.object_seen.clone();

@@ -17,7 +17,7 @@ use crate::planning::distance;
 pub fn sparc(speed: &[f64], dt: f64) -> f64 {
     let n = speed.len();
     let peak_speed = speed.iter().copied().fold(0.0, f64::max);
-    if n < 4 || !(dt > 0.0) || peak_speed <= 0.0 {
+    if n < 4 || dt.is_nan() || dt <= 0.0 || peak_speed <= 0.0 {
         return f64::NAN;
     }
     // Zero-padded to 2^(ceil(log2 n) + 4) points, as the reference implementation does.
@@ -57,7 +57,7 @@ pub fn sparc(speed: &[f64], dt: f64) -> f64 {
 /// no motion). Derivatives by finite differences.
 pub fn ldlj(path: &[[f64; 3]], dt: f64) -> f64 {
     let n = path.len();
-    if n < 5 || !(dt > 0.0) {
+    if n < 5 || dt.is_nan() || dt <= 0.0 {
         return f64::NAN;
     }
     let length: f64 = path.windows(2).map(|w| distance(&w[0], &w[1])).sum();

@@ -27,6 +27,9 @@ use crate::nn::train::load_module;
 use crate::nn::{Mlp, MlpConfig};
 use crate::{Error, Result};
 
+/// States and next states of transitions, one row each ([`Observed::observed`]).
+pub type StateRows = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+
 /// Expert transitions (s, a, s′).
 #[derive(Clone, Debug, Default)]
 pub struct Demos {
@@ -432,7 +435,7 @@ fn gather(view: &[f32], idx: &[usize], k: usize) -> Vec<f32> {
 pub trait Observed {
     /// The observed states and next states of the last `n` transitions stepped (in the
     /// learner's units), or `None` to use the learner's own observations.
-    fn observed(&mut self, n: usize) -> Result<Option<(Vec<Vec<f64>>, Vec<Vec<f64>>)>> {
+    fn observed(&mut self, n: usize) -> Result<Option<StateRows>> {
         let _ = n;
         Ok(None)
     }
