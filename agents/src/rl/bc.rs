@@ -1165,23 +1165,18 @@ impl Teacher {
         Ok(Teacher { nets, vote: policy.vote })
     }
 
-    /// A fingerprint of the networks' weights and normalisation (FNV-1a over their bits).
+    /// A fingerprint of the networks' weights and normalisation (FNV-1a over their bytes).
     fn fingerprint(&self) -> u64 {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        let mut eat = |bits: u64| {
-            for b in bits.to_le_bytes() {
-                h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-            }
-        };
+        let mut bytes = Vec::new();
         for (net, input, output) in &self.nets {
             for l in &net.layers {
-                l.w.iter().chain(&l.b).for_each(|v| eat(u64::from(v.to_bits())));
+                l.w.iter().chain(&l.b).for_each(|v| bytes.extend(v.to_le_bytes()));
             }
             for n in [input, output] {
-                n.mean.iter().chain(&n.std).for_each(|v| eat(v.to_bits()));
+                n.mean.iter().chain(&n.std).for_each(|v| bytes.extend(v.to_le_bytes()));
             }
         }
-        h
+        virl_env::demos::fnv_u64(&bytes)
     }
 
     /// The ensemble's actions (m, `[rows, 3]`) at `rows` inputs `x` (as the policy takes them,

@@ -311,7 +311,8 @@ impl From<crate::fsio::FsError> for DemoError {
     }
 }
 
-pub(crate) fn fnv_u64(bytes: &[u8]) -> u64 {
+/// FNV-1a hash of bytes.
+pub fn fnv_u64(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in bytes {
         h ^= *b as u64;
