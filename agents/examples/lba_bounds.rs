@@ -25,8 +25,15 @@ use rayon::prelude::*;
 use virl_agents::rl::bc::{Extras, Pairs, Smoothing, grasp_offset_of, merge, pairs_of, read_folder};
 use virl_agents::rl::lba::{DEADBAND, agreement};
 
-const EXTRAS: Extras =
-    Extras { previous_action: true, held: true, tray: false, tray_unblemished: false, fill: false, held_object: false };
+const EXTRAS: Extras = Extras {
+    previous_action: true,
+    held: true,
+    tray: false,
+    tray_unblemished: false,
+    fill: false,
+    held_object: false,
+    relative_object: false,
+};
 
 fn load(dir: &Path, offset: Option<[f64; 3]>) -> Result<(Pairs, [f64; 3])> {
     let (_, demos) = read_folder(dir).with_context(|| dir.display().to_string())?;

@@ -774,6 +774,7 @@ fn the_previous_action_when_acting_is_the_sent_motion_plus_the_held_bottles_own(
         tray_unblemished: false,
         fill: true,
         held_object: true,
+        relative_object: false,
     };
     let without = Extras { held_object: false, ..with };
     // A held bottle tilting: the TCP sent 5 cm along x, the bottle's centre also 2 cm along y

@@ -116,6 +116,10 @@ pub struct Extras {
     /// (perceived: its detection, [`Smoothing::held_object`]; acting: the observation's object
     /// of interest). No number of its own.
     pub held_object: bool,
+    /// The object of interest's position given relative to the end effector (object − end
+    /// effector; zeros while none is seen) instead of in the world: the same state, another
+    /// coordinate. No number of its own.
+    pub relative_object: bool,
 }
 
 impl Extras {
@@ -139,6 +143,9 @@ impl Extras {
         previous: &[f64; 3],
     ) -> Vec<f64> {
         let mut x = state.to_vec();
+        if self.relative_object && state[6] > 0.5 {
+            (0..3).for_each(|j| x[3 + j] -= x[j]);
+        }
         if self.held {
             x.push(held);
         }
@@ -779,6 +786,9 @@ pub struct BcConfig {
     /// by step: the hand turns about what it holds, so the offset is not constant). Off by
     /// default.
     pub held_object: bool,
+    /// Give the object of interest's position relative to the end effector instead of in the
+    /// world ([`Extras::relative_object`]). Off by default.
+    pub relative_object: bool,
     /// Smooth the perceived positions before learning and evaluating ([`savitzky_golay`]); the
     /// actions are then the smoothed end effector's steps. Off by default.
     pub smooth: bool,
@@ -831,6 +841,7 @@ impl BcConfig {
             tray_unblemished: self.tray_unblemished,
             fill: self.fill,
             held_object: self.held_object,
+            relative_object: self.relative_object,
         }
     }
 
@@ -925,6 +936,7 @@ impl Default for BcConfig {
             fill: false,
             calibrate: true,
             held_object: false,
+            relative_object: false,
             smooth: false,
             denoise: None,
             denoise_targets_only: false,
@@ -1384,10 +1396,17 @@ fn augment(
         // effector is off its path by δ, a held object with it; the target is the same next
         // position, so the action is a − δ.
         let held = train.held[i] > 0.5 && train.states[i][6] > 0.5;
+        // Relative to the end effector, a held object stays where it was and one lying there
+        // moves by −δ.
+        let seen = train.states[i][6] > 0.5;
         for j in 0..3 {
             let d = cfg.corrective_noise * crate::rl::rollout::normal(noise);
             row[j] += (d / input.std[j]) as f32;
-            if held {
+            if cfg.relative_object {
+                if seen && !held {
+                    row[3 + j] -= (d / input.std[3 + j]) as f32;
+                }
+            } else if held {
                 row[3 + j] += (d / input.std[3 + j]) as f32;
             }
             if cfg.previous_action {
@@ -1741,6 +1760,53 @@ mod tests {
         // Out of range is an error naming the setting.
         let e = BcConfig { corrective_noise: 0.2, ..BcConfig::default() }.validate().unwrap_err().to_string();
         assert!(e.contains("corrective_noise"), "{e}");
+    }
+
+    #[test]
+    fn a_relative_object_is_object_minus_hand_and_moves_against_the_corrective_noise_unless_held() {
+        let extras = Extras { relative_object: true, held: true, ..Extras::default() };
+        let seen = [0.4, 0.1, 1.1, 0.5, 0.2, 1.0, 1.0, 0.0, 1.0, 0.0];
+        let x = extras.input(&seen, 0.0, 1.0, &[0.0; TRAY_DIM], &[0.0; 3]);
+        for (j, want) in [0.1, 0.1, -0.1].into_iter().enumerate() {
+            assert!((x[3 + j] - want).abs() < 1e-12, "axis {j}: {} against {want}", x[3 + j]);
+        }
+        assert_eq!(&x[..3], &seen[..3], "the end effector stays in the world");
+        assert_eq!(&x[6..STATE_DIM], &seen[6..], "presence and label untouched");
+        // No object seen: its features stay as they are (zeros), not minus the hand.
+        let mut unseen = seen;
+        unseen[3..7].copy_from_slice(&[0.0; 4]);
+        assert_eq!(&extras.input(&unseen, 0.0, 1.0, &[0.0; TRAY_DIM], &[0.0; 3])[3..6], &[0.0; 3]);
+
+        // The corrective noise: the hand goes δ off its path; a lying object, seen from it,
+        // goes −δ; a held one goes with the hand (0); an unseen one stays at zero.
+        let mut p = Pairs::default();
+        for (state, held) in [(seen, 0.0), (seen, 1.0), (unseen, 0.0)] {
+            p.states.push(state);
+            p.actions.push([0.01, -0.02, 0.0]);
+            p.prev_actions.push([0.0; 3]);
+            p.held.push(held);
+            p.tray.push([0.0; TRAY_DIM]);
+            p.fill.push(1.0);
+        }
+        let cfg = BcConfig { held: true, relative_object: true, corrective_noise: 0.01, ..BcConfig::default() };
+        let dim = cfg.extras().dim();
+        let input = Normalizer { mean: vec![0.0; dim], std: (0..dim).map(|c| 0.5 + 0.1 * c as f64).collect() };
+        let output = Normalizer { mean: vec![0.0; 3], std: vec![0.03, 0.04, 0.05] };
+        let mut xt: Vec<f32> = (0..3).flat_map(|i| p.input(i, cfg.extras())).map(|v| v as f32).collect();
+        let mut yt: Vec<f32> = p.actions.iter().flatten().map(|v| *v as f32).collect();
+        input.apply(&mut xt);
+        output.apply(&mut yt);
+        let (mut xn, mut yn) = (xt.clone(), yt.clone());
+        augment(&mut xn, &mut yn, &[0, 1, 2], dim, &p, &input, &output, &cfg, &mut StdRng::seed_from_u64(5));
+        let moved = |r: usize, c: usize| (xn[r * dim + c] - xt[r * dim + c]) as f64 * input.std[c];
+        for j in 0..3 {
+            for r in 0..3 {
+                assert!(moved(r, j).abs() > 1e-6, "row {r} axis {j}: the hand moved");
+            }
+            assert!((moved(0, 3 + j) + moved(0, j)).abs() < 1e-6, "lying: −δ on axis {j}");
+            assert_eq!(moved(1, 3 + j), 0.0, "held: the object goes with the hand");
+            assert_eq!(moved(2, 3 + j), 0.0, "unseen: stays");
+        }
     }
 
     #[test]

@@ -639,7 +639,10 @@ pub fn train_task_airl(
         let mut rows = Vec::new();
         for j in 0..3 {
             let mut w = vec![0.0; dim];
-            w[j] = -input.std[j] / 0.1;
+            // With `relative_object` the object's features are already relative.
+            if !prev.relative_object {
+                w[j] = -input.std[j] / 0.1;
+            }
             w[3 + j] = input.std[3 + j] / 0.1;
             rows.push(w);
         }

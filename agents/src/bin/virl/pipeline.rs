@@ -66,6 +66,14 @@ const ENSEMBLE: usize = 10;
 /// (70 of 120 against 71) and pours less of the liquid right on one run (82.9–95.8 % a set
 /// against 95.2–96.9 %).
 const ONION_ENSEMBLE_VOTE: &str = "median";
+/// The onion pipeline's policy sees the object of interest relative to the hand
+/// (`relative_object`; docs/learning.md): on the seed-0 run's folders, ten networks of seeds
+/// 0, 10 and 20 complete 93–100 % of four held-out sets of 30 episodes in hand mode (60–100 %
+/// with the object in the world), at the same LBA. Not on pouring, where both complete every
+/// held-out episode and LBA on the other subject is 2 points lower with it; nor for AIRL's
+/// cloned start, one network, which with it completed 73.3 / 56.7 % (seed 0) and 53.3 / 40.0 %
+/// (seed 1) of the held-out episodes in hand mode against 86.7 / 73.3 % and 73.3 / 70.0 %.
+const ONION_RELATIVE_OBJECT: bool = true;
 /// The cloned onion policy's arm rollouts: a step lasts up to this many control periods more
 /// while the arm has not finished the motion commanded (`virl rollout --arm-settle`): the
 /// policy, cloned from a hand that went where it was sent, decides again only once the arm got
@@ -628,7 +636,8 @@ fn infill_and_imitation(
     // points of LBA ahead of the perceived steps denoised on six held-out sets of two runs,
     // completing 87–100 % of them in hand mode against 97–100 %; on pouring 4–9 points ahead
     // of the perceived steps on the seed-0 run's two), an ensemble of networks, corrective
-    // noise; on onions the good tray's quadrants while an unblemished onion is held; on pouring
+    // noise; on onions the good tray's quadrants while an unblemished onion is held and the
+    // object of interest seen relative to the hand; on pouring
     // the perceived fill as a third extra and the held bottle as the end effector while held),
     // LBA held out.
     let bc_config = d("models/bc_config.json");
@@ -639,6 +648,7 @@ fn infill_and_imitation(
         bc_settings["tray_unblemished"] = json!(true);
         bc_settings["corrective_noise"] = json!(ONION_CORRECTIVE_NOISE_M);
         bc_settings["ensemble_vote"] = json!(ONION_ENSEMBLE_VOTE);
+        bc_settings["relative_object"] = json!(ONION_RELATIVE_OBJECT);
     } else {
         bc_settings["fill"] = json!(true);
         bc_settings["held_object"] = json!(true);
@@ -648,12 +658,14 @@ fn infill_and_imitation(
     let birl_config = d("models/birl_config.json");
     write_atomic(&birl_config, json!({"passes": b.birl_passes}).to_string().as_bytes(), Existing::Replace)?;
     // AIRL (the paper's learner): its generator starts from one network cloned with the same
-    // settings; the task's AIRL defaults otherwise (quick: rollouts of 512 steps).
+    // settings but the object in the world (one network seeing it relative to the hand
+    // completed fewer held-out episodes, [`ONION_RELATIVE_OBJECT`]); the task's AIRL defaults
+    // otherwise (quick: rollouts of 512 steps).
     let airl_config = d("models/airl_config.json");
     let mut airl_settings = serde_json::to_value(virl_agents::rl::task_airl::TaskAirlConfig::default())?;
     if let (Some(bc), Some(ours)) = (airl_settings["bc"].as_object_mut(), bc_settings.as_object()) {
         for (k, v) in ours {
-            if k != "ensemble" && k != "ensemble_vote" {
+            if k != "ensemble" && k != "ensemble_vote" && k != "relative_object" {
                 bc.insert(k.clone(), v.clone());
             }
         }
