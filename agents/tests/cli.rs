@@ -340,7 +340,7 @@ fn train_ppo_writes_its_model_and_refuses_to_replace_it() {
     assert!(out.join("policy.bpk").is_file() && out.join("train.json").is_file() && out.join("returns.png").is_file());
     fails(&["train", "ppo", "--task", "pendulum", "--timesteps", "512", "--out", o, "--config", c], &["--force"]);
     std::fs::write(&cfg, r#"{"gamma": 2}"#).unwrap();
-    fails(&["train", "ppo", "--task", "pendulum", "--out", o, "--config", c, "--force"], &["gamma"]);
+    fails(&["train", "ppo", "--task", "pendulum", "--out", o, "--config", c, "--force"], &["ppo.json", "gamma"]);
     std::fs::write(&cfg, r#"{"no_such": 2}"#).unwrap();
     fails(&["train", "ppo", "--task", "pendulum", "--out", o, "--config", c, "--force"], &["ppo.json", "no_such"]);
     // On a task in hand mode, with its ground-truth reward (the work SB3's PPO does on virl/OnionSort-v0).

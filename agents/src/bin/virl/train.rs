@@ -198,7 +198,11 @@ fn setup<C: serde::de::DeserializeOwned + serde::Serialize + Default>(
         Some(p) => read_config(p)?,
         None => C::default(),
     };
-    validate(&cfg)?;
+    // A bad value names the file it came from.
+    validate(&cfg).map_err(|e| match &args.config {
+        Some(p) => anyhow::anyhow!("{}: {e}", p.display()),
+        None => anyhow::Error::from(e),
+    })?;
     std::fs::create_dir_all(&args.out).map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", args.out.display()))?;
     Ok((cfg, summary))
 }
