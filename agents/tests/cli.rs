@@ -383,6 +383,11 @@ fn behaviour_cloning_trains_and_is_evaluated_on_held_out_episodes() {
     }
     assert_eq!(e["episodes"], 2);
     assert_eq!(e["algo"], "bc", "{e}");
+    // The episodes it did not complete, by seed: as many as the success rate leaves, of the folder's.
+    let failed: Vec<u64> = e["failed_seeds"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    let done = e["task_success"].as_f64().unwrap();
+    assert_eq!(failed.len(), ((1.0 - done) * 2.0).round() as usize, "{e}");
+    assert!(failed.iter().all(|s| [50, 51].contains(s)), "{e}");
     // The hand is calibrated to the grasp point, 4–5 cm away, and the offset saved beside the policy.
     let file: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(model.join("bc.json")).unwrap()).unwrap();

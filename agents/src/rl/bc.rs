@@ -1633,7 +1633,7 @@ pub fn task_success<P: StatePolicy + Sync + ?Sized>(policy: &P, dir: &Path) -> R
 }
 
 /// What the policy achieves acting alone on a folder's simulated episodes (see [`task_success`]).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TaskOutcome {
     /// Share of the episodes completed.
     pub success: f64,
@@ -1641,6 +1641,9 @@ pub struct TaskOutcome {
     pub objects_dealt_with: f64,
     /// Episodes run.
     pub episodes: usize,
+    /// The seeds of the episodes not completed, in the folder's order (each replays with
+    /// `virl trace` or the scene's seed).
+    pub failed_seeds: Vec<u64>,
 }
 
 /// [`task_success`] with the share of objects dealt with.
@@ -1649,25 +1652,30 @@ pub fn task_outcome<P: StatePolicy + Sync + ?Sized>(policy: &P, dir: &Path) -> R
     let summary = validate_dir(dir)?;
     // The episodes run side by side and are added up in the folder's order: the same numbers
     // whatever the thread count.
-    let runs: Vec<Option<virl_env::StepInfo>> =
+    let runs: Vec<Option<(u64, virl_env::StepInfo)>> =
         summary.files.par_iter().map(|f| replay_acting(policy, f)).collect::<Result<_>>()?;
     let (mut episodes, mut successes, mut dealt, mut objects) = (0usize, 0usize, 0usize, 0usize);
-    for info in runs.iter().flatten() {
+    let mut failed_seeds = Vec::new();
+    for (seed, info) in runs.iter().flatten() {
         episodes += 1;
         successes += usize::from(info.success);
         dealt += info.dealt_with;
         objects += info.objects;
+        if !info.success {
+            failed_seeds.push(*seed);
+        }
     }
     Ok((episodes > 0).then(|| TaskOutcome {
         success: successes as f64 / episodes as f64,
         objects_dealt_with: dealt as f64 / objects.max(1) as f64,
         episodes,
+        failed_seeds,
     }))
 }
 
 /// The policy acting alone in the scene of one demonstration file (see [`task_success`]):
-/// the last step's info, `None` for an imported recording.
-fn replay_acting<P: StatePolicy + ?Sized>(policy: &P, f: &Path) -> Result<Option<virl_env::StepInfo>> {
+/// the episode's seed and its last step's info, `None` for an imported recording.
+fn replay_acting<P: StatePolicy + ?Sized>(policy: &P, f: &Path) -> Result<Option<(u64, virl_env::StepInfo)>> {
     use virl_env::{Env, TaskConfig, TaskEnv};
     let demo = read_demo(f)?;
     if demo.source != "simulated" {
@@ -1700,7 +1708,7 @@ fn replay_acting<P: StatePolicy + ?Sized>(policy: &P, f: &Path) -> Result<Option
         let (step, next) = step_acting(&mut env, policy.extras(), &obs, &a)?;
         (obs, previous) = (step.obs, next);
         if step.terminated || step.truncated {
-            return Ok(Some(step.info));
+            return Ok(Some((demo.seed, step.info)));
         }
     }
 }

@@ -756,13 +756,21 @@ pub fn eval(args: EvalArgs) -> Result<Report> {
         json!(if calibrated { format!("{:?}", args.calibration).to_lowercase() } else { "none".into() });
     value["ee_offset"] = json!(ee_offset);
     let outcome = task_outcome(m.policy.as_ref(), &args.demos)?;
-    value["task_success"] = json!(outcome.map(|o| o.success));
-    value["objects_dealt_with"] = json!(outcome.map(|o| o.objects_dealt_with));
+    value["task_success"] = json!(outcome.as_ref().map(|o| o.success));
+    value["objects_dealt_with"] = json!(outcome.as_ref().map(|o| o.objects_dealt_with));
+    value["failed_seeds"] = json!(outcome.as_ref().map(|o| &o.failed_seeds));
     value["algo"] = json!(m.algo);
     Ok(Report::new(value, |v: &Value| {
         let pct = |k: &str| v[k].as_f64().map_or("-".into(), |x| format!("{:.1} %", 100.0 * x));
+        let failed: Vec<String> =
+            v["failed_seeds"].as_array().map_or(Vec::new(), |a| a.iter().map(|s| s.to_string()).collect());
+        let failed = match failed.len() {
+            0 => String::new(),
+            n if n <= 10 => format!("; not completed: seeds {}", failed.join(", ")),
+            n => format!("; not completed: seeds {} and {} more", failed[..10].join(", "), n - 10),
+        };
         format!(
-            "LBA {} (at the true state {}), cosine {}, majority class {}, random {}; {} steps of {} episodes; the policy alone completes {} of the episodes (hand mode; {} of their objects dealt with)",
+            "LBA {} (at the true state {}), cosine {}, majority class {}, random {}; {} steps of {} episodes; the policy alone completes {} of the episodes (hand mode; {} of their objects dealt with){failed}",
             pct("lba"),
             pct("lba_true_state"),
             v["cosine"].as_f64().map_or("-".into(), |c| format!("{c:.3}")),
