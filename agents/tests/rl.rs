@@ -511,11 +511,33 @@ fn behaviour_cloning_resumed_from_a_checkpoint_equals_the_uninterrupted_run() {
     assert!(e.contains("state.json missing"), "{e}");
 }
 
+/// The file `bc::save` writes beside a cloned onion policy trained with seed 7.
+fn onion_bc_file(
+    config: &virl_agents::rl::bc::BcConfig,
+    policy: &virl_agents::rl::bc::BcPolicy,
+    episodes: &[virl_agents::rl::bc::Pairs],
+    curve: Vec<f64>,
+) -> virl_agents::rl::bc::BcFile {
+    use virl_agents::rl::bc::{Baselines, BcFile, MemberFile};
+    BcFile {
+        task: "onion".into(),
+        config: config.clone(),
+        input: policy.input.clone(),
+        output: policy.output.clone(),
+        baselines: Baselines::of(episodes),
+        validation_loss: curve,
+        seed: 7,
+        ee_offset: [0.0; 3],
+        algo: "bc".into(),
+        members: MemberFile::of(policy),
+    }
+}
+
 #[test]
 fn a_cloned_ensemble_acts_by_its_networks_mean_or_median_and_saves_resumes_and_loads_whole() {
     use virl_agents::rl::bc::{
-        Baselines, BcCheckpoint, BcConfig, BcFile, EnsembleVote, MemberFile, Smoothing, grasp_offset, load, load_pairs,
-        save, train_bc, train_bc_with,
+        BcCheckpoint, BcConfig, BcFile, EnsembleVote, Smoothing, grasp_offset, load, load_pairs, save, train_bc,
+        train_bc_with,
     };
     let (dir, demos) = recorded(virl_scenes::SceneKind::Onion, 0, 3, 4);
     let episodes = load_pairs(&demos, grasp_offset(&demos).unwrap().unwrap(), Smoothing::NONE).unwrap();
@@ -555,18 +577,7 @@ fn a_cloned_ensemble_acts_by_its_networks_mean_or_median_and_saves_resumes_and_l
     assert_eq!(resumed.act(&probe), ens.act(&probe));
     // Saved and loaded whole; a missing network or a file that does not match is named.
     let out = dir.path().join("model");
-    let file = BcFile {
-        task: "onion".into(),
-        config: three.clone(),
-        input: ens.input.clone(),
-        output: ens.output.clone(),
-        baselines: Baselines::of(&episodes),
-        validation_loss: curve,
-        seed: 7,
-        ee_offset: [0.0; 3],
-        algo: "bc".into(),
-        members: MemberFile::of(&ens),
-    };
+    let file = onion_bc_file(&three, &ens, &episodes, curve);
     save(&out, &ens, &file).unwrap();
     let (back, _) = load(&out, &dev).unwrap();
     assert_eq!(back.act(&probe), ens.act(&probe));
@@ -589,8 +600,7 @@ fn a_cloned_ensemble_acts_by_its_networks_mean_or_median_and_saves_resumes_and_l
 #[test]
 fn a_distilled_ensemble_is_one_network_closer_to_the_ensemble_than_one_cloned_on_the_actions() {
     use virl_agents::rl::bc::{
-        Baselines, BcCheckpoint, BcConfig, BcFile, MemberFile, Smoothing, grasp_offset, load, load_pairs, save,
-        train_bc, train_bc_with,
+        BcCheckpoint, BcConfig, Smoothing, grasp_offset, load, load_pairs, save, train_bc, train_bc_with,
     };
     let (dir, demos) = recorded(virl_scenes::SceneKind::Onion, 0, 3, 4);
     let episodes = load_pairs(&demos, grasp_offset(&demos).unwrap().unwrap(), Smoothing::NONE).unwrap();
@@ -640,18 +650,7 @@ fn a_distilled_ensemble_is_one_network_closer_to_the_ensemble_than_one_cloned_on
     assert_eq!(resumed.act(&probe), student.act(&probe));
     // Saved as one network and loaded back.
     let out = dir.path().join("model");
-    let file = BcFile {
-        task: "onion".into(),
-        config: distilled.clone(),
-        input: student.input.clone(),
-        output: student.output.clone(),
-        baselines: Baselines::of(&episodes),
-        validation_loss: curve,
-        seed: 7,
-        ee_offset: [0.0; 3],
-        algo: "bc".into(),
-        members: MemberFile::of(&student),
-    };
+    let file = onion_bc_file(&distilled, &student, &episodes, curve);
     save(&out, &student, &file).unwrap();
     assert!(!out.join("policy_1.bpk").exists());
     let (back, _) = load(&out, &dev).unwrap();
